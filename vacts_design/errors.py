@@ -1,0 +1,68 @@
+"""Exception hierarchy of vacts_design: every error the package raises derives from VactsError."""
+
+from __future__ import annotations
+
+__all__ = [
+    "ComputationError",
+    "ConfigError",
+    "InfeasibleError",
+    "RunError",
+    "StudyError",
+    "VactsError",
+]
+
+
+class VactsError(Exception):
+    """Root of every error raised by vacts_design."""
+
+
+class ConfigError(VactsError, ValueError):
+    """A system config, study file or ``--set`` value is invalid.
+
+    The message is one line: ``FILE: KEY.PATH: expected WHAT, got VALUE``.
+
+    Parameters
+    ----------
+    source : str
+        File name (or ``<--set>``, ``<dict>``) the bad input came from.
+    path : str
+        Key path inside the document, e.g. ``quadrotors[1].winches[0].drum_radius``;
+        empty for the document root.
+    expected : str
+        What was expected there, in words.
+    got : object, optional
+        The offending value (shown abbreviated).
+    """
+
+    def __init__(self, source: str, path: str, expected: str, got: object = None, *, show_got=True):
+        self.source = source
+        self.path = path
+        self.expected = expected
+        self.got = got
+        where = f"{source}: {path or '<root>'}"
+        msg = f"{where}: expected {expected}"
+        if show_got:
+            msg += f", got {_short(got)}"
+        super().__init__(msg)
+
+
+class StudyError(ConfigError):
+    """A study file is invalid (same one-line format as :class:`ConfigError`)."""
+
+
+class InfeasibleError(VactsError):
+    """A design is infeasible and the caller asked for an exception rather than a status."""
+
+
+class ComputationError(VactsError, ArithmeticError):
+    """A number could not be computed (as opposed to a design that is infeasible)."""
+
+
+class RunError(VactsError, RuntimeError):
+    """A study run cannot proceed (locked run directory, corrupt results, unsafe output path)."""
+
+
+def _short(value: object, limit: int = 60) -> str:
+    text = repr(value)
+    text = " ".join(text.split())
+    return text if len(text) <= limit else text[: limit - 3] + "..."

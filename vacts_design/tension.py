@@ -1,0 +1,429 @@
+"""Tension space T: the feasible tension interval of each cable (Sec. IV-A, SPEC §2).
+
+For a multirotor j carrying one cable with world direction u (payload → multirotor), a
+tension ``t ≥ tension_min`` is feasible when
+
+* the propellers can produce the moment of eq. (21) *and* the total thrust ``‖f_j(t)‖`` of
+  eq. (20) at the same time: ``fz_min(m(t)) ≤ ‖f_j(t)‖ ≤ fz_max(m(t))`` (eq. 33), and
+* the winch holds the cable: ``|τ(t)| ≤ τ_max`` (eq. 19).
+
+The attitude, the exit point of a ``drum`` winch and hence the moment all depend on t, so the
+feasible set is found numerically: the slack ``g(t) = min(fz_max − ‖f‖, ‖f‖ − fz_min,
+τ_max/|τ'| − t)`` (all in N) is sampled on ``[tension_min, T_up]`` with
+``T_up = n_p f_max + m_j g + 1`` (no tension above ``n_p f_max + m_j g`` is feasible since
+``‖f_j‖ ≥ t − m_j g``), the runs of ``g ≥ 0`` give the pieces of the set, and every end is
+refined by bisection to ``xtol`` (1e-12 N by default).  A set of more than one piece is
+reported (``split``), never hidden: the bounds then describe its first piece.  Pieces
+narrower than the sampling step ``(T_up − tension_min)/(samples − 1)`` can escape detection.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass, field
+
+import numpy as np
+from numpy.typing import NDArray
+
+from .statics import attitude, gravity_moment
+from .thrust import ThrustModel
+from .winch import drum_exit
+
+__all__ = [
+    "LIMITS",
+    "STATUSES",
+    "CableExit",
+    "MultirotorStatics",
+    "TensionResult",
+    "feasible_interval",
+    "multirotor_tension_interval",
+    "optimal_heading",
+]
+
+#: Codes of the limit that binds at an end of a tension interval.
+LIMITS = (
+    "none",  # 0: not bounded (search bound reached)
+    "propeller_saturation",  # 1: fz_max(m) = ‖f‖: a propeller reaches f_max
+    "minimum_thrust",  # 2: fz_min(m) = ‖f‖: a propeller reaches f_min
+    "winch_torque",  # 3: |τ| = τ_max
+    "tension_min",  # 4: the lower end is tension_min itself
+    "moment",  # 5: the propellers cannot produce the moment at any thrust
+    "empty",  # 6: no feasible tension at all
+    "non_finite",  # 7: NaN/inf in the computation
+)
+#: Per-cable status codes.
+STATUSES = ("ok", "empty", "split", "cannot_hover", "error")
+
+_E_Z = np.array([0.0, 0.0, 1.0])
+
+
+@dataclass(frozen=True)
+class CableExit:
+    """Where one cable leaves its multirotor and what its winch can hold (batched, B designs).
+
+    Parameters
+    ----------
+    kind : {'drum', 'guide', 'com'}
+        ``com``: ACTS, the cable is attached at the multirotor's centre of mass, no winch.
+    point : ndarray, shape (B, 3)
+        Guide point (``guide``) or centre of mass (``com``), body frame, m.
+    offset, R_w, drum_radius, exit_offset, wind :
+        Winch frame and drum (``drum``; see :func:`vacts_design.winch.drum_exit`).
+    torque_max : ndarray, shape (B,)
+        τ_max in N·m, ``inf`` when unbounded.
+    """
+
+    kind: str
+    point: NDArray[np.float64]
+    offset: NDArray[np.float64]
+    R_w: NDArray[np.float64]
+    drum_radius: NDArray[np.float64]
+    exit_offset: NDArray[np.float64]
+    wind: NDArray[np.float64]
+    torque_max: NDArray[np.float64]
+
+    def exit(self, u_body: NDArray, expand: tuple) -> tuple[NDArray, NDArray]:
+        """Exit point (body frame) and torque per newton for body-frame cable vectors."""
+        if self.kind == "drum":
+            return drum_exit(
+                u_body,
+                self.offset[expand],
+                self.R_w[expand],
+                self.drum_radius[expand],
+                self.exit_offset[expand],
+                self.wind[expand],
+            )
+        shape = u_body.shape[:-1]
+        x_I = np.broadcast_to(self.point[expand], shape + (3,))
+        if self.kind == "guide":
+            return x_I, np.broadcast_to(self.drum_radius[expand], shape)
+        return x_I, np.zeros(shape)
+
+
+@dataclass(frozen=True)
+class MultirotorStatics:
+    """Everything the tension interval of one multirotor needs, for B designs.
+
+    Parameters
+    ----------
+    mass : ndarray, shape (B,)
+        m_j = m_q + s_j m_w (ACTS: m_q), kg.
+    x_G : ndarray, shape (B, 3)
+        Centre of mass of multirotor and winches in F_j, m.
+    gravity : ndarray, shape (B,)
+    thrust : ThrustModel
+    exits : list of CableExit
+        One per cable carried (s_j = len(exits)).
+    tension_min : ndarray, shape (B,)
+    """
+
+    mass: NDArray[np.float64]
+    x_G: NDArray[np.float64]
+    gravity: NDArray[np.float64]
+    thrust: ThrustModel
+    exits: list[CableExit]
+    tension_min: NDArray[np.float64]
+    _cache: dict = field(default_factory=dict, repr=False, compare=False)
+
+    @property
+    def size(self) -> int:
+        return int(self.mass.shape[0])
+
+    def upper_search_bound(self) -> NDArray[np.float64]:
+        """T_up = n_p f_max + m_j g + 1 N: no larger tension can be feasible."""
+        t_up = self.thrust.total_max() + self.mass * self.gravity + 1.0
+        return np.maximum(t_up, self.tension_min + 1.0)
+
+    def slacks(self, t: NDArray, u: NDArray, heading: NDArray) -> dict[str, NDArray]:
+        """Slacks of a single cable at tensions ``t`` (shape (B, ...)).
+
+        ``u`` (B, 3) is the world cable direction and ``heading`` broadcasts against t.
+        Returns a dict of arrays shaped like t: ``hi`` (fz_max − ‖f‖), ``lo``
+        (‖f‖ − fz_min), ``tau`` (τ_max/|τ'| − t), ``fz_min``, ``fz_max``, ``thrust``, and the
+        boolean ``window_empty``.
+        """
+        t = np.asarray(t, dtype=float)
+        extra = t.ndim - 1
+        ex = (slice(None),) + (None,) * extra
+        ex3 = ex + (slice(None),)
+        u3 = u[ex3]
+        f = t[..., None] * u3
+        f[..., 2] += (self.mass * self.gravity)[ex]
+        fn = np.linalg.norm(f, axis=-1)
+        R = attitude(f, np.broadcast_to(heading, t.shape))
+        u_b = np.einsum("...ji,...j->...i", R, np.broadcast_to(u3, f.shape))
+        cab = self.exits[0]
+        x_I, tau_pt = cab.exit(u_b, ex)
+        moment = gravity_moment(R, self.x_G[ex3], self.mass[ex], self.gravity[ex])
+        moment = moment + t[..., None] * np.cross(x_I, u_b)
+        fz_lo, fz_hi = self.thrust.window(moment.reshape(self.size, -1, 3))
+        fz_lo = fz_lo.reshape(t.shape)
+        fz_hi = fz_hi.reshape(t.shape)
+        with np.errstate(divide="ignore", invalid="ignore"):
+            t_tau = np.where(np.abs(tau_pt) > 0, cab.torque_max[ex] / np.abs(tau_pt), np.inf)
+        return {
+            "hi": fz_hi - fn,
+            "lo": fn - fz_lo,
+            "tau": t_tau - t,
+            "fz_min": fz_lo,
+            "fz_max": fz_hi,
+            "thrust": fn,
+            "window_empty": fz_lo > fz_hi,
+        }
+
+
+def _slack_min(s: dict[str, NDArray]) -> NDArray:
+    g = np.minimum(np.minimum(s["hi"], s["lo"]), s["tau"])
+    return np.where(np.isnan(g), -np.inf, g)
+
+
+def _binding(s: dict[str, NDArray]) -> NDArray[np.int8]:
+    """Code of the most violated limit (the one that binds just outside the interval)."""
+    stack = np.stack([s["hi"], s["lo"], s["tau"]], axis=-1)
+    stack = np.where(np.isnan(stack), -np.inf, stack)
+    code = np.array([1, 2, 3], dtype=np.int8)[np.argmin(stack, axis=-1)]
+    code = np.where(s["window_empty"], np.int8(5), code)
+    return code.astype(np.int8)
+
+
+@dataclass(frozen=True)
+class IntervalSearch:
+    """Raw result of :func:`feasible_interval` (shapes = leading shape L)."""
+
+    lo: NDArray[np.float64]
+    hi: NDArray[np.float64]
+    empty: NDArray[np.bool_]
+    split: NDArray[np.bool_]
+    lo_at_start: NDArray[np.bool_]
+    hi_at_end: NDArray[np.bool_]
+    lo_outside: NDArray[np.float64]  # infeasible point just below lo (or lo itself)
+    hi_outside: NDArray[np.float64]  # infeasible point just above hi (or hi itself)
+    pieces: NDArray[np.int64]
+
+
+def feasible_interval(
+    fun: Callable[[NDArray], NDArray],
+    start: NDArray,
+    stop: NDArray,
+    samples: int = 33,
+    xtol: float = 1e-12,
+    max_iter: int = 200,
+) -> IntervalSearch:
+    """First piece of ``{t ∈ [start, stop] : fun(t) ≥ 0}`` for a batch of scalar functions.
+
+    ``fun`` maps tensions of shape ``L + (k,)`` to slacks of the same shape, element-wise in L.
+    The interval is sampled at ``samples`` points; its ends are refined by bisection until the
+    bracket is narrower than ``xtol`` (absolute, N).
+    """
+    start = np.asarray(start, dtype=float)
+    stop = np.asarray(stop, dtype=float)
+    frac = np.linspace(0.0, 1.0, samples)
+    ts = start[..., None] + (stop - start)[..., None] * frac
+    feas = fun(ts) >= 0.0
+    any_f = feas.any(axis=-1)
+    k0 = np.argmax(feas, axis=-1)
+    idx = np.arange(samples)
+    after = (idx > k0[..., None]) & ~feas
+    has_end = after.any(axis=-1)
+    k1 = np.where(has_end, np.argmax(after, axis=-1) - 1, samples - 1)
+    later = (idx > (k1 + 1)[..., None]) & feas
+    split = any_f & has_end & later.any(axis=-1)
+    rising = np.sum(np.diff(feas.astype(np.int8), axis=-1) == 1, axis=-1)
+    pieces = feas[..., 0].astype(np.int64) + rising
+
+    take = np.take_along_axis
+    lo_in = take(ts, k0[..., None], -1)[..., 0]
+    lo_out = take(ts, np.maximum(k0 - 1, 0)[..., None], -1)[..., 0]
+    hi_in = take(ts, k1[..., None], -1)[..., 0]
+    hi_out = take(ts, np.minimum(k1 + 1, samples - 1)[..., None], -1)[..., 0]
+    need_lo = any_f & (k0 > 0)
+    need_hi = any_f & (k1 < samples - 1)
+    # Bisection on both ends at once: a = feasible side, b = infeasible side.
+    a = np.stack([lo_in, hi_in], axis=-1)
+    b = np.stack([lo_out, hi_out], axis=-1)
+    active = np.stack([need_lo, need_hi], axis=-1)
+    for _ in range(max_iter):
+        width = np.abs(b - a)
+        if not np.any(active & (width > xtol)):
+            break
+        mid = 0.5 * (a + b)
+        ok = fun(mid) >= 0.0
+        upd = active & (width > xtol)
+        a = np.where(upd & ok, mid, a)
+        b = np.where(upd & ~ok, mid, b)
+    lo = np.where(need_lo, a[..., 0], lo_in)
+    hi = np.where(need_hi, a[..., 1], hi_in)
+    lo = np.where(any_f, lo, np.nan)
+    hi = np.where(any_f, hi, np.nan)
+    return IntervalSearch(
+        lo=lo,
+        hi=hi,
+        empty=~any_f,
+        split=split,
+        lo_at_start=any_f & (k0 == 0),
+        hi_at_end=any_f & (k1 == samples - 1),
+        lo_outside=np.where(need_lo, b[..., 0], lo),
+        hi_outside=np.where(need_hi, b[..., 1], hi),
+        pieces=pieces,
+    )
+
+
+@dataclass(frozen=True)
+class TensionResult:
+    """Tension interval of every cable of a batch of designs.
+
+    Attributes
+    ----------
+    lo, hi : ndarray, shape (B, m)
+        Interval ends in N (NaN where the set is empty).
+    limit_lo, limit_hi : ndarray of int8, shape (B, m)
+        Codes into :data:`LIMITS` of what binds at each end.
+    status : ndarray of int8, shape (B, m)
+        Codes into :data:`STATUSES`.
+    pieces : ndarray, shape (B, m)
+        Number of pieces of the feasible set detected (1 for an interval).
+    thrust_window : ndarray, shape (B, n, 2)
+        ``[fz_min, fz_max]`` of each multirotor at the upper tension bound, N.
+    thrust : ndarray, shape (B, n)
+        ‖f_j‖ at the upper tension bound, N.
+    hover_window : ndarray, shape (B, n, 2)
+        Thrust window with the cable slack (t = 0), N.
+    heading : ndarray, shape (B, n)
+        Heading used for each multirotor, rad.
+    """
+
+    lo: NDArray[np.float64]
+    hi: NDArray[np.float64]
+    limit_lo: NDArray[np.int8]
+    limit_hi: NDArray[np.int8]
+    status: NDArray[np.int8]
+    pieces: NDArray[np.int64]
+    thrust_window: NDArray[np.float64]
+    thrust: NDArray[np.float64]
+    hover_window: NDArray[np.float64]
+    heading: NDArray[np.float64]
+
+
+@dataclass(frozen=True)
+class _SingleInterval:
+    lo: NDArray
+    hi: NDArray
+    limit_lo: NDArray
+    limit_hi: NDArray
+    status: NDArray
+    pieces: NDArray
+    window: NDArray
+    thrust: NDArray
+    hover_window: NDArray
+
+
+def multirotor_tension_interval(
+    ms: MultirotorStatics,
+    u: NDArray,
+    heading: NDArray,
+    samples: int = 33,
+    xtol: float = 1e-12,
+) -> _SingleInterval:
+    """Tension interval of the single cable of multirotor ``ms`` (world direction ``u``).
+
+    ``heading`` has shape (B,) or (B, H) (several candidate headings per design, as used by
+    :func:`optimal_heading`); results then have shape (B, H).
+    """
+    heading = np.asarray(heading, dtype=float)
+    extra = heading.ndim - 1
+
+    def fun(t):
+        hd = heading[(...,) + (None,) * (t.ndim - heading.ndim)]
+        return _slack_min(ms.slacks(t, u, hd))
+
+    lead = heading.shape
+    ex = (slice(None),) + (None,) * extra
+    start = np.broadcast_to(ms.tension_min[ex], lead)
+    stop = np.broadcast_to(ms.upper_search_bound()[ex], lead)
+    res = feasible_interval(fun, start, stop, samples=samples, xtol=xtol)
+
+    def at(t):
+        hd = heading[(...,) + (None,) * (t.ndim - heading.ndim)]
+        return ms.slacks(t, u, hd)
+
+    pts = np.stack(
+        [
+            np.nan_to_num(res.lo_outside, nan=0.0),
+            np.nan_to_num(res.hi_outside, nan=0.0),
+            np.nan_to_num(res.hi, nan=0.0),
+            np.zeros(lead),
+        ],
+        axis=-1,
+    )
+    s = at(pts)
+    code = _binding(s)
+    limit_lo = np.where(res.lo_at_start, np.int8(4), code[..., 0])
+    limit_hi = np.where(res.hi_at_end, np.int8(0), code[..., 1])
+    limit_lo = np.where(res.empty, np.int8(6), limit_lo).astype(np.int8)
+    limit_hi = np.where(res.empty, np.int8(6), limit_hi).astype(np.int8)
+    hover_ok = (s["hi"][..., 3] >= 0) & ~s["window_empty"][..., 3]
+    status = np.zeros(lead, dtype=np.int8)
+    status = np.where(res.split, np.int8(2), status)
+    status = np.where(res.empty, np.int8(1), status)
+    status = np.where(~hover_ok, np.int8(3), status)
+    window = np.stack([s["fz_min"][..., 2], s["fz_max"][..., 2]], axis=-1)
+    window = np.where(res.empty[..., None], np.nan, window)
+    hover = np.stack([s["fz_min"][..., 3], s["fz_max"][..., 3]], axis=-1)
+    return _SingleInterval(
+        lo=res.lo,
+        hi=res.hi,
+        limit_lo=limit_lo,
+        limit_hi=limit_hi,
+        status=status.astype(np.int8),
+        pieces=res.pieces,
+        window=window,
+        thrust=np.where(res.empty, np.nan, s["thrust"][..., 2]),
+        hover_window=hover,
+    )
+
+
+def optimal_heading(
+    ms: MultirotorStatics,
+    u: NDArray,
+    grid: int = 72,
+    iterations: int = 40,
+    samples: int = 33,
+    xtol: float = 1e-12,
+) -> NDArray[np.float64]:
+    """Heading ψ (rad) maximising the upper tension bound of the multirotor's cable.
+
+    A grid of ``grid`` headings over [-π, π) locates the best one, then golden-section search
+    refines it inside the neighbouring grid cells (``yaw: optimal``, SPEC §2).  Designs whose
+    tension set is empty at every heading keep the radial heading.
+    """
+    psi = np.linspace(-np.pi, np.pi, grid, endpoint=False)
+    cand = np.broadcast_to(psi, (ms.size, grid))
+    his = multirotor_tension_interval(ms, u, cand, samples=samples, xtol=xtol).hi
+    his = np.where(np.isnan(his), -np.inf, his)
+    best = psi[np.argmax(his, axis=-1)]
+    step = 2 * np.pi / grid
+    a = best - step
+    b = best + step
+    ratio = (np.sqrt(5.0) - 1.0) / 2.0
+
+    def value(p):
+        hi = multirotor_tension_interval(ms, u, p, samples=samples, xtol=xtol).hi
+        return np.where(np.isnan(hi), -np.inf, hi)
+
+    c = b - ratio * (b - a)
+    d = a + ratio * (b - a)
+    fc, fd = value(c), value(d)
+    for _ in range(iterations):
+        left = fc >= fd
+        b = np.where(left, d, b)
+        a = np.where(left, a, c)
+        c_new = b - ratio * (b - a)
+        d_new = a + ratio * (b - a)
+        # golden section reuses one point; recompute both for simplicity of batching
+        c, d = c_new, d_new
+        fc, fd = value(c), value(d)
+    out = 0.5 * (a + b)
+    all_empty = ~np.isfinite(his).any(axis=-1)
+    radial = np.arctan2(u[:, 1], u[:, 0])
+    out = np.where(all_empty, radial, out)
+    return (out + np.pi) % (2 * np.pi) - np.pi

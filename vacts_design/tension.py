@@ -25,6 +25,7 @@ from dataclasses import dataclass, field
 import numpy as np
 from numpy.typing import NDArray
 
+from .errors import VactsError
 from .statics import attitude, gravity_moment
 from .thrust import ThrustModel
 from .winch import drum_exit
@@ -142,29 +143,44 @@ class MultirotorStatics:
         (‖f‖ − fz_min), ``tau`` (τ_max/|τ'| − t), ``fz_min``, ``fz_max``, ``thrust``, and the
         boolean ``window_empty``.
         """
-        t = np.asarray(t, dtype=float)
-        extra = t.ndim - 1
+        return self.slacks_multi([t], [u], heading)
+
+    def slacks_multi(
+        self, ts: list[NDArray], us: list[NDArray], heading: NDArray
+    ) -> dict[str, NDArray]:
+        """Slacks with every cable of the multirotor loaded (s_j = len(ts) cables).
+
+        ``ts[k]`` are the tensions of cable k (all of one shape (B, ...)), ``us[k]`` (B, 3)
+        its world direction.  ``tau`` is the smallest winch-torque slack over the cables, in
+        N of tension.
+        """
+        ts = [np.asarray(t, dtype=float) for t in ts]
+        shape = ts[0].shape
+        extra = len(shape) - 1
         ex = (slice(None),) + (None,) * extra
         ex3 = ex + (slice(None),)
-        u3 = u[ex3]
-        f = t[..., None] * u3
+        f = np.zeros(shape + (3,))
+        for t, u in zip(ts, us, strict=True):
+            f = f + t[..., None] * u[ex3]
         f[..., 2] += (self.mass * self.gravity)[ex]
         fn = np.linalg.norm(f, axis=-1)
-        R = attitude(f, np.broadcast_to(heading, t.shape))
-        u_b = np.einsum("...ji,...j->...i", R, np.broadcast_to(u3, f.shape))
-        cab = self.exits[0]
-        x_I, tau_pt = cab.exit(u_b, ex)
+        R = attitude(f, np.broadcast_to(heading, shape))
         moment = gravity_moment(R, self.x_G[ex3], self.mass[ex], self.gravity[ex])
-        moment = moment + t[..., None] * np.cross(x_I, u_b)
+        tau_slack = np.full(shape, np.inf)
+        for t, u, cab in zip(ts, us, self.exits, strict=True):
+            u_b = np.einsum("...ji,...j->...i", R, np.broadcast_to(u[ex3], f.shape))
+            x_I, tau_pt = cab.exit(u_b, ex)
+            moment = moment + t[..., None] * np.cross(x_I, u_b)
+            with np.errstate(divide="ignore", invalid="ignore"):
+                t_tau = np.where(np.abs(tau_pt) > 0, cab.torque_max[ex] / np.abs(tau_pt), np.inf)
+            tau_slack = np.minimum(tau_slack, t_tau - t)
         fz_lo, fz_hi = self.thrust.window(moment.reshape(self.size, -1, 3))
-        fz_lo = fz_lo.reshape(t.shape)
-        fz_hi = fz_hi.reshape(t.shape)
-        with np.errstate(divide="ignore", invalid="ignore"):
-            t_tau = np.where(np.abs(tau_pt) > 0, cab.torque_max[ex] / np.abs(tau_pt), np.inf)
+        fz_lo = fz_lo.reshape(shape)
+        fz_hi = fz_hi.reshape(shape)
         return {
             "hi": fz_hi - fn,
             "lo": fn - fz_lo,
-            "tau": t_tau - t,
+            "tau": tau_slack,
             "fz_min": fz_lo,
             "fz_max": fz_hi,
             "thrust": fn,
@@ -304,6 +320,74 @@ class TensionResult:
     heading: NDArray[np.float64]
 
 
+#: Smallest batch for which ``engine='auto'`` uses the compiled kernel (a single design
+#: stays on the numpy path, so `vacts point` never waits for compilation).
+KERNEL_MIN_BATCH = 32
+
+
+def _use_kernel(ms: MultirotorStatics, heading: NDArray, engine: str) -> bool:
+    if engine == "numpy":
+        return False
+    applicable = heading.ndim == 1 and len(ms.exits) == 1 and ms.thrust.closed_form
+    if engine == "numba":
+        if not applicable:
+            raise VactsError("the compiled kernel needs one cable and a closed-form layout")
+        return True
+    if engine != "auto":
+        raise VactsError(f"unknown engine {engine!r} (expected auto, numpy or numba)")
+    return applicable and ms.size >= KERNEL_MIN_BATCH
+
+
+_EXIT_KINDS = {"com": 0, "guide": 1, "drum": 2}
+
+
+def _kernel_interval(ms, u, heading, samples, xtol) -> _SingleInterval:
+    from ._kernels import tension_interval_kernel
+
+    B = ms.size
+    cab = ms.exits[0]
+    bvec, amat = ms.thrust._factors
+    lo = np.empty(B)
+    hi = np.empty(B)
+    llo = np.empty(B, np.int8)
+    lhi = np.empty(B, np.int8)
+    status = np.empty(B, np.int8)
+    pieces = np.empty(B, np.int64)
+    window = np.empty((B, 2))
+    thrust = np.empty(B)
+    hover = np.empty((B, 2))
+    from ._kernels import pack
+
+    params = pack(
+        B,
+        u=u,
+        cos=np.cos(heading),
+        sin=np.sin(heading),
+        w=ms.mass * ms.gravity,
+        g=ms.gravity,
+        mass=ms.mass,
+        x_G=np.broadcast_to(ms.x_G, (B, 3)),
+        b=bvec,
+        A=amat,
+        fmin=ms.thrust.thrust_min,
+        fmax=ms.thrust.thrust_max,
+        kind=_EXIT_KINDS[cab.kind],
+        point=np.broadcast_to(cab.point, (B, 3)),
+        offset=np.broadcast_to(cab.offset, (B, 3)),
+        R_w=np.broadcast_to(cab.R_w, (B, 3, 3)),
+        r_d=cab.drum_radius,
+        x_off=cab.exit_offset,
+        wind=cab.wind,
+        tau_max=cab.torque_max,
+        tmin=ms.tension_min,
+        tup=ms.upper_search_bound(),
+    )
+    tension_interval_kernel(
+        params, int(samples), float(xtol), lo, hi, llo, lhi, status, pieces, window, thrust, hover
+    )
+    return _SingleInterval(lo, hi, llo, lhi, status, pieces, window, thrust, hover)
+
+
 @dataclass(frozen=True)
 class _SingleInterval:
     lo: NDArray
@@ -323,13 +407,20 @@ def multirotor_tension_interval(
     heading: NDArray,
     samples: int = 33,
     xtol: float = 1e-12,
+    engine: str = "auto",
 ) -> _SingleInterval:
     """Tension interval of the single cable of multirotor ``ms`` (world direction ``u``).
 
     ``heading`` has shape (B,) or (B, H) (several candidate headings per design, as used by
     :func:`optimal_heading`); results then have shape (B, H).
+
+    ``engine``: ``'numpy'`` (the batched array reference), ``'numba'`` (the compiled kernel
+    of :mod:`vacts_design._kernels`, closed-form thrust windows only) or ``'auto'`` (the
+    kernel for batches of at least :data:`KERNEL_MIN_BATCH` designs when it applies).
     """
     heading = np.asarray(heading, dtype=float)
+    if _use_kernel(ms, heading, engine):
+        return _kernel_interval(ms, u, heading, samples, xtol)
     extra = heading.ndim - 1
 
     def fun(t):
@@ -427,3 +518,49 @@ def optimal_heading(
     radial = np.arctan2(u[:, 1], u[:, 0])
     out = np.where(all_empty, radial, out)
     return (out + np.pi) % (2 * np.pi) - np.pi
+
+
+def pair_tension_polygon(
+    ms: MultirotorStatics,
+    u1: NDArray,
+    u2: NDArray,
+    heading: NDArray,
+    directions: int = 33,
+    samples: int = 33,
+    xtol: float = 1e-12,
+) -> tuple[NDArray[np.float64], NDArray[np.bool_], NDArray[np.bool_]]:
+    """Feasible tension set of a multirotor carrying two cables (s_j = 2), as a polygon.
+
+    Rays leave the corner ``(tension_min, tension_min)`` at ``directions`` angles in
+    [0, π/2]; along each ray the first feasible piece is found as in
+    :func:`feasible_interval`.  The polygon spanned by the corner points of every ray is an
+    inner approximation of the (convex, SPEC §2) tension set that converges as the number of
+    directions grows.
+
+    Returns
+    -------
+    points : ndarray, shape (B, 2·directions, 2)
+        Start and end point of the feasible piece of each ray (NaN for rays with none).
+    empty : ndarray of bool, shape (B,)
+        No ray meets the feasible set.
+    split : ndarray of bool, shape (B,)
+        Some ray meets it in more than one piece (the set is not convex).
+    """
+    alpha = np.linspace(0.0, np.pi / 2, directions)
+    d = np.stack([np.cos(alpha), np.sin(alpha)], axis=-1)  # (A, 2)
+    B = ms.size
+    heading = np.asarray(heading, dtype=float)
+    c = ms.tension_min
+
+    def fun(s):  # s: (B, A, k)
+        t1 = c[:, None, None] + s * d[None, :, None, 0]
+        t2 = c[:, None, None] + s * d[None, :, None, 1]
+        sl = ms.slacks_multi([t1, t2], [u1, u2], heading[:, None, None])
+        return _slack_min(sl)
+
+    stop = np.broadcast_to((ms.upper_search_bound() - c)[:, None], (B, directions))
+    res = feasible_interval(fun, np.zeros((B, directions)), stop, samples=samples, xtol=xtol)
+    lo = res.lo[..., None] * d[None]
+    hi = res.hi[..., None] * d[None]
+    pts = np.concatenate([lo, hi], axis=1) + c[:, None, None]
+    return pts, res.empty.all(axis=1), res.split.any(axis=1)

@@ -1,0 +1,292 @@
+"""Compiled (numba) kernel of the single-cable tension interval: the fast path of issue #4.
+
+It evaluates exactly the model of :mod:`vacts_design.tension` (same statics, same winch
+exits, same closed-form thrust window, same sampling of ``[tension_min, T_up]`` and the same
+rules for pieces, binding limits and statuses), one design after the other in compiled code,
+with each interval end refined by Brent's method (as scipy's ``brentq``) instead of
+bisection.  Brent keeps a bracket and stops when it is narrower than ``xtol``; the end
+returned is the feasible side of that bracket, as on the numpy path, so the two agree to
+~2·xtol.  The numpy implementation stays the reference; the tests compare the two.
+
+Per-design parameters are packed into one row of a float array (see :data:`LAYOUT`).
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numba import njit
+
+__all__ = ["LAYOUT", "pack", "tension_interval_kernel"]
+
+#: Column layout of the packed parameter rows.
+LAYOUT = {
+    "u": slice(0, 3),
+    "cos": 3,
+    "sin": 4,
+    "w": 5,
+    "g": 6,
+    "mass": 7,
+    "x_G": slice(8, 11),
+    "b": slice(11, 15),
+    "A": slice(15, 27),
+    "fmin": 27,
+    "fmax": 28,
+    "kind": 29,
+    "point": slice(30, 33),
+    "offset": slice(33, 36),
+    "R_w": slice(36, 45),
+    "r_d": 45,
+    "x_off": 46,
+    "wind": 47,
+    "tau_max": 48,
+    "tmin": 49,
+    "tup": 50,
+}
+_WIDTH = 51
+_INF = math.inf
+_BIG = 1e300
+
+
+def pack(B: int, **columns) -> np.ndarray:
+    """Packed parameter rows (B, width) from named arrays (see :data:`LAYOUT`)."""
+    out = np.empty((B, _WIDTH))
+    for name, sl in LAYOUT.items():
+        val = np.asarray(columns[name], dtype=float)
+        if isinstance(sl, slice):
+            out[:, sl] = val.reshape(B, -1)
+        else:
+            out[:, sl] = val
+    return out
+
+
+@njit(cache=True)
+def _eval(t, p, out):
+    """Slacks at tension t; out = [s_hi, s_lo, s_tau, fz_min, fz_max, ‖f‖, empty]."""
+    ux, uy, uz = p[0], p[1], p[2]
+    c, s = p[3], p[4]
+    fx = t * ux
+    fy = t * uy
+    fz = t * uz + p[5]
+    fn = math.sqrt(fx * fx + fy * fy + fz * fz)
+    if fn == 0.0:
+        for k in range(7):
+            out[k] = math.nan
+        return
+    zx, zy, zz = fx / fn, fy / fn, fz / fn
+    yx, yy, yz = -zz * s, zz * c, zx * s - zy * c
+    ny = math.sqrt(yx * yx + yy * yy + yz * yz)
+    if ny < 1e-12:
+        yx, yy, yz = zy, -zx, 0.0
+        ny = math.sqrt(yx * yx + yy * yy)
+    yx, yy, yz = yx / ny, yy / ny, yz / ny
+    xx = yy * zz - yz * zy
+    xy = yz * zx - yx * zz
+    xz = yx * zy - yy * zx
+    ubx = xx * ux + xy * uy + xz * uz
+    uby = yx * ux + yy * uy + yz * uz
+    ubz = zx * ux + zy * uy + zz * uz
+    mg = p[7] * p[6]
+    wx, wy, wz = -mg * xz, -mg * yz, -mg * zz
+    gx0, gx1, gx2 = p[8], p[9], p[10]
+    mx = -(gx1 * wz - gx2 * wy)
+    my = -(gx2 * wx - gx0 * wz)
+    mz = -(gx0 * wy - gx1 * wx)
+    kind = p[29]
+    if kind == 2.0:  # drum
+        r00, r01, r02 = p[36], p[37], p[38]
+        r10, r11, r12 = p[39], p[40], p[41]
+        r20, r21, r22 = p[42], p[43], p[44]
+        uwy = r01 * ubx + r11 * uby + r21 * ubz
+        uwz = r02 * ubx + r12 * uby + r22 * ubz
+        dy, dz = -uwy, -uwz
+        n = math.sqrt(dy * dy + dz * dz)
+        if n < 1e-12:
+            py, pz = 0.0, -1.0
+        else:
+            py, pz = dy / n, dz / n
+        rr = p[47] * p[45]
+        e0, e1, e2 = p[46], -rr * pz, rr * py
+        ix = p[33] + r00 * e0 + r01 * e1 + r02 * e2
+        iy = p[34] + r10 * e0 + r11 * e1 + r12 * e2
+        iz = p[35] + r20 * e0 + r21 * e1 + r22 * e2
+        tpt = e1 * uwz - e2 * uwy
+    else:
+        ix, iy, iz = p[30], p[31], p[32]
+        tpt = p[45] if kind == 1.0 else 0.0
+    mx += t * (iy * ubz - iz * uby)
+    my += t * (iz * ubx - ix * ubz)
+    mz += t * (ix * uby - iy * ubx)
+    lo = -_INF
+    hi = _INF
+    fmin, fmax = p[27], p[28]
+    for k in range(4):
+        a = p[15 + 3 * k] * mx + p[16 + 3 * k] * my + p[17 + 3 * k] * mz
+        bk = p[11 + k]
+        t1 = (fmin - a) / bk
+        t2 = (fmax - a) / bk
+        if t1 > t2:
+            t1, t2 = t2, t1
+        if t1 > lo:
+            lo = t1
+        if t2 < hi:
+            hi = t2
+    atpt = abs(tpt)
+    s_tau = p[48] / atpt - t if atpt > 0.0 else _INF
+    out[0] = hi - fn
+    out[1] = fn - lo
+    out[2] = s_tau
+    out[3] = lo
+    out[4] = hi
+    out[5] = fn
+    out[6] = 1.0 if lo > hi else 0.0
+
+
+@njit(cache=True)
+def _g(t, p, out):
+    _eval(t, p, out)
+    v = min(out[0], out[1], out[2])
+    if math.isnan(v) or v < -_BIG:
+        return -_BIG
+    if v > _BIG:
+        return _BIG
+    return v
+
+
+@njit(cache=True)
+def _binding(out):
+    a, b, c = out[0], out[1], out[2]
+    a = -_INF if math.isnan(a) else a
+    b = -_INF if math.isnan(b) else b
+    c = -_INF if math.isnan(c) else c
+    code = 1
+    best = a
+    if b < best:
+        best = b
+        code = 2
+    if c < best:
+        code = 3
+    if out[6] > 0.5:
+        code = 5
+    return code
+
+
+@njit(cache=True)
+def _brent(xa, fa, xb, fb, p, out, xtol):
+    """Brent's root bracketing (scipy brentq); returns (feasible end, infeasible end)."""
+    xpre, fpre, xcur, fcur = xa, fa, xb, fb
+    xblk, fblk, spre, scur = 0.0, 0.0, 0.0, 0.0
+    for _ in range(200):
+        if fpre != 0.0 and fcur != 0.0 and (fpre < 0.0) != (fcur < 0.0):
+            xblk, fblk = xpre, fpre
+            spre = scur = xcur - xpre
+        if abs(fblk) < abs(fcur):
+            xpre, xcur, xblk = xcur, xblk, xcur
+            fpre, fcur, fblk = fcur, fblk, fcur
+        delta = 0.5 * xtol
+        sbis = 0.5 * (xblk - xcur)
+        if fcur == 0.0 or abs(sbis) < delta:
+            break
+        if abs(spre) > delta and abs(fcur) < abs(fpre):
+            if xpre == xblk:
+                stry = -fcur * (xcur - xpre) / (fcur - fpre)
+            else:
+                dpre = (fpre - fcur) / (xpre - xcur)
+                dblk = (fblk - fcur) / (xblk - xcur)
+                stry = -fcur * (fblk * dblk - fpre * dpre) / (dblk * dpre * (fblk - fpre))
+            if 2.0 * abs(stry) < min(abs(spre), 3.0 * abs(sbis) - delta):
+                spre = scur
+                scur = stry
+            else:
+                spre = sbis
+                scur = sbis
+        else:
+            spre = sbis
+            scur = sbis
+        xpre, fpre = xcur, fcur
+        if abs(scur) > delta:
+            xcur += scur
+        else:
+            xcur += delta if sbis > 0.0 else -delta
+        fcur = _g(xcur, p, out)
+    # xcur and xblk bracket the boundary (or fcur == 0, xcur feasible)
+    if fcur >= 0.0:
+        return xcur, xblk
+    return xblk, xcur
+
+
+@njit(cache=True)
+def tension_interval_kernel(
+    params, samples, xtol,
+    lo_out, hi_out, llo_out, lhi_out, status_out, pieces_out, window_out, thrust_out, hover_out,
+):  # fmt: skip
+    """Tension interval of one cable per design for B designs (see module docstring)."""
+    B = params.shape[0]
+    out = np.empty(7)
+    feas = np.empty(samples, dtype=np.bool_)
+    for b in range(B):
+        p = params[b]
+        start = p[49]
+        stop = p[50]
+        step = (stop - start) / (samples - 1)
+        for k in range(samples):
+            feas[k] = _g(start + step * k, p, out) >= 0.0
+        _eval(0.0, p, out)
+        hover_ok = (out[0] >= 0.0) and (out[6] < 0.5)
+        hover_out[b, 0] = out[3]
+        hover_out[b, 1] = out[4]
+        k0 = -1
+        rising = 0
+        for k in range(samples):
+            if feas[k]:
+                if k0 < 0:
+                    k0 = k
+                if k > 0 and not feas[k - 1]:
+                    rising += 1
+        pieces_out[b] = (1 if feas[0] else 0) + rising
+        if k0 < 0:
+            lo_out[b] = math.nan
+            hi_out[b] = math.nan
+            llo_out[b] = 6
+            lhi_out[b] = 6
+            status_out[b] = 1 if hover_ok else 3
+            window_out[b, 0] = math.nan
+            window_out[b, 1] = math.nan
+            thrust_out[b] = math.nan
+            continue
+        k1 = samples - 1
+        for k in range(k0 + 1, samples):
+            if not feas[k]:
+                k1 = k - 1
+                break
+        split = False
+        for k in range(k1 + 2, samples):
+            if feas[k]:
+                split = True
+                break
+        status_out[b] = 3 if not hover_ok else (2 if split else 0)
+        if k0 == 0:
+            lo_out[b] = start
+            llo_out[b] = 4
+        else:
+            a = start + step * k0
+            c = start + step * (k0 - 1)
+            x_in, x_out = _brent(a, _g(a, p, out), c, _g(c, p, out), p, out, xtol)
+            _eval(x_out, p, out)
+            lo_out[b] = x_in
+            llo_out[b] = _binding(out)
+        if k1 == samples - 1:
+            hi_out[b] = stop
+            lhi_out[b] = 0
+        else:
+            a = start + step * k1
+            c = start + step * (k1 + 1)
+            x_in, x_out = _brent(a, _g(a, p, out), c, _g(c, p, out), p, out, xtol)
+            _eval(x_out, p, out)
+            hi_out[b] = x_in
+            lhi_out[b] = _binding(out)
+        _eval(hi_out[b], p, out)
+        window_out[b, 0] = out[3]
+        window_out[b, 1] = out[4]
+        thrust_out[b] = out[5]

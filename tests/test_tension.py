@@ -211,3 +211,34 @@ def test_optimal_heading_beats_every_grid_heading():
     at_best = multirotor_tension_interval(ms, u, best).hi
     assert at_best[0] >= np.nanmax(his) - 1e-6
     assert at_best[0] >= multirotor_tension_interval(ms, u, radial(u)).hi[0]
+
+
+@pytest.mark.parametrize("kind", ["com", "guide", "drum"])
+def test_compiled_kernel_equals_numpy_reference(kind):
+    """The numba fast path reproduces the numpy path: ends to 1e-9, codes exactly."""
+    rng = np.random.default_rng({"com": 1, "guide": 2, "drum": 3}[kind])
+    B = 400
+    u = cable_direction(rng.uniform(-np.pi, np.pi, B), rng.uniform(0.0, 2.8, B))
+    ms = make(
+        B=B,
+        kind=kind,
+        mq=rng.uniform(0.6, 1.9, B),
+        fmin=rng.uniform(0.0, 2.5, B),
+        fmax=rng.uniform(3.0, 6.0, B),
+        r=rng.uniform(0.0, 0.06, B),
+        rot=rng.uniform(-np.pi, np.pi, B),
+        offset=rng.uniform(-0.04, 0.04, (B, 3)),
+        tau_max=rng.uniform(0.05, 1.0, B),
+        tmin=rng.uniform(0.0, 1.0, B),
+    )
+    psi = radial(u) + rng.uniform(-0.5, 0.5, B)
+    a = multirotor_tension_interval(ms, u, psi, engine="numpy")
+    b = multirotor_tension_interval(ms, u, psi, engine="numba")
+    for name in ("lo", "hi", "window", "thrust", "hover_window"):
+        x, y = getattr(a, name), getattr(b, name)
+        np.testing.assert_array_equal(np.isnan(x), np.isnan(y), err_msg=name)
+        np.testing.assert_allclose(x, y, atol=1e-9, rtol=0, err_msg=name)
+    for name in ("limit_lo", "limit_hi", "status", "pieces"):
+        np.testing.assert_array_equal(getattr(a, name), getattr(b, name), err_msg=name)
+    # the sample exercises every status the kernel can produce
+    assert {0, 1, 3} <= set(np.unique(a.status))

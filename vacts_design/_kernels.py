@@ -18,6 +18,8 @@ import math
 import numpy as np
 from numba import njit
 
+from .tension import CLASSIFY_STEP
+
 __all__ = ["LAYOUT", "pack", "tension_interval_kernel"]
 
 #: Column layout of the packed parameter rows.
@@ -273,7 +275,7 @@ def tension_interval_kernel(
             a = start + step * k0
             c = start + step * (k0 - 1)
             x_in, x_out = _brent(a, _g(a, p, out), c, _g(c, p, out), p, out, xtol)
-            _eval(x_out, p, out)
+            _eval(x_in - CLASSIFY_STEP, p, out)
             lo_out[b] = x_in
             llo_out[b] = _binding(out)
         if k1 == samples - 1:
@@ -283,7 +285,7 @@ def tension_interval_kernel(
             a = start + step * k1
             c = start + step * (k1 + 1)
             x_in, x_out = _brent(a, _g(a, p, out), c, _g(c, p, out), p, out, xtol)
-            _eval(x_out, p, out)
+            _eval(x_in + CLASSIFY_STEP, p, out)
             hi_out[b] = x_in
             lhi_out[b] = _binding(out)
         _eval(hi_out[b], p, out)

@@ -55,7 +55,9 @@ LIMITS = (
 #: Per-cable status codes.
 STATUSES = ("ok", "empty", "split", "cannot_hover", "error")
 
-_E_Z = np.array([0.0, 0.0, 1.0])
+#: The limit binding at an interval end is read this far (N) outside the end, so that the
+#: numpy and compiled paths (whose ends agree to ~1e-12 N) classify ties alike.
+CLASSIFY_STEP = 1e-9
 
 
 @dataclass(frozen=True)
@@ -212,8 +214,8 @@ class IntervalSearch:
     split: NDArray[np.bool_]
     lo_at_start: NDArray[np.bool_]
     hi_at_end: NDArray[np.bool_]
-    lo_outside: NDArray[np.float64]  # infeasible point just below lo (or lo itself)
-    hi_outside: NDArray[np.float64]  # infeasible point just above hi (or hi itself)
+    lo_outside: NDArray[np.float64]  # lo - CLASSIFY_STEP (or lo itself at the start)
+    hi_outside: NDArray[np.float64]  # hi + CLASSIFY_STEP (or hi itself at the end)
     pieces: NDArray[np.int64]
 
 
@@ -278,8 +280,8 @@ def feasible_interval(
         split=split,
         lo_at_start=any_f & (k0 == 0),
         hi_at_end=any_f & (k1 == samples - 1),
-        lo_outside=np.where(need_lo, b[..., 0], lo),
-        hi_outside=np.where(need_hi, b[..., 1], hi),
+        lo_outside=np.where(need_lo, lo - CLASSIFY_STEP, lo),
+        hi_outside=np.where(need_hi, hi + CLASSIFY_STEP, hi),
         pieces=pieces,
     )
 

@@ -53,14 +53,18 @@ _BIG = 1e300
 
 def pack(B: int, **columns) -> np.ndarray:
     """Packed parameter rows (B, width) from named arrays (see :data:`LAYOUT`)."""
-    out = np.empty((B, _WIDTH))
+    # Filled column by column in (width, B) order (contiguous writes), returned as the
+    # (B, width) transposed view the kernel indexes row by row.
+    out = np.empty((_WIDTH, B))
     for name, sl in LAYOUT.items():
         val = np.asarray(columns[name], dtype=float)
         if isinstance(sl, slice):
-            out[:, sl] = val.reshape(B, -1)
+            width = sl.stop - sl.start
+            val = val.reshape(-1, width) if val.ndim >= 2 else val
+            out[sl] = np.broadcast_to(val, (B, width)).T
         else:
-            out[:, sl] = val
-    return out
+            out[sl] = val
+    return out.T
 
 
 @njit(cache=True)

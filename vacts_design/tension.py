@@ -31,6 +31,7 @@ from .thrust import ThrustModel
 from .winch import drum_exit
 
 __all__ = [
+    "DEFAULT_SAMPLES",
     "LIMITS",
     "STATUSES",
     "CableExit",
@@ -54,6 +55,11 @@ LIMITS = (
 )
 #: Per-cable status codes.
 STATUSES = ("ok", "empty", "split", "cannot_hover", "error")
+
+#: Sampling points of ``[tension_min, T_up]`` used to find the pieces of a tension set: a
+#: piece (or gap) narrower than ``(T_up - tension_min) / (DEFAULT_SAMPLES - 1)`` (about
+#: 1.5 N for the Table II multirotor) can escape detection.
+DEFAULT_SAMPLES = 17
 
 #: The limit binding at an interval end is read this far (N) outside the end, so that the
 #: numpy and compiled paths (whose ends agree to ~1e-12 N) classify ties alike.
@@ -223,7 +229,7 @@ def feasible_interval(
     fun: Callable[[NDArray], NDArray],
     start: NDArray,
     stop: NDArray,
-    samples: int = 33,
+    samples: int = DEFAULT_SAMPLES,
     xtol: float = 1e-12,
     max_iter: int = 200,
 ) -> IntervalSearch:
@@ -407,7 +413,7 @@ def multirotor_tension_interval(
     ms: MultirotorStatics,
     u: NDArray,
     heading: NDArray,
-    samples: int = 33,
+    samples: int = DEFAULT_SAMPLES,
     xtol: float = 1e-12,
     engine: str = "auto",
 ) -> _SingleInterval:
@@ -480,7 +486,7 @@ def optimal_heading(
     u: NDArray,
     grid: int = 72,
     iterations: int = 40,
-    samples: int = 33,
+    samples: int = DEFAULT_SAMPLES,
     xtol: float = 1e-12,
 ) -> NDArray[np.float64]:
     """Heading ψ (rad) maximising the upper tension bound of the multirotor's cable.
@@ -528,7 +534,7 @@ def pair_tension_polygon(
     u2: NDArray,
     heading: NDArray,
     directions: int = 33,
-    samples: int = 33,
+    samples: int = DEFAULT_SAMPLES,
     xtol: float = 1e-12,
 ) -> tuple[NDArray[np.float64], NDArray[np.bool_], NDArray[np.bool_]]:
     """Feasible tension set of a multirotor carrying two cables (s_j = 2), as a polygon.

@@ -161,9 +161,24 @@ class ThrustModel:
         if self.method not in ("auto", "lp"):
             raise VactsError(f"unknown thrust-window method {self.method!r}")
         if self.method == "auto" and self.M.shape[-1] == 4:
-            cond = np.linalg.cond(self.M)
-            if np.all(np.isfinite(cond)) and np.all(cond < 1e10):
-                factors = _closed_form_factors(self.M)
+            # A sweep rarely changes the layout: then invert one matrix, not B.
+            M = self.M
+            same = bool(np.all(M == M[:1]))
+            base = M[:1] if same else M
+            with np.errstate(all="ignore"):
+                try:
+                    inv = np.linalg.inv(base)
+                except np.linalg.LinAlgError:
+                    inv = None
+            if inv is not None:
+                # condition number estimate in the max-row-sum norm
+                cond = np.abs(base).sum(-1).max(-1) * np.abs(inv).sum(-1).max(-1)
+                if np.all(np.isfinite(cond)) and np.all(cond < 1e10):
+                    b, A = inv[..., :, 0], inv[..., :, 1:]
+                    if same:
+                        b = np.broadcast_to(b, (M.shape[0], 4))
+                        A = np.broadcast_to(A, (M.shape[0], 4, 3))
+                    factors = (b, A)
         object.__setattr__(self, "_cached_factors", factors)
         return factors
 

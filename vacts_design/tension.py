@@ -314,6 +314,10 @@ class TensionResult:
         Thrust window with the cable slack (t = 0), N.
     heading : ndarray, shape (B, n)
         Heading used for each multirotor, rad.
+    polygons : dict of int to ndarray
+        For each multirotor carrying two cables, the points (B, P, 2) of its 2-D tension
+        set found by :func:`pair_tension_polygon` (NaN rows for rays without a feasible
+        piece); ``lo``/``hi`` of its cables are the set's projections.
     """
 
     lo: NDArray[np.float64]
@@ -326,6 +330,7 @@ class TensionResult:
     thrust: NDArray[np.float64]
     hover_window: NDArray[np.float64]
     heading: NDArray[np.float64]
+    polygons: dict[int, NDArray[np.float64]] = field(default_factory=dict)
 
 
 #: Smallest batch for which ``engine='auto'`` uses the compiled kernel (a single design

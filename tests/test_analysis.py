@@ -1,0 +1,200 @@
+"""The whole pipeline: reference numbers of SPEC §3 and properties of the model."""
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from vacts_design.analysis import evaluate_batch, evaluate_point
+from vacts_design.config import load_system
+from vacts_design.paths import set_path
+
+ROOT = Path(__file__).resolve().parents[1]
+VACTS = load_system(ROOT / "configs/vacts_table2.yaml")
+ACTS = load_system(ROOT / "configs/acts_table2.yaml")
+RIGID = load_system(ROOT / "configs/rigid_body_6.yaml")
+
+
+def gamma(system, overrides=None, **kw):
+    return evaluate_batch(system, overrides, metrics=["capacity_margin"], **kw).capacity_margin
+
+
+def test_acts_table2_margin_and_optimal_inclination():
+    """SPEC §3: the ACTS γ peaks at θ ≈ 50° with γ ≈ 4.41 N."""
+    theta = np.arange(10.0, 81.0, 1.0)
+    g = gamma(ACTS, {"cables[*].inclination": theta})
+    assert theta[np.argmax(g)] == pytest.approx(50.0, abs=1.0)
+    assert g.max() == pytest.approx(4.41, abs=0.01)
+    assert g[theta == 50.0][0] == pytest.approx(4.41, abs=0.01)
+
+
+def test_acts_tension_bound_closed_form_in_pipeline():
+    theta = np.array([20.0, 35.0, 50.0, 65.0])
+    res = evaluate_batch(ACTS, {"cables[*].inclination": theta})
+    th = np.deg2rad(theta)
+    w, F = 1.05 * 9.81, 18.0
+    expected = -w * np.cos(th) + np.sqrt(F**2 - w**2 * np.sin(th) ** 2)
+    np.testing.assert_allclose(res.tension.hi, np.repeat(expected[:, None], 3, 1), atol=1e-9)
+
+
+def test_vacts_below_acts_and_optimum_moves():
+    theta = np.arange(10.0, 81.0, 1.0)
+    ga = gamma(VACTS, {"cables[*].inclination": theta}, architecture="acts")
+    gv = gamma(VACTS, {"cables[*].inclination": theta}, architecture="vacts")
+    assert np.all(gv < ga)
+    assert abs(theta[np.argmax(gv)] - theta[np.argmax(ga)]) >= 5
+
+
+def test_margin_falls_with_drum_radius_and_winch_offset():
+    r = np.linspace(0.005, 0.05, 10)
+    g = gamma(VACTS, {"quadrotors[*].winches[0].drum_radius": r})
+    assert np.all(np.diff(g) < 0)
+    offsets = np.array([[0.0, 0, 0], [0.01, 0, 0], [0.02, 0, 0], [0.04, 0, 0]])
+    g = gamma(VACTS, {"quadrotors[*].winches[0].offset": offsets})
+    assert np.all(np.diff(g) < 0)
+
+
+def _acts_limit(system):
+    """VACTS with massless winches, a guide exit at the COM and unbounded torque."""
+    s = system
+    for j in range(len(s["quadrotors"])):
+        s = set_path(s, f"quadrotors[{j}].winches[0].mass", 0.0)
+        s = set_path(s, f"quadrotors[{j}].winches[0].exit", "guide")
+        s = set_path(s, f"quadrotors[{j}].winches[0].guide_point", s["quadrotors"][j]["com"])
+        s = set_path(s, f"quadrotors[{j}].winches[0].torque_max", None)
+    return s
+
+
+@settings(max_examples=15, deadline=None)
+@given(theta=st.floats(5, 80), mass=st.floats(0.2, 2.0), fmax=st.floats(3.0, 6.0))
+def test_vacts_zero_offset_limit_is_acts(theta, mass, fmax):
+    ov = {
+        "cables[*].inclination": [theta],
+        "payload.mass": [mass],
+        "quadrotors[*].thrust_max": [fmax],
+    }
+    v = evaluate_batch(_acts_limit(VACTS), ov, architecture="vacts")
+    a = evaluate_batch(VACTS, ov, architecture="acts")
+    np.testing.assert_allclose(v.tension.hi, a.tension.hi, atol=1e-9)
+    np.testing.assert_allclose(v.capacity_margin, a.capacity_margin, atol=1e-9)
+
+
+@settings(max_examples=15, deadline=None)
+@given(
+    yaw=st.floats(-180, 180),
+    theta=st.floats(10, 70),
+    radius=st.floats(0.0, 0.04),
+    offset=st.tuples(st.floats(-0.03, 0.03), st.floats(-0.03, 0.03), st.floats(-0.03, 0.03)),
+)
+def test_yaw_of_the_whole_system_leaves_margin_unchanged(yaw, theta, radius, offset):
+    base = {
+        "cables[*].inclination": [theta],
+        "quadrotors[*].winches[0].drum_radius": [radius],
+        "quadrotors[*].winches[0].offset": [list(offset)],
+    }
+    az = np.array([0.0, 120.0, -120.0])
+    g0 = gamma(VACTS, base)
+    rotated = {f"cables[{i}].azimuth": [az[i] + yaw] for i in range(3)}
+    g1 = gamma(VACTS, {**base, **rotated})
+    np.testing.assert_allclose(g0, g1, atol=1e-9)
+
+
+@settings(max_examples=15, deadline=None)
+@given(theta=st.floats(10, 70), extra=st.floats(0.0, 3.0), tau=st.floats(0.05, 1.0))
+def test_raising_thrust_or_torque_limits_never_lowers_margin(theta, extra, tau):
+    ov = {
+        "cables[*].inclination": [theta, theta],
+        "quadrotors[*].winches[0].torque_max": [tau, tau],
+    }
+    g = gamma(VACTS, {**ov, "quadrotors[*].thrust_max": [4.5, 4.5 + extra]})
+    assert g[1] >= g[0] - 1e-9
+    g = gamma(
+        VACTS,
+        {
+            "cables[*].inclination": [theta, theta],
+            "quadrotors[*].winches[0].torque_max": [tau, tau + extra],
+        },
+    )
+    assert g[1] >= g[0] - 1e-9
+
+
+@settings(max_examples=10, deadline=None)
+@given(perm=st.permutations([0, 1, 2]), theta=st.floats(10, 70), radius=st.floats(0.0, 0.04))
+def test_reordering_cables_leaves_margin_unchanged(perm, theta, radius):
+    s = set_path(VACTS, "quadrotors[0].winches[0].drum_radius", radius)
+    cables = [dict(s["cables"][i]) for i in perm]
+    permuted = set_path(s, "cables", cables)
+    g0 = gamma(s, {"cables[*].inclination": [theta]})
+    g1 = gamma(permuted, {"cables[*].inclination": [theta]})
+    np.testing.assert_allclose(g0, g1, atol=1e-9)
+
+
+@settings(max_examples=15, deadline=None)
+@given(theta=st.floats(5, 85), length=st.floats(0.3, 3.0))
+def test_vacts_manipulability_at_least_acts(theta, length):
+    ov = {"cables[*].inclination": [theta], "cables[*].length": [length]}
+    a = evaluate_batch(VACTS, ov, architecture="acts").manipulability
+    v = evaluate_batch(VACTS, ov, architecture="vacts").manipulability
+    assert v[0] >= a[0] * (1 - 1e-12)
+
+
+def test_cannot_hover_and_heavy_payload_reasons():
+    res = evaluate_point(VACTS, {"quadrotors[1].mass": 2.0})
+    assert res.status[0] == "infeasible"
+    assert "multirotor 2 cannot hover" in res.reasons()[0]
+    assert np.isnan(res.capacity_margin[0])
+    res = evaluate_point(
+        VACTS, {"payload.mass": 30.0, "quadrotors[*].winches[0].drum_radius": 0.005}
+    )
+    assert res.status[0] == "infeasible" and res.capacity_margin[0] < 0
+    assert "outside the available wrench set" in res.reasons()[0]
+
+
+def test_winch_torque_binds():
+    res = evaluate_point(VACTS, {"quadrotors[*].winches[0].torque_max": 0.02})
+    assert list(res.limit_names()[0]) == ["winch_torque"] * 3
+
+
+def test_vertical_cables_give_a_flat_wrench_set():
+    res = evaluate_point(ACTS, {"cables[*].inclination": 0.0})
+    assert res.capacity_margin[0] <= 0
+    assert not res.feasible[0]
+    assert "flat" in res.reasons()[0]
+
+
+def test_external_wrench_box_lowers_margin_by_its_half_width():
+    """A box of ±δ along z: the worst vertex is δ closer to the binding facet direction."""
+    g0 = gamma(ACTS, {"cables[*].inclination": [50.0]})
+    boxed = set_path(ACTS, "task.external_wrench", [[0, 0], [0, 0], [-0.5, 0.5]])
+    g1 = gamma(boxed, {"cables[*].inclination": [50.0]})
+    assert g1[0] < g0[0]
+    assert g1[0] >= g0[0] - 0.5 - 1e-9
+
+
+def test_rigid_body_payload_six_cables():
+    res = evaluate_batch(RIGID, {"cables[*].inclination": np.array([30.0, 40.0, 50.0])})
+    assert res.W.shape == (3, 6, 6)
+    assert np.all(np.isfinite(res.capacity_margin))
+    assert res.status.tolist() == ["ok" if g >= 0 else "infeasible" for g in res.capacity_margin]
+
+
+def test_batch_equals_points():
+    r = np.array([0.005, 0.02, 0.04])
+    batch = gamma(VACTS, {"quadrotors[*].winches[0].drum_radius": r})
+    single = [
+        evaluate_point(VACTS, {"quadrotors[*].winches[0].drum_radius": x}).capacity_margin[0]
+        for x in r
+    ]
+    np.testing.assert_allclose(batch, single, atol=1e-9)
+
+
+def test_optimal_yaw_never_worse_than_radial():
+    s = set_path(VACTS, "quadrotors[0].yaw", "optimal")
+    for j in (1, 2):
+        s = set_path(s, f"quadrotors[{j}].yaw", "optimal")
+    radial = evaluate_point(VACTS)
+    best = evaluate_point(s)
+    assert np.all(best.tension.hi >= radial.tension.hi - 1e-9)
+    assert best.capacity_margin[0] >= radial.capacity_margin[0] - 1e-9

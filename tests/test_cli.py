@@ -1,0 +1,116 @@
+"""The `vacts` command line: point, validate, exit codes and one-line errors."""
+
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+from vacts_design.cli import main
+
+ROOT = Path(__file__).resolve().parents[1]
+CONFIGS = sorted((ROOT / "configs").glob("*.yaml"))
+
+
+def run(capsys, *argv):
+    code = main(list(argv))
+    out = capsys.readouterr()
+    return code, out.out, out.err
+
+
+@pytest.mark.parametrize("config", CONFIGS, ids=lambda p: p.name)
+def test_point_json_on_every_shipped_config(capsys, config):
+    code, out, err = run(capsys, "point", str(config), "--json")
+    assert code == 0, err
+    data = json.loads(out)
+    for key in ("capacity_margin", "feasible", "tension_bounds", "manipulability", "limits"):
+        assert key in data
+    assert isinstance(data["feasible"], bool)
+    assert len(data["tension_bounds"]) == len(data["limits"]) == len(data["cables"])
+    for lo, hi in data["tension_bounds"]:
+        assert lo is None or lo <= hi
+
+
+def test_point_human_table(capsys):
+    code, out, _ = run(capsys, "point", str(ROOT / "configs/acts_table2.yaml"))
+    assert code == 0
+    assert "capacity margin γ = 4.41" in out
+    assert "propeller saturation" in out
+    assert "manipulability" in out
+
+
+def test_set_paths_and_wildcards(capsys):
+    cfg = str(ROOT / "configs/vacts_table2.yaml")
+    code, out, _ = run(
+        capsys,
+        "point",
+        cfg,
+        "--json",
+        "--set",
+        "cables[*].inclination=40",
+        "--set",
+        "quadrotors[0].winches[0].offset=[0.01, 0, -0.02]",
+    )
+    assert code == 0
+    data = json.loads(out)
+    # multirotor 0 changed, the others (sharing the YAML anchor) did not
+    hi = [b[1] for b in data["tension_bounds"]]
+    assert hi[1] == pytest.approx(hi[2]) and hi[0] != pytest.approx(hi[1])
+
+
+@pytest.mark.parametrize(
+    ("sets", "needle"),
+    [
+        (["quadrotors[1].winches[0].drum_radius=-0.01"], "quadrotors[1].winches[0].drum_radius"),
+        (["quadrotors[0].mass=-1"], "quadrotors[0].mass"),
+        (["quadrotors[0].winchs=1"], "quadrotors[0].winchs"),
+        (["cables[7].inclination=10"], "cables"),
+        (["gravity=.nan"], "gravity"),
+        (["cables[0].quadrotor=5"], "cables[0].quadrotor"),
+        (["payload.mass=heavy"], "payload.mass"),
+        (["no-equals-sign"], "--set"),
+    ],
+)
+def test_bad_set_exits_2_with_key_path(capsys, sets, needle):
+    argv = ["point", str(ROOT / "configs/vacts_table2.yaml")]
+    for s in sets:
+        argv += ["--set", s]
+    code, out, err = run(capsys, *argv)
+    assert code == 2
+    assert out == ""
+    lines = err.strip().splitlines()
+    assert len(lines) == 1 and needle in lines[0] and "expected" in lines[0]
+
+
+def test_bad_files_exit_2(capsys, tmp_path):
+    bad = tmp_path / "bad.yaml"
+    bad.write_text("architecture: vacts\nquadrotors: [\n")
+    code, _, err = run(capsys, "point", str(bad))
+    assert code == 2 and "bad.yaml" in err and len(err.strip().splitlines()) == 1
+    code, _, err = run(capsys, "validate", str(tmp_path / "missing.yaml"))
+    assert code == 2 and "missing.yaml" in err
+    binary = tmp_path / "garbage.yaml"
+    binary.write_bytes(bytes(range(256)) * 4)
+    code, _, err = run(capsys, "validate", str(binary))
+    assert code == 2 and "garbage.yaml" in err
+
+
+def test_validate_ok(capsys):
+    code, out, _ = run(capsys, "validate", str(ROOT / "configs/prototype.yaml"))
+    assert code == 0 and "valid system config" in out
+
+
+def test_console_script_runs_without_traceback(tmp_path):
+    """The installed entry point: exit 2 and no traceback on a config error."""
+    bad = tmp_path / "neg.yaml"
+    text = (ROOT / "configs/vacts_table2.yaml").read_text().replace("mass: 1.0}", "mass: -1.0}")
+    bad.write_text(text)
+    proc = subprocess.run(
+        [sys.executable, "-m", "vacts_design.cli", "point", str(bad)],
+        capture_output=True,
+        text=True,
+    )
+    assert proc.returncode == 2
+    assert "Traceback" not in proc.stderr
+    assert "payload.mass" in proc.stderr

@@ -1,0 +1,554 @@
+"""The whole pipeline for a batch of designs: propellers → thrust → tension → wrench → γ.
+
+:func:`evaluate_batch` is the batched core used by the CLI and the study runner;
+:func:`evaluate_point` is its one-design wrapper.  Results keep their units: tensions and
+γ in N, thrust in N, manipulability dimensionless (eqs. 34-35; lengths in m).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Iterable, Mapping, Sequence
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from .errors import VactsError
+from .geometry import cable_direction
+from .kinematics import manipulability as _manipulability
+from .margin import MarginResult, capacity_margin, facet_cables
+from .system import SystemBatch, build_system
+from .tension import (
+    DEFAULT_SAMPLES,
+    LIMITS,
+    STATUSES,
+    TensionResult,
+    multirotor_tension_interval,
+    optimal_heading,
+    pair_tension_polygon,
+)
+from .wrench import required_wrench_set, wrench_matrix, zonotope_volume
+
+__all__ = [
+    "METRICS",
+    "REASONS",
+    "BatchResult",
+    "evaluate_batch",
+    "evaluate_point",
+]
+
+#: Metrics a study can record (see :meth:`BatchResult.columns`).
+METRICS = (
+    "capacity_margin",
+    "tension_bounds",
+    "thrust_windows",
+    "limits",
+    "manipulability",
+    "reciprocal_manipulability",
+    "wrench_volume",
+)
+
+#: Reason templates, indexed by ``reason_code``; ``{k}`` is ``reason_index`` (1-based).
+REASONS = (
+    "",
+    "error: non-finite input or result",
+    "infeasible: multirotor {k} cannot hover (its weight exceeds its thrust window)",
+    "infeasible: multirotor {k} cannot produce the moment",
+    "infeasible: no feasible tension for cable {k}",
+    "infeasible: task wrench outside the available wrench set",
+    "infeasible: the available wrench set is flat (rank-deficient W, no interior)",
+    "error: reserved",
+    "error: capacity margin could not be computed",
+)
+
+
+@dataclass(frozen=True)
+class BatchResult:
+    """Results of :func:`evaluate_batch` for B designs of one architecture.
+
+    Attributes
+    ----------
+    capacity_margin : ndarray, shape (B,)
+        γ in N (NaN only where ``status`` is not ``ok``/``infeasible`` with a number).
+    feasible : ndarray of bool, shape (B,)
+        γ ≥ 0 with a full-dimensional available wrench set.
+    status : ndarray of str, shape (B,)
+        ``ok`` | ``infeasible`` | ``error``.
+    reason_code, reason_index : ndarray of int, shape (B,)
+        Index into :data:`REASONS` and the multirotor / cable it names (1-based, 0 if none).
+    tension : TensionResult
+    margin : MarginResult
+    manipulability : ndarray, shape (B,) or None
+    wrench_volume : ndarray, shape (B,) or None
+    """
+
+    system: SystemBatch
+    architecture: str
+    capacity_margin: NDArray[np.float64]
+    feasible: NDArray[np.bool_]
+    status: NDArray[np.str_]
+    reason_code: NDArray[np.int8]
+    reason_index: NDArray[np.int16]
+    tension: TensionResult
+    margin: MarginResult
+    W: NDArray[np.float64]
+    required: NDArray[np.float64]
+    manipulability: NDArray[np.float64] | None = None
+    wrench_volume: NDArray[np.float64] | None = None
+    extras: dict[str, Any] = field(default_factory=dict)
+
+    @property
+    def size(self) -> int:
+        return int(self.capacity_margin.shape[0])
+
+    def reasons(self) -> NDArray[np.object_]:
+        """The one-line reason of every design ('' when ok)."""
+        key = self.reason_code.astype(np.int64) * 100000 + self.reason_index
+        uniq, inv = np.unique(key, return_inverse=True)
+        texts = np.array(
+            [REASONS[int(u) // 100000].format(k=int(u) % 100000) for u in uniq], dtype=object
+        )
+        out = texts[inv.ravel()]
+        split = self.tension.status == STATUSES.index("split")
+        if np.any(split):
+            for b in np.flatnonzero(split.any(axis=1)):
+                cab = ", ".join(str(i + 1) for i in np.flatnonzero(split[b]))
+                note = (
+                    f"warning: tension set of cable {cab} is not one interval; "
+                    "γ uses its first piece"
+                )
+                out[b] = f"{out[b]}; {note}" if out[b] else note
+        return out
+
+    def limit_names(self, which: str = "hi") -> NDArray[np.object_]:
+        """Names (:data:`LIMITS`) of the binding limit per cable, shape (B, m)."""
+        codes = self.tension.limit_hi if which == "hi" else self.tension.limit_lo
+        return np.asarray(LIMITS, dtype=object)[codes]
+
+    def columns(self, metrics: Iterable[str] = METRICS) -> dict[str, NDArray]:
+        """Tidy columns (one entry per design) for the chosen metrics, with units in names."""
+        metrics = set(metrics)
+        cols: dict[str, NDArray] = {
+            "architecture": np.full(self.size, self.architecture, dtype=object),
+            "status": self.status.astype(object),
+            "reason": self.reasons(),
+            "feasible": self.feasible,
+        }
+        if "capacity_margin" in metrics:
+            cols["capacity_margin_N"] = self.capacity_margin
+            cols["binding_facet"] = self.margin.facet.astype(np.int64)
+        m = self.system.n_cables
+        if "tension_bounds" in metrics:
+            for i in range(m):
+                cols[f"tension_min_N[{i}]"] = self.tension.lo[:, i]
+                cols[f"tension_max_N[{i}]"] = self.tension.hi[:, i]
+        if "limits" in metrics:
+            names = self.limit_names("hi")
+            lows = self.limit_names("lo")
+            for i in range(m):
+                cols[f"limit_hi[{i}]"] = names[:, i]
+                cols[f"limit_lo[{i}]"] = lows[:, i]
+        if "thrust_windows" in metrics:
+            for j in range(self.system.n_multirotors):
+                cols[f"thrust_window_min_N[{j}]"] = self.tension.thrust_window[:, j, 0]
+                cols[f"thrust_window_max_N[{j}]"] = self.tension.thrust_window[:, j, 1]
+                cols[f"thrust_N[{j}]"] = self.tension.thrust[:, j]
+        if "manipulability" in metrics and self.manipulability is not None:
+            cols["manipulability"] = self.manipulability
+        if "reciprocal_manipulability" in metrics and self.manipulability is not None:
+            with np.errstate(divide="ignore"):
+                cols["reciprocal_manipulability"] = 1.0 / self.manipulability
+        if "wrench_volume" in metrics and self.wrench_volume is not None:
+            unit = "N3" if self.system.dim == 3 else "N6"
+            cols[f"wrench_volume_{unit}"] = self.wrench_volume
+        return cols
+
+    def point(self, b: int = 0) -> dict[str, Any]:
+        """JSON-ready summary of design ``b`` (what ``vacts point --json`` prints)."""
+        sysb = self.system
+        t = self.tension
+
+        def num(x):
+            x = float(x)
+            return x if np.isfinite(x) else None
+
+        cables = []
+        for i in range(sysb.n_cables):
+            cables.append(
+                {
+                    "index": i,
+                    "quadrotor": sysb.cable_quadrotor[i],
+                    "tension_bounds_N": [num(t.lo[b, i]), num(t.hi[b, i])],
+                    "limit_lo": LIMITS[t.limit_lo[b, i]],
+                    "limit_hi": LIMITS[t.limit_hi[b, i]],
+                    "status": STATUSES[t.status[b, i]],
+                    "pieces": int(t.pieces[b, i]),
+                }
+            )
+        quads = []
+        for j in range(sysb.n_multirotors):
+            quads.append(
+                {
+                    "index": j,
+                    "mass_kg": num(sysb.multirotor_mass[b, j]),
+                    "heading_deg": num(np.rad2deg(t.heading[b, j])),
+                    "yaw": sysb.yaw_mode[j],
+                    "hover_thrust_window_N": [num(v) for v in t.hover_window[b, j]],
+                    "thrust_window_at_max_tension_N": [num(v) for v in t.thrust_window[b, j]],
+                    "thrust_at_max_tension_N": num(t.thrust[b, j]),
+                }
+            )
+        facet = int(self.margin.facet[b])
+        out = {
+            "architecture": self.architecture,
+            "capacity_margin": num(self.capacity_margin[b]),
+            "capacity_margin_unit": "N",
+            "feasible": bool(self.feasible[b]),
+            "status": str(self.status[b]),
+            "reason": str(self.reasons()[b]),
+            "tension_bounds": [c["tension_bounds_N"] for c in cables],
+            "tension_unit": "N",
+            "limits": [c["limit_hi"] for c in cables],
+            "limits_lo": [c["limit_lo"] for c in cables],
+            "binding_facet": (None if t.polygons else _facet_dict(sysb.dim, sysb.n_cables, facet)),
+            "binding_vertex": int(self.margin.vertex[b]),
+            "manipulability": None if self.manipulability is None else num(self.manipulability[b]),
+            "wrench_volume": None if self.wrench_volume is None else num(self.wrench_volume[b]),
+            "cables": cables,
+            "quadrotors": quads,
+            "required_wrench": self.required[b].tolist(),
+        }
+        return out
+
+
+def _facet_dict(d: int, m: int, facet: int) -> dict[str, Any] | None:
+    if facet < 0:
+        return None
+    cables, sign = facet_cables(d, m, facet)
+    return {
+        "index": facet,
+        "cables": [int(c) for c in np.atleast_1d(cables)],
+        "side": "positive" if int(sign) > 0 else "negative",
+    }
+
+
+def _headings(sysb: SystemBatch, j: int, u_world: NDArray, ms) -> NDArray:
+    mode = sysb.yaw_mode[j]
+    if mode == "fixed":
+        return sysb.yaw_angle[:, j]
+    if mode == "optimal":
+        return optimal_heading(ms, u_world)
+    return np.arctan2(u_world[:, 1], u_world[:, 0])
+
+
+def tension_space(
+    sysb: SystemBatch, u_world: NDArray, samples: int = DEFAULT_SAMPLES
+) -> TensionResult:
+    """Tension interval of every cable of the batch (SPEC §2), shape (B, m).
+
+    Parameters
+    ----------
+    sysb : SystemBatch
+    u_world : ndarray, shape (B, m, 3)
+        World cable directions (payload → multirotor).
+    samples : int
+        Sampling points per interval search (see :func:`vacts_design.tension.feasible_interval`).
+    """
+    B, m, n = sysb.size, sysb.n_cables, sysb.n_multirotors
+    lo = np.full((B, m), np.nan)
+    hi = np.full((B, m), np.nan)
+    limit_lo = np.zeros((B, m), np.int8)
+    limit_hi = np.zeros((B, m), np.int8)
+    status = np.zeros((B, m), np.int8)
+    pieces = np.zeros((B, m), np.int64)
+    window = np.full((B, n, 2), np.nan)
+    thrust = np.full((B, n), np.nan)
+    hover = np.full((B, n, 2), np.nan)
+    heading = np.zeros((B, n))
+    polygons: dict[int, NDArray] = {}
+    for j, ms in enumerate(sysb.multirotors):
+        mine = sysb.cables_of(j)
+        if len(mine) == 2:
+            acc = dict(lo=lo, hi=hi, limit_lo=limit_lo, limit_hi=limit_hi, status=status)
+            acc.update(pieces=pieces, hover=hover, heading=heading, polygons=polygons)
+            _pair(sysb, j, ms, mine, u_world, samples, acc)
+            continue
+        i = mine[0]
+        u = u_world[:, i]
+        psi = _headings(sysb, j, u, ms)
+        r = multirotor_tension_interval(ms, u, psi, samples=samples)
+        lo[:, i], hi[:, i] = r.lo, r.hi
+        limit_lo[:, i], limit_hi[:, i] = r.limit_lo, r.limit_hi
+        status[:, i], pieces[:, i] = r.status, r.pieces
+        window[:, j], thrust[:, j], hover[:, j] = r.window, r.thrust, r.hover_window
+        heading[:, j] = psi
+    return TensionResult(
+        lo, hi, limit_lo, limit_hi, status, pieces, window, thrust, hover, heading, polygons
+    )
+
+
+#: Rays per two-cable tension polygon (inner approximation; see pair_tension_polygon).
+PAIR_DIRECTIONS = 7
+
+
+def _pair(sysb, j, ms, mine, u_world, samples, out) -> None:
+    """Tension set of multirotor j carrying two cables (s_j = 2): a polygon (SPEC §1)."""
+    i1, i2 = mine
+    u1, u2 = u_world[:, i1], u_world[:, i2]
+    mode = sysb.yaw_mode[j]
+    if mode == "optimal":
+        raise VactsError(
+            f"multirotor {j + 1} carries two cables: yaw 'optimal' is defined for one cable; "
+            "use radial or a fixed heading"
+        )
+    if mode == "fixed":
+        psi = sysb.yaw_angle[:, j]
+    else:
+        mean = u1 + u2
+        psi = np.arctan2(mean[:, 1], mean[:, 0])
+    pts, empty, split = pair_tension_polygon(
+        ms, u1, u2, psi, directions=PAIR_DIRECTIONS, samples=samples
+    )
+    with np.errstate(invalid="ignore"):
+        for k, i in enumerate(mine):
+            out["lo"][:, i] = np.where(empty, np.nan, np.nanmin(pts[..., k], axis=1))
+            out["hi"][:, i] = np.where(empty, np.nan, np.nanmax(pts[..., k], axis=1))
+    zero = np.zeros(sysb.size)
+    s0 = ms.slacks_multi([zero, zero], [u1, u2], psi)
+    hover_ok = (s0["hi"] >= 0) & ~s0["window_empty"]
+    st = np.where(split, STATUSES.index("split"), 0)
+    st = np.where(empty, STATUSES.index("empty"), st)
+    st = np.where(~hover_ok, STATUSES.index("cannot_hover"), st)
+    code = np.where(empty, LIMITS.index("empty"), LIMITS.index("none"))
+    for i in mine:
+        out["status"][:, i] = st
+        out["pieces"][:, i] = np.where(empty, 0, np.where(split, 2, 1))
+        out["limit_lo"][:, i] = code
+        out["limit_hi"][:, i] = code
+    out["hover"][:, j] = np.stack([s0["fz_min"], s0["fz_max"]], axis=-1)
+    out["heading"][:, j] = psi
+    out["polygons"][j] = pts
+
+
+def evaluate_batch(
+    system: dict | SystemBatch,
+    overrides: Mapping[str, ArrayLike] | None = None,
+    *,
+    size: int | None = None,
+    architecture: str | None = None,
+    metrics: Sequence[str] = METRICS,
+    source: str = "<system>",
+    samples: int = DEFAULT_SAMPLES,
+) -> BatchResult:
+    """Evaluate B designs: tension intervals, capacity margin, manipulability.
+
+    Parameters
+    ----------
+    system : dict or SystemBatch
+        A system config (validated) or an already built batch.
+    overrides : mapping, optional
+        Key path → per-design values (see :func:`vacts_design.system.build_system`).
+    size : int, optional
+        Number of designs when no override gives it.
+    architecture : {'acts', 'vacts'}, optional
+        Evaluate this architecture instead of the config's.
+    metrics : sequence of str
+        Which optional metrics to compute (manipulability and wrench volume cost extra).
+    source : str
+        File name for error messages.
+    samples : int
+        Sampling points of the tension-interval search.
+    """
+    if isinstance(system, SystemBatch):
+        sysb = system
+    else:
+        sysb = build_system(system, overrides, size=size, architecture=architecture, source=source)
+    B = sysb.size
+    u_payload = cable_direction(sysb.azimuth, sysb.inclination)  # (B, m, 3)
+    u_world = np.einsum("bij,bmj->bmi", sysb.payload_rotation, u_payload)
+    tension = tension_space(sysb, u_world, samples=samples)
+    if sysb.dim == 3:
+        W = wrench_matrix(u_payload, None, sysb.payload_rotation)
+        required = required_wrench_set(*_weight(sysb), None, None, _external(sysb), dim=3)
+    else:
+        att = sysb.attachments[:, list(sysb.cable_attachment)]
+        W = wrench_matrix(u_payload, att, sysb.payload_rotation)
+        required = required_wrench_set(
+            *_weight(sysb),
+            sysb.payload_com,
+            sysb.payload_rotation,
+            _external(sysb),
+            dim=6,
+        )
+    lo = np.where(np.isnan(tension.lo), 0.0, tension.lo)
+    hi = np.where(np.isnan(tension.hi), 0.0, tension.hi)
+    tension_ok = ~np.isnan(tension.lo).any(axis=1) & (tension.status != 4).all(axis=1)
+    if tension.polygons:
+        margin = _polytope_margin(sysb, W, tension, required)
+    else:
+        margin = capacity_margin(W, lo, hi, required, moment_scale=sysb.moment_scale)
+    gamma = np.where(tension_ok, margin.gamma, np.nan)
+
+    code = np.zeros(B, np.int8)
+    index = np.zeros(B, np.int16)
+
+    def mark(mask, c, k=0):
+        nonlocal code, index
+        new = mask & (code == 0)
+        code = np.where(new, np.int8(c), code)
+        index = np.where(new, np.int16(k), index)
+
+    mark(~np.isfinite(W).all(axis=(1, 2)), 1)
+    for j in range(sysb.n_multirotors):
+        i = sysb.cables_of(j)[0]
+        st = tension.status[:, i]
+        moment_bad = tension.limit_lo[:, i] == LIMITS.index("moment")
+        hover_bad = st == STATUSES.index("cannot_hover")
+        mark(
+            hover_bad
+            & ~np.isnan(tension.hover_window[:, j, 0])
+            & (tension.hover_window[:, j, 0] > tension.hover_window[:, j, 1]),
+            3,
+            j + 1,
+        )
+        mark(hover_bad, 2, j + 1)
+        mark((st == STATUSES.index("empty")) & moment_bad, 3, j + 1)
+    for i in range(sysb.n_cables):
+        mark(tension.status[:, i] == STATUSES.index("empty"), 4, i + 1)
+    margin_status = np.asarray(margin.status)
+    mark(tension_ok & (margin_status == "error"), 8)
+    flat = getattr(margin, "flat", np.zeros(B, bool))
+    mark(tension_ok & flat & (margin_status != "error"), 6)
+    mark(tension_ok & (gamma < 0), 5)
+    cannot_hover = np.zeros(B, bool)
+    for j in range(sysb.n_multirotors):
+        for i in sysb.cables_of(j):
+            cannot_hover |= tension.status[:, i] == STATUSES.index("cannot_hover")
+    gamma = np.where(cannot_hover, np.nan, gamma)
+    feasible = (code == 0) & np.isfinite(gamma) & (gamma >= 0)
+    status = np.where(feasible, "ok", "infeasible").astype("<U10")
+    status = np.where(np.isin(code, (1, 7, 8)), "error", status)
+
+    manip = None
+    if "manipulability" in metrics or "reciprocal_manipulability" in metrics:
+        att = None
+        if sysb.dim == 6:
+            att = sysb.attachments[:, list(sysb.cable_attachment)]
+        manip = _manipulability(
+            sysb.azimuth,
+            sysb.inclination,
+            sysb.length,
+            sysb.cable_quadrotor,
+            sysb.n_multirotors,
+            architecture=sysb.architecture,
+            attachments=att,
+            R_p=sysb.payload_rotation if sysb.dim == 6 else None,
+        )
+    volume = None
+    if "wrench_volume" in metrics:
+        volume = np.where(tension_ok, zonotope_volume(W, lo, hi), np.nan)
+    return BatchResult(
+        system=sysb,
+        architecture=sysb.architecture,
+        capacity_margin=gamma,
+        feasible=feasible,
+        status=status,
+        reason_code=code,
+        reason_index=index,
+        tension=tension,
+        margin=margin,
+        W=W,
+        required=required,
+        manipulability=manip,
+        wrench_volume=volume,
+    )
+
+
+def _polygon_vertices(pts: NDArray) -> NDArray:
+    """Vertices of a 2-D tension polygon (all points if it is degenerate)."""
+    from scipy.spatial import ConvexHull, QhullError
+
+    try:
+        return pts[ConvexHull(pts).vertices]
+    except (QhullError, ValueError):
+        return pts
+
+
+def _polytope_margin(sysb: SystemBatch, W, tension: TensionResult, required) -> MarginResult:
+    """γ when some multirotor carries two cables: W_a is a general polytope (qhull path)."""
+    from .hull import minkowski_vertices, polytope_margin
+
+    B = sysb.size
+    scale = np.ones((B, sysb.dim))
+    if sysb.dim == 6:
+        scale[:, 3:] = 1.0 / sysb.moment_scale[:, None]
+    Ws = W * scale[:, :, None]
+    req = required * scale[:, None, :]
+    gamma = np.full(B, np.nan)
+    flat = np.zeros(B, bool)
+    facet = np.full(B, -1)
+    vertex = np.full(B, -1)
+    status = np.full(B, "infeasible", dtype=object)
+    reason = np.full(B, "", dtype=object)
+    for b in range(B):
+        if np.isnan(tension.lo[b]).any() or not np.isfinite(Ws[b]).all():
+            reason[b] = "empty tension set" if np.isnan(tension.lo[b]).any() else "non-finite"
+            status[b] = "infeasible" if reason[b] == "empty tension set" else "error"
+            continue
+        parts = []
+        for j in range(sysb.n_multirotors):
+            mine = sysb.cables_of(j)
+            if j in tension.polygons:
+                pts = tension.polygons[j][b]
+                pts = _polygon_vertices(pts[~np.isnan(pts).any(axis=1)])
+                parts.append(pts @ Ws[b][:, mine].T)
+            else:
+                i = mine[0]
+                ends = np.array([[tension.lo[b, i]], [tension.hi[b, i]]])
+                parts.append(ends * Ws[b][:, i][None, :])
+        V = minkowski_vertices(parts)
+        g, fl, f, v = polytope_margin(V, req[b])
+        gamma[b], flat[b], facet[b], vertex[b] = g, fl, f, v
+        status[b] = "ok" if (g >= 0 and not fl) else "infeasible"
+    return MarginResult(
+        gamma=gamma,
+        inside=gamma >= 0,
+        facet=facet,
+        vertex=vertex,
+        flat=flat,
+        status=status,
+        reason=reason,
+    )
+
+
+def _weight(sysb: SystemBatch) -> tuple[NDArray, float]:
+    """(mass, gravity) for :func:`required_wrench_set`, which takes one gravity per call."""
+    g = sysb.gravity
+    if np.all(g == g[0]):
+        return sysb.payload_mass, float(g[0])
+    return sysb.payload_mass * g, 1.0  # only the weight m_p·g enters the required wrench
+
+
+def _external(sysb: SystemBatch):
+    if sysb.external_kind is None:
+        return None
+    return sysb.external
+
+
+def evaluate_point(
+    system: dict,
+    overrides: Mapping[str, Any] | None = None,
+    *,
+    architecture: str | None = None,
+    source: str = "<system>",
+) -> BatchResult:
+    """Evaluate one design: :func:`evaluate_batch` with a batch of one.
+
+    ``overrides`` here map key paths to single values (``{'cables[*].inclination': 45}``).
+    """
+    ov = {
+        k: np.asarray([v], dtype=object if isinstance(v, str) else float)
+        for k, v in (overrides or {}).items()
+    }
+    return evaluate_batch(system, ov, size=1, architecture=architecture, source=source)

@@ -1,0 +1,243 @@
+"""Command-line interface ``vacts``: point, validate, run, report.
+
+Every error a user can cause ends in one line on stderr and exit code 2 (bad input) or 1
+(could not compute / run failure); no traceback unless ``VACTS_DEBUG=1``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import sys
+import time
+from collections.abc import Sequence
+from pathlib import Path
+
+import numpy as np
+
+from . import __version__
+from .errors import ConfigError, VactsError
+
+__all__ = ["main"]
+
+
+def _parser() -> argparse.ArgumentParser:
+    p = argparse.ArgumentParser(
+        prog="vacts",
+        description="Wrench-capability design-space explorer for (variable) aerial cable "
+        "towed systems (Li et al., RA-L 2020).",
+    )
+    p.add_argument("--version", action="version", version=f"vacts_design {__version__}")
+    sub = p.add_subparsers(dest="command", required=True, metavar="COMMAND")
+
+    pt = sub.add_parser("point", help="analyse one design: tensions, thrust windows, γ, w_s")
+    pt.add_argument("config", help="system config (YAML)")
+    pt.add_argument(
+        "--set",
+        dest="sets",
+        action="append",
+        default=[],
+        metavar="PATH=VALUE",
+        help="override a key path, VALUE parsed as YAML (repeatable), "
+        "e.g. --set 'cables[*].inclination=45'",
+    )
+    pt.add_argument("--architecture", choices=("acts", "vacts"), help="override architecture")
+    pt.add_argument("--json", action="store_true", help="print one JSON object")
+
+    va = sub.add_parser("validate", help="validate a system config or a study file")
+    va.add_argument("file")
+
+    run = sub.add_parser("run", help="run a study (parameter sweep)")
+    run.add_argument("study", help="study file (YAML)")
+    run.add_argument("--jobs", "-j", type=int, default=1, help="parallel workers (joblib)")
+    run.add_argument("--out", help="run directory (default results/<study name>)")
+    run.add_argument("--resume", action="store_true", help="skip chunks already finished")
+    run.add_argument("--backend", choices=("loky", "dask"), default="loky")
+    run.add_argument("--scheduler", help="Dask scheduler address (with --backend dask)")
+    run.add_argument("--chunk-size", type=int, default=None, help="design points per chunk")
+    run.add_argument("-q", "--quiet", action="store_true", help="no progress bar")
+    run.add_argument("--no-report", action="store_true", help="skip figures and report.html")
+
+    rep = sub.add_parser("report", help="rebuild figures and report.html of a run directory")
+    rep.add_argument("run_dir")
+    return p
+
+
+def _load_with_sets(path: str, sets: Sequence[str]):
+    from .config import load_system
+
+    # load_system names the one override responsible for an error, keeps --set order
+    return load_system(path, list(sets) or None)
+
+
+def _fmt(x: float | None, spec: str = ".3f") -> str:
+    return "—" if x is None else format(x, spec)
+
+
+def _human(res, path: str, elapsed: float) -> str:
+    d = res.point(0)
+    sysb = res.system
+    lines = []
+    kind = "point mass" if sysb.dim == 3 else "rigid body"
+    lines.append(
+        f"{path}: {d['architecture'].upper()}, {sysb.n_multirotors} multirotors, "
+        f"{sysb.n_cables} cables, {kind} {sysb.payload_mass[0]:.3f} kg"
+    )
+    verdict = "feasible" if d["feasible"] else d["status"]
+    lines.append(
+        f"capacity margin γ = {_fmt(d['capacity_margin'])} N  [{verdict}]"
+        + (f"  — {d['reason']}" if d["reason"] else "")
+    )
+    if d["binding_facet"] is not None:
+        f = d["binding_facet"]
+        lines.append(
+            "  binding facet: spanned by cables "
+            + ", ".join(str(c + 1) for c in f["cables"])
+            + f" ({f['side']} side), required-wrench vertex {d['binding_vertex'] + 1}"
+        )
+    if d["manipulability"] is not None:
+        w = d["manipulability"]
+        lines.append(
+            f"manipulability w_s = {w:.6g}   (1/w_s = {1 / w:.6g})"
+            if w
+            else "manipulability w_s = 0 (singular)"
+        )
+    lines.append("")
+    lines.append("cable  quad  azimuth  inclination  length   tension interval [N]    binds (top)")
+    for c in d["cables"]:
+        i = c["index"]
+        lo, hi = c["tension_bounds_N"]
+        interval = f"[{_fmt(lo)}, {_fmt(hi)}]"
+        extra = "" if c["status"] == "ok" else f"  ({c['status']})"
+        lines.append(
+            f"{i + 1:>5}  {c['quadrotor'] + 1:>4}  {np.rad2deg(sysb.azimuth[0, i]):7.1f}°"
+            f"  {np.rad2deg(sysb.inclination[0, i]):10.1f}°  {sysb.length[0, i]:5.2f} m"
+            f"   {interval:<22}  {c['limit_hi'].replace('_', ' ')}{extra}"
+        )
+    lines.append("")
+    lines.append(
+        "multirotor  mass [kg]  yaw      heading  hover window [N]    "
+        "window at t_max [N]   thrust at t_max [N]"
+    )
+    for q in d["quadrotors"]:
+        hw = q["hover_thrust_window_N"]
+        tw = q["thrust_window_at_max_tension_N"]
+        lines.append(
+            f"{q['index'] + 1:>10}  {q['mass_kg']:9.3f}  {q['yaw']:<7}"
+            f"  {_fmt(q['heading_deg'], '6.1f')}°"
+            f"  [{_fmt(hw[0], '.2f')}, {_fmt(hw[1], '.2f')}]"
+            f"      [{_fmt(tw[0], '.2f')}, {_fmt(tw[1], '.2f')}]"
+            f"      {_fmt(q['thrust_at_max_tension_N'], '.2f')}"
+        )
+    lines.append("")
+    lines.append(f"({elapsed * 1e3:.0f} ms)")
+    return "\n".join(lines)
+
+
+def _cmd_point(args) -> int:
+    from .analysis import evaluate_batch
+
+    data = _load_with_sets(args.config, args.sets)
+    t0 = time.perf_counter()
+    res = evaluate_batch(data, size=1, architecture=args.architecture, source=args.config)
+    elapsed = time.perf_counter() - t0
+    if args.json:
+        out = res.point(0)
+        out["config"] = str(args.config)
+        out["overrides"] = list(args.sets)
+        out["elapsed_s"] = elapsed
+        print(json.dumps(out, indent=2, allow_nan=False))
+    else:
+        print(_human(res, args.config, elapsed))
+    return 0
+
+
+def _cmd_validate(args) -> int:
+    from .config import load_yaml, validate_system
+
+    data = load_yaml(args.file)
+    if isinstance(data, dict) and ("sweep" in data or "system" in data):
+        from .study import load_study
+
+        study = load_study(args.file)
+        print(f"{args.file}: valid study '{study.name}' ({study.size} design points)")
+        return 0
+    cfg = validate_system(data, source=args.file)
+    print(
+        f"{args.file}: valid system config ({cfg['architecture']}, "
+        f"{len(cfg['quadrotors'])} multirotors, {len(cfg['cables'])} cables)"
+    )
+    return 0
+
+
+def _cmd_run(args) -> int:
+    from .runner import run_study
+
+    run_dir = run_study(
+        args.study,
+        jobs=args.jobs,
+        out=args.out,
+        resume=args.resume,
+        backend=args.backend,
+        scheduler=args.scheduler,
+        chunk_size=args.chunk_size,
+        progress=not args.quiet and sys.stderr.isatty(),
+        report=not args.no_report,
+    )
+    print(f"results: {run_dir}")
+    report = Path(run_dir) / "report.html"
+    if report.exists():
+        print(f"report:  {report}")
+    return 0
+
+
+def _cmd_report(args) -> int:
+    from .report import build_report
+
+    path = build_report(args.run_dir)
+    print(f"report: {path}")
+    return 0
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Entry point of the ``vacts`` console script."""
+    parser = _parser()
+    args = parser.parse_args(argv)
+    handlers = {
+        "point": _cmd_point,
+        "validate": _cmd_validate,
+        "run": _cmd_run,
+        "report": _cmd_report,
+    }
+    debug = os.environ.get("VACTS_DEBUG") == "1"
+    try:
+        return handlers[args.command](args)
+    except ConfigError as exc:
+        if debug:
+            raise
+        print(f"vacts: error: {exc}", file=sys.stderr)
+        return 2
+    except VactsError as exc:
+        if debug:
+            raise
+        print(f"vacts: error: {exc}", file=sys.stderr)
+        return 1
+    except KeyboardInterrupt:
+        print("vacts: interrupted", file=sys.stderr)
+        return 130
+    except BrokenPipeError:
+        return 0
+    except Exception as exc:  # never a traceback for the user
+        if debug:
+            raise
+        print(
+            f"vacts: internal error: {type(exc).__name__}: {exc} "
+            "(set VACTS_DEBUG=1 for a traceback)",
+            file=sys.stderr,
+        )
+        return 1
+
+
+if __name__ == "__main__":  # pragma: no cover
+    sys.exit(main())

@@ -465,19 +465,9 @@ def evaluate_batch(
     )
 
 
-def _polygon_vertices(pts: NDArray) -> NDArray:
-    """Vertices of a 2-D tension polygon (all points if it is degenerate)."""
-    from scipy.spatial import ConvexHull, QhullError
-
-    try:
-        return pts[ConvexHull(pts).vertices]
-    except (QhullError, ValueError):
-        return pts
-
-
 def _polytope_margin(sysb: SystemBatch, W, tension: TensionResult, required) -> MarginResult:
     """γ when some multirotor carries two cables: W_a is a general polytope (qhull path)."""
-    from .hull import minkowski_vertices, polytope_margin
+    from .hull import convex_polygon, polytope_margin
 
     B = sysb.size
     scale = np.ones((B, sysb.dim))
@@ -501,14 +491,13 @@ def _polytope_margin(sysb: SystemBatch, W, tension: TensionResult, required) -> 
             mine = sysb.cables_of(j)
             if j in tension.polygons:
                 pts = tension.polygons[j][b]
-                pts = _polygon_vertices(pts[~np.isnan(pts).any(axis=1)])
+                pts = convex_polygon(pts[~np.isnan(pts).any(axis=1)])
                 parts.append(pts @ Ws[b][:, mine].T)
             else:
                 i = mine[0]
                 ends = np.array([[tension.lo[b, i]], [tension.hi[b, i]]])
                 parts.append(ends * Ws[b][:, i][None, :])
-        V = minkowski_vertices(parts)
-        g, fl, f, v = polytope_margin(V, req[b])
+        g, fl, f, v = polytope_margin(parts, req[b])
         gamma[b], flat[b], facet[b], vertex[b] = g, fl, f, v
         status[b] = "ok" if (g >= 0 and not fl) else "infeasible"
     return MarginResult(

@@ -31,7 +31,7 @@ LAYOUT = {
     "g": 6,
     "mass": 7,
     "x_G": slice(8, 11),
-    "b": slice(11, 15),
+    "b": slice(11, 15),  # reciprocals 1 / b_k
     "A": slice(15, 27),
     "fmin": 27,
     "fmax": 28,
@@ -51,20 +51,42 @@ _INF = math.inf
 _BIG = 1e300
 
 
-def pack(B: int, **columns) -> np.ndarray:
-    """Packed parameter rows (B, width) from named arrays (see :data:`LAYOUT`)."""
-    # Filled column by column in (width, B) order (contiguous writes), returned as the
-    # (B, width) transposed view the kernel indexes row by row.
-    out = np.empty((_WIDTH, B))
+def pack(B: int, **columns) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Pack named per-design arrays (see :data:`LAYOUT`) into kernel parameters.
+
+    A sweep varies few parameters, so the columns that are equal for every design go into
+    one constant row and only the others into a (B, k) matrix: the kernel starts each
+    design from the constant row and overwrites the k varying columns.
+
+    Returns
+    -------
+    const : ndarray, shape (width,)
+    cols : ndarray of int64, shape (k,)
+        Column index of each varying parameter.
+    varying : ndarray, shape (B, k)
+    """
+    const = np.empty(_WIDTH)
+    cols: list[int] = []
+    blocks: list[np.ndarray] = []
     for name, sl in LAYOUT.items():
         val = np.asarray(columns[name], dtype=float)
-        if isinstance(sl, slice):
-            width = sl.stop - sl.start
-            val = val.reshape(-1, width) if val.ndim >= 2 else val
-            out[sl] = np.broadcast_to(val, (B, width)).T
-        else:
-            out[sl] = val
-    return out.T
+        width = sl.stop - sl.start if isinstance(sl, slice) else 1
+        start = sl.start if isinstance(sl, slice) else sl
+        val = np.broadcast_to(val.reshape(-1, width) if val.ndim >= 2 else val.reshape(-1, 1),
+                              (B, width))  # fmt: skip
+        const[start : start + width] = val[0]
+        varies = ~(val == val[:1]).all(axis=0)
+        for c in np.flatnonzero(varies):
+            cols.append(start + int(c))
+            blocks.append(val[:, c])
+    if blocks:
+        varying = np.empty((len(blocks), B))
+        for k, col in enumerate(blocks):
+            varying[k] = col
+        varying = varying.T
+    else:
+        varying = np.empty((B, 0))
+    return const, np.asarray(cols, dtype=np.int64), varying
 
 
 @njit(cache=True)
@@ -80,13 +102,15 @@ def _eval(t, p, out):
         for k in range(7):
             out[k] = math.nan
         return
-    zx, zy, zz = fx / fn, fy / fn, fz / fn
+    ifn = 1.0 / fn
+    zx, zy, zz = fx * ifn, fy * ifn, fz * ifn
     yx, yy, yz = -zz * s, zz * c, zx * s - zy * c
     ny = math.sqrt(yx * yx + yy * yy + yz * yz)
     if ny < 1e-12:
         yx, yy, yz = zy, -zx, 0.0
         ny = math.sqrt(yx * yx + yy * yy)
-    yx, yy, yz = yx / ny, yy / ny, yz / ny
+    iny = 1.0 / ny
+    yx, yy, yz = yx * iny, yy * iny, yz * iny
     xx = yy * zz - yz * zy
     xy = yz * zx - yx * zz
     xz = yx * zy - yy * zx
@@ -111,7 +135,8 @@ def _eval(t, p, out):
         if n < 1e-12:
             py, pz = 0.0, -1.0
         else:
-            py, pz = dy / n, dz / n
+            inn = 1.0 / n
+            py, pz = dy * inn, dz * inn
         rr = p[47] * p[45]
         e0, e1, e2 = p[46], -rr * pz, rr * py
         ix = p[33] + r00 * e0 + r01 * e1 + r02 * e2
@@ -129,9 +154,9 @@ def _eval(t, p, out):
     fmin, fmax = p[27], p[28]
     for k in range(4):
         a = p[15 + 3 * k] * mx + p[16 + 3 * k] * my + p[17 + 3 * k] * mz
-        bk = p[11 + k]
-        t1 = (fmin - a) / bk
-        t2 = (fmax - a) / bk
+        ib = p[11 + k]  # 1 / b_k (see _kernel_interval)
+        t1 = (fmin - a) * ib
+        t2 = (fmax - a) * ib
         if t1 > t2:
             t1, t2 = t2, t1
         if t1 > lo:
@@ -224,15 +249,18 @@ def _brent(xa, fa, xb, fb, p, out, xtol):
 
 @njit(cache=True)
 def tension_interval_kernel(
-    params, samples, xtol,
+    const, cols, varying, samples, xtol,
     lo_out, hi_out, llo_out, lhi_out, status_out, pieces_out, window_out, thrust_out, hover_out,
 ):  # fmt: skip
     """Tension interval of one cable per design for B designs (see module docstring)."""
-    B = params.shape[0]
+    B = varying.shape[0]
     out = np.empty(7)
     feas = np.empty(samples, dtype=np.bool_)
+    p = const.copy()
+    ncol = cols.shape[0]
     for b in range(B):
-        p = params[b]
+        for c in range(ncol):
+            p[cols[c]] = varying[b, c]
         start = p[49]
         stop = p[50]
         step = (stop - start) / (samples - 1)
@@ -278,7 +306,7 @@ def tension_interval_kernel(
         else:
             a = start + step * k0
             c = start + step * (k0 - 1)
-            x_in, x_out = _brent(a, _g(a, p, out), c, _g(c, p, out), p, out, xtol)
+            x_in, _ = _brent(a, _g(a, p, out), c, _g(c, p, out), p, out, xtol)
             _eval(x_in - CLASSIFY_STEP, p, out)
             lo_out[b] = x_in
             llo_out[b] = _binding(out)
@@ -288,7 +316,7 @@ def tension_interval_kernel(
         else:
             a = start + step * k1
             c = start + step * (k1 + 1)
-            x_in, x_out = _brent(a, _g(a, p, out), c, _g(c, p, out), p, out, xtol)
+            x_in, _ = _brent(a, _g(a, p, out), c, _g(c, p, out), p, out, xtol)
             _eval(x_in + CLASSIFY_STEP, p, out)
             hi_out[b] = x_in
             lhi_out[b] = _binding(out)

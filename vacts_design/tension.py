@@ -371,7 +371,9 @@ def _kernel_interval(ms, u, heading, samples, xtol) -> _SingleInterval:
     hover = np.empty((B, 2))
     from ._kernels import pack
 
-    params = pack(
+    with np.errstate(divide="ignore"):
+        inv_b = 1.0 / bvec
+    const, cols, varying = pack(
         B,
         u=u,
         cos=np.cos(heading),
@@ -380,7 +382,7 @@ def _kernel_interval(ms, u, heading, samples, xtol) -> _SingleInterval:
         g=ms.gravity,
         mass=ms.mass,
         x_G=np.broadcast_to(ms.x_G, (B, 3)),
-        b=bvec,
+        b=inv_b,
         A=amat,
         fmin=ms.thrust.thrust_min,
         fmax=ms.thrust.thrust_max,
@@ -396,8 +398,9 @@ def _kernel_interval(ms, u, heading, samples, xtol) -> _SingleInterval:
         tup=ms.upper_search_bound(),
     )
     tension_interval_kernel(
-        params, int(samples), float(xtol), lo, hi, llo, lhi, status, pieces, window, thrust, hover
-    )
+        const, cols, varying, int(samples), float(xtol),
+        lo, hi, llo, lhi, status, pieces, window, thrust, hover,
+    )  # fmt: skip
     return _SingleInterval(lo, hi, llo, lhi, status, pieces, window, thrust, hover)
 
 

@@ -259,7 +259,8 @@ def test_clarabel_path_is_exact_too():
         a = distance_to_zonotope(W, lo, hi, P, method="clarabel")
         assert a.converged.all() and set(a.method) <= {"clarabel+newton", "active-set"}
         fast = distance_to_zonotope(W, lo, hi, P)
-        assert "fista+newton" in set(fast.method)
+        # m ≤ 4: exact face enumeration certifies; larger m: FISTA + face Newton
+        assert ("enumeration" if m <= 4 else "fista+newton") in set(fast.method)
         for b in range(5):
             dist = _bvls_distance(W[b], lo[b], hi[b], P[b])
             assert a.distance[b] == pytest.approx(dist, abs=1e-9)

@@ -324,3 +324,107 @@ def tension_interval_kernel(
         window_out[b, 0] = out[3]
         window_out[b, 1] = out[4]
         thrust_out[b] = out[5]
+
+
+@njit(cache=True)
+def box_ls_enumerate(W, lo, hi, p, t_out):
+    """Exact box-constrained least squares ``min ‖W t − p‖, lo ≤ t ≤ hi`` by face enumeration.
+
+    For small m (3^m faces: every cable at its lower bound, upper bound or free) the optimum
+    is the best feasible face solution: on each face the free cables solve the normal
+    equations (Gaussian elimination with partial pivoting); a face whose free columns are
+    rank-deficient is skipped.  Writes the best t per design; the caller certifies it with
+    the duality gap (KKT) and falls back to the iterative path where needed.
+    """
+    B, d, m = W.shape
+    n_faces = 3**m
+    Q = np.empty((m, m))
+    rhs = np.empty(m)
+    t = np.empty(m)
+    free = np.empty(m, dtype=np.int64)
+    for b in range(B):
+        best = math.inf
+        for k in range(m):
+            t_out[b, k] = lo[b, k]
+        for face in range(n_faces):
+            code = face
+            nf = 0
+            for k in range(m):
+                s = code % 3
+                code //= 3
+                if s == 0:
+                    t[k] = lo[b, k]
+                elif s == 1:
+                    t[k] = hi[b, k]
+                else:
+                    free[nf] = k
+                    nf += 1
+            ok = True
+            if nf > 0:
+                # residual of the fixed part: r0 = p − W_fixed t_fixed
+                for a in range(nf):
+                    ka = free[a]
+                    acc = 0.0
+                    for r in range(d):
+                        r0 = p[b, r]
+                        for k in range(m):
+                            is_free = False
+                            for c in range(nf):
+                                if free[c] == k:
+                                    is_free = True
+                                    break
+                            if not is_free:
+                                r0 -= W[b, r, k] * t[k]
+                        acc += W[b, r, ka] * r0
+                    rhs[a] = acc
+                    for c in range(nf):
+                        kc = free[c]
+                        q = 0.0
+                        for r in range(d):
+                            q += W[b, r, ka] * W[b, r, kc]
+                        Q[a, c] = q
+                # Gaussian elimination with partial pivoting
+                scale = 0.0
+                for a in range(nf):
+                    scale = max(scale, abs(Q[a, a]))
+                for col in range(nf):
+                    piv = col
+                    for r in range(col + 1, nf):
+                        if abs(Q[r, col]) > abs(Q[piv, col]):
+                            piv = r
+                    if abs(Q[piv, col]) <= 1e-12 * max(scale, 1e-300):
+                        ok = False
+                        break
+                    if piv != col:
+                        for c in range(nf):
+                            Q[col, c], Q[piv, c] = Q[piv, c], Q[col, c]
+                        rhs[col], rhs[piv] = rhs[piv], rhs[col]
+                    for r in range(col + 1, nf):
+                        f = Q[r, col] / Q[col, col]
+                        for c in range(col, nf):
+                            Q[r, c] -= f * Q[col, c]
+                        rhs[r] -= f * rhs[col]
+                if not ok:
+                    continue
+                for a in range(nf - 1, -1, -1):
+                    acc = rhs[a]
+                    for c in range(a + 1, nf):
+                        acc -= Q[a, c] * t[free[c]]
+                    t[free[a]] = acc / Q[a, a]
+                for a in range(nf):
+                    k = free[a]
+                    if t[k] < lo[b, k] or t[k] > hi[b, k]:
+                        ok = False
+                        break
+                if not ok:
+                    continue
+            obj = 0.0
+            for r in range(d):
+                res = -p[b, r]
+                for k in range(m):
+                    res += W[b, r, k] * t[k]
+                obj += res * res
+            if obj < best:
+                best = obj
+                for k in range(m):
+                    t_out[b, k] = t[k]

@@ -95,6 +95,9 @@ QP_ACCEPT = 1e-9
 #: Relative certified error (gap / scale) up to which capacity_margin still reports a
 #: not-accepted distance, flagged in ``reason``; beyond it the design is an error.
 LOOSE_TOL = 1e-6
+#: Largest number of cables for which the outside distance is first tried by exact face
+#: enumeration (3^m faces, compiled); larger systems start with FISTA.
+ENUMERATE_MAX_CABLES = 4
 #: Target number of float64 elements per chunk of the batched computations.
 _CHUNK_ELEMENTS = 1 << 16
 
@@ -629,6 +632,16 @@ def distance_to_zonotope(
         best.update(idx, W[idx], lo[idx], hi[idx], p[idx], lo[idx])
         how[idx] = "closed-form"
     todo = np.flatnonzero(~closed)
+    if method == "auto" and len(todo) and m <= ENUMERATE_MAX_CABLES:
+        # exact face enumeration (compiled), certified like every other candidate
+        from ._kernels import box_ls_enumerate
+
+        t_enum = np.empty((len(todo), m))
+        box_ls_enumerate(W[todo], lo[todo], hi[todo], p[todo], t_enum)
+        best.update(todo, W[todo], lo[todo], hi[todo], p[todo], t_enum)
+        cert = (best.U[todo] - best.L[todo] <= atol[todo]) | (best.U[todo] <= atol[todo])
+        how[todo[cert]] = "enumeration"
+        todo = todo[~cert]
     if method == "auto" and len(todo):
         cert = _fista(
             W[todo], lo[todo], hi[todo], p[todo], atol[todo], _BestView(best, todo), max_iter

@@ -1,0 +1,427 @@
+"""Figures: labelled axes with units, legends, titles naming the study, no pyplot state."""
+
+from __future__ import annotations
+
+import importlib.util
+import json
+import re
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+from matplotlib import colors as mcolors
+from matplotlib.figure import Figure
+from mpl_toolkits.mplot3d import Axes3D
+from mpl_toolkits.mplot3d.art3d import Poly3DCollection
+
+from vacts_design import plots
+
+HERE = Path(__file__).resolve().parent
+UNIT = re.compile(r"\[[^\]]+\]")
+
+
+def _load_fabricate():
+    spec = importlib.util.spec_from_file_location(
+        "report_fabricate", HERE / "data" / "report" / "fabricate.py"
+    )
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    return mod
+
+
+fab = _load_fabricate()
+AXES = list(fab.STUDY["sweep"])
+
+
+@pytest.fixture(scope="module")
+def stored():
+    cols, designs = fab.results()
+    data = {}
+    for k, v in cols.items():
+        data[k] = np.asarray(v, dtype=object) if isinstance(v[0], str) else np.asarray(v)
+    return data, designs
+
+
+def _labelled(ax) -> None:
+    labels = [ax.get_xlabel(), ax.get_ylabel()]
+    if isinstance(ax, Axes3D):
+        labels.append(ax.get_zlabel())
+    for text in labels:
+        assert text.strip(), f"empty axis label on {ax.get_title()!r}"
+        assert UNIT.search(text), f"axis label without a unit in brackets: {text!r}"
+
+
+def _legend_texts(ax) -> list[str]:
+    leg = ax.get_legend()
+    assert leg is not None, f"no legend on {ax.get_title()!r}"
+    return [t.get_text() for t in leg.get_texts()]
+
+
+def _data_axes(fig: Figure):
+    # colourbars are axes too; they carry a label but are not data panels
+    return [ax for ax in fig.axes if ax.get_label() != "<colorbar>"]
+
+
+def _hatched(ax) -> list:
+    """Artists drawn with a hatch (contour sets keep theirs in ``.hatches``)."""
+    out = []
+    for c in [*ax.collections, *ax.patches]:
+        hatches = getattr(c, "hatches", None)
+        if (hatches and any(hatches)) or c.get_hatch():
+            out.append(c)
+    return out
+
+
+def _suptitle(fig: Figure) -> str:
+    return fig.get_suptitle()
+
+
+# --------------------------------------------------------------------------------------
+# names
+# --------------------------------------------------------------------------------------
+def test_axis_and_metric_labels_carry_units():
+    assert plots.axis_label("quadrotors[*].winches[0].drum_radius") == "drum radius [mm]"
+    assert plots.axis_label("cables[*].inclination") == "inclination θ [°]"
+    assert plots.axis_label("cables[1].azimuth") == "azimuth φ (cable 2) [°]"
+    assert plots.axis_label("payload.mass") == "payload mass [kg]"
+    assert plots.axis_label("quadrotors[*].winches[0].rot_z") == "winch RotZ [°]"
+    assert UNIT.search(plots.axis_label("something.unknown"))
+    assert plots.metric_label("capacity_margin_N") == "capacity margin γ [N]"
+    assert plots.metric_label("reciprocal_manipulability").endswith("1/w_s [-]")
+    assert plots.metric_label("tension_max_N[2]") == "upper tension bound t̄ (cable 3) [N]"
+    assert plots.metric_label("thrust_N[0]").endswith("(multirotor 1) [N]")
+    assert plots.axis_scale("quadrotors[*].winches[0].drum_radius") == 1e3
+
+
+def test_metric_and_axis_columns_resolve():
+    names = ["point", "capacity_margin_N", "tension_max_N[0]", "a.offset[0]", "a.offset[1]"]
+    assert plots.resolve_column(names, "capacity_margin") == "capacity_margin_N"
+    assert plots.resolve_column(names, "tension_max[0]") == "tension_max_N[0]"
+    assert plots.resolve_column(names, "capacity_margin_N") == "capacity_margin_N"
+    with pytest.raises(KeyError, match="wrench_volume"):
+        plots.resolve_column(names, "wrench_volume")
+    assert plots.axis_columns(names, "a.offset") == ["a.offset[0]", "a.offset[1]"]
+    with pytest.raises(KeyError):
+        plots.axis_columns(names, "b")
+    assert plots.format_value("quadrotors[*].winches[0].rot_z", 90.0) == "RotZ = 90°"
+    assert plots.format_value("architecture", "vacts") == "VACTS"
+    off = plots.format_value("quadrotors[*].winches[0].offset", (0.02, 0.0, 0.0))
+    assert off == "offset = [0.02, 0, 0] m"
+
+
+# --------------------------------------------------------------------------------------
+# line plots
+# --------------------------------------------------------------------------------------
+def test_line_plot_acts_vacts_optimum_and_reference(stored):
+    data, _ = stored
+    fig = plots.line_plot(
+        data,
+        x=fab.INCL,
+        y="capacity_margin",
+        hue="architecture",
+        axes=AXES,
+        mark="optimum",
+        reference={"x": 50, "label": "paper: ACTS optimum 50°"},
+        study="fixture-study",
+    )
+    assert isinstance(fig, Figure)
+    (ax,) = fig.axes
+    _labelled(ax)
+    assert ax.get_xlabel() == "inclination θ [°]"
+    assert ax.get_ylabel() == "capacity margin γ [N]"
+    texts = _legend_texts(ax)
+    assert any(t.startswith("ACTS") for t in texts)
+    assert any(t.startswith("VACTS") for t in texts)
+    assert "paper: ACTS optimum 50°" in texts
+    assert "infeasible (γ < 0)" in texts  # shaded region below γ = 0
+    assert "fixture-study" in _suptitle(fig)
+    assert ax.get_title()
+    # the optimum of each curve is marked (star) and annotated
+    stars = [ln for ln in ax.lines if ln.get_marker() == "*"]
+    assert len(stars) == 2
+    acts_star = max(stars, key=lambda ln: ln.get_ydata()[0])
+    assert acts_star.get_xdata()[0] == 50.0
+    assert acts_star.get_ydata()[0] == pytest.approx(4.41, abs=0.01)
+    assert len(ax.texts) == 2 and "50°" in ax.texts[0].get_text() + ax.texts[1].get_text()
+    assert any("ACTS: γ* = 4.41 N at 50°" in n for n in fig.vacts_notes)
+    # the γ = 0 line and the vertical reference line
+    assert any(list(ln.get_ydata()) == [0, 0] for ln in ax.lines)
+    assert any(list(ln.get_xdata()) == [50.0, 50.0] for ln in ax.lines)
+
+
+def test_line_plot_one_curve_per_vector_axis_value(stored):
+    data, _ = stored
+    fig = plots.line_plot(
+        data, x=fab.RADIUS, y="capacity_margin", hue=[fab.OFFSET], axes=AXES, study="s"
+    )
+    (ax,) = fig.axes
+    _labelled(ax)
+    assert ax.get_xlabel() == "drum radius [mm]"
+    texts = _legend_texts(ax)
+    curves = [t for t in texts if t.startswith("offset")]
+    # 2 offsets × 2 architectures (never mixed in one curve)
+    assert sorted(curves) == sorted(
+        [
+            "offset = [0, 0, 0] m, ACTS",
+            "offset = [0, 0, 0] m, VACTS",
+            "offset = [0.02, 0, 0] m, ACTS",
+            "offset = [0.02, 0, 0] m, VACTS",
+        ]
+    )
+    # the inclination axis is reduced to its best value: said in the notes
+    assert any("highest value over inclination" in n for n in fig.vacts_notes)
+    # drum radius shown in mm
+    xs = {tuple(ln.get_xdata()) for ln in ax.lines if len(ln.get_xdata()) == 4}
+    assert (10.0, 20.0, 30.0, 50.0) in xs
+    # designs that cannot hover have no γ: marked on the axis, counted in the notes
+    assert "not computable (e.g. cannot hover)" in texts
+
+
+def test_line_plot_lower_is_better_metric(stored):
+    data, _ = stored
+    fig = plots.line_plot(
+        data,
+        x=fab.INCL,
+        y="reciprocal_manipulability",
+        hue="architecture",
+        axes=AXES,
+        mark="optimum",
+    )
+    (ax,) = fig.axes
+    _labelled(ax)
+    assert ax.get_ylabel().endswith("1/w_s [-]")
+    assert len(_legend_texts(ax)) == 2
+    stars = [ln for ln in ax.lines if ln.get_marker() == "*"]
+    assert all(s.get_xdata()[0] == 45.0 for s in stars)  # minimum of 1/(sin θ cos θ + c)
+    assert not any("infeasible" in t for t in _legend_texts(ax))
+
+
+def test_line_plot_single_architecture_and_scales(stored):
+    data, _ = stored
+    fig = plots.line_plot(
+        data,
+        x=fab.INCL,
+        y="tension_max[0]",
+        architecture="acts",
+        axes=AXES,
+        yscale="log",
+        reference={"y": 10.0, "label": "10 N"},
+    )
+    (ax,) = fig.axes
+    _labelled(ax)
+    assert ax.get_yscale() == "log"
+    assert ax.get_ylabel() == "upper tension bound t̄ (cable 1) [N]"
+    assert any(t.startswith("10 N") for t in _legend_texts(ax))
+    with pytest.raises(KeyError, match="vector leaf"):
+        plots.line_plot(data, x=fab.OFFSET, y="capacity_margin")
+    with pytest.raises(KeyError, match="no results column"):
+        plots.line_plot(data, x=fab.INCL, y="wrench_volume")
+
+
+# --------------------------------------------------------------------------------------
+# heatmaps
+# --------------------------------------------------------------------------------------
+def test_heatmap_marks_infeasible_region(stored):
+    data, _ = stored
+    fig = plots.heatmap_plot(
+        data,
+        x=fab.RADIUS,
+        y=fab.INCL,
+        z="capacity_margin",
+        axes=AXES,
+        architecture="vacts",
+        study="fixture-study",
+    )
+    panels = _data_axes(fig)
+    assert len(panels) == 1
+    ax = panels[0]
+    _labelled(ax)
+    assert ax.get_xlabel() == "drum radius [mm]" and ax.get_ylabel() == "inclination θ [°]"
+    texts = _legend_texts(ax)
+    assert "infeasible (γ < 0)" in texts and "γ = 0" in texts
+    assert "not computable" in texts  # designs that cannot hover
+    mesh = ax.collections[0]
+    assert isinstance(mesh.norm, mcolors.TwoSlopeNorm) and mesh.norm.vcenter == 0.0
+    assert mesh.get_cmap().name.startswith("RdBu")
+    cbar = [a for a in fig.axes if a.get_label() == "<colorbar>"]
+    assert cbar and "capacity margin γ [N]" in (cbar[0].get_ylabel() + cbar[0].get_xlabel())
+    assert _hatched(ax), "no hatched infeasible region"
+    assert "fixture-study" in _suptitle(fig)
+    assert any("cells infeasible" in n for n in fig.vacts_notes)
+
+
+def test_heatmap_one_panel_per_architecture(stored):
+    data, _ = stored
+    fig = plots.heatmap_plot(data, x=fab.RADIUS, y=fab.INCL, axes=AXES)
+    panels = _data_axes(fig)
+    assert len(panels) == 2
+    assert {p.get_title().split("— ")[-1] for p in panels} == {"ACTS", "VACTS"}
+    for ax in panels:
+        _labelled(ax)
+        _legend_texts(ax)
+    # shared colour scale
+    assert panels[0].collections[0].norm is panels[1].collections[0].norm
+
+
+def test_heatmap_of_a_positive_metric_uses_a_sequential_map(stored):
+    data, _ = stored
+    fig = plots.heatmap_plot(
+        data, x=fab.RADIUS, y=fab.INCL, z="reciprocal_manipulability", architecture="acts"
+    )
+    ax = _data_axes(fig)[0]
+    _labelled(ax)
+    assert not isinstance(ax.collections[0].norm, mcolors.TwoSlopeNorm)
+
+
+def test_heatmap_on_a_one_row_grid_hatches_cells(stored):
+    data, _ = stored
+    sel = np.asarray(data[fab.RADIUS]) == 0.05
+    small = {k: np.asarray(v)[sel] for k, v in data.items()}
+    sel2 = np.asarray(small[fab.INCL]) == 85.0
+    small = {k: v[sel2] for k, v in small.items()}
+    fig = plots.heatmap_plot(small, x=fab.RADIUS, y=fab.INCL, architecture="acts", axes=AXES)
+    ax = _data_axes(fig)[0]
+    assert "infeasible (γ < 0)" in _legend_texts(ax)
+    assert _hatched(ax)
+
+
+# --------------------------------------------------------------------------------------
+# the four spaces
+# --------------------------------------------------------------------------------------
+def test_spaces_plot_has_four_labelled_panels(stored):
+    _, designs = stored
+    fig = plots.spaces_plot(designs["nominal-acts"], label="nominal", study="fixture-study")
+    panels = _data_axes(fig)
+    assert len(panels) == 4
+    assert all(isinstance(ax, Axes3D) for ax in panels)
+    titles = [ax.get_title() for ax in panels]
+    for tag, word in zip("abcd", ("propeller", "thrust", "tension", "wrench"), strict=True):
+        assert any(t.startswith(f"({tag})") and word in t for t in titles), titles
+    for ax in panels:
+        _labelled(ax)
+        assert len(_legend_texts(ax)) >= 2
+    wrench = panels[3]
+    assert [wrench.get_xlabel(), wrench.get_ylabel(), wrench.get_zlabel()] == [
+        "f_x [N]",
+        "f_y [N]",
+        "f_z [N]",
+    ]
+    # W_a of three cables is a parallelepiped: six merged facets, not twelve triangles
+    fig.canvas.draw()  # 3-D collections hold their projected polygons once drawn
+    polys = [c for c in wrench.collections if isinstance(c, Poly3DCollection)]
+    assert any(len(c.get_paths()) == 6 for c in polys)
+    texts = _legend_texts(wrench)
+    assert any("capacity-margin ball" in t and "4.41" in t for t in texts)
+    assert "task wrench w_t" in texts
+    assert "fixture-study" in _suptitle(fig) and "nominal" in _suptitle(fig)
+
+
+def test_spaces_plot_infeasible_design_and_rigid_body(stored):
+    _, designs = stored
+    fig = plots.spaces_plot(designs["nominal-vacts"])
+    wrench = _data_axes(fig)[3]
+    assert any("outside W_a" in t for t in _legend_texts(wrench))
+    # a rigid body (d = 6) with four cables: the force projection of W_a
+    d = json.loads(json.dumps(designs["nominal-acts"]))
+    rng = np.random.default_rng(3)
+    W = np.vstack([rng.normal(size=(3, 4)), 0.1 * rng.normal(size=(3, 4))])
+    W[2] = np.abs(W[2]) + 0.5
+    d.update(
+        W=W.tolist(),
+        tension_lo=[0.0] * 4,
+        tension_hi=[8.0] * 4,
+        required=[[0, 0, 9.81, 0, 0, 0]],
+        capacity_margin=1.5,
+    )
+    fig = plots.spaces_plot(d)
+    panels = _data_axes(fig)
+    assert "force projection" in panels[3].get_title()
+    assert "first 3 of 4 cables" in panels[2].get_title()
+    for ax in panels:
+        _labelled(ax)
+
+
+# --------------------------------------------------------------------------------------
+# limits
+# --------------------------------------------------------------------------------------
+def test_limits_plot_counts_reasons_and_binding_limits(stored):
+    data, _ = stored
+    cnt = plots.limit_counts(data)
+    status = np.asarray(data["status"]).astype(str)
+    assert cnt["not_ok"] == int((status != "ok").sum())
+    assert sum(sum(v.values()) for v in cnt["reasons"].values()) == cnt["not_ok"]
+    assert cnt["limits_scope"] == "infeasible"
+    assert sum(sum(v.values()) for v in cnt["limits"].values()) == 3 * cnt["not_ok"]
+    assert "winch_torque" in cnt["limits"]
+    fig = plots.limits_plot(data, study="fixture-study")
+    a, b = _data_axes(fig)
+    for ax in (a, b):
+        _labelled(ax)
+        assert set(_legend_texts(ax)) == {"ACTS", "VACTS"}
+    assert "fixture-study" in _suptitle(fig)
+
+
+def test_limits_plot_all_feasible(stored):
+    data, _ = stored
+    ok = np.asarray(data["status"]).astype(str) == "ok"
+    only_ok = {k: np.asarray(v)[ok] for k, v in data.items()}
+    cnt = plots.limit_counts(only_ok)
+    assert cnt["not_ok"] == 0 and cnt["reasons"] == {} and cnt["limits_scope"] == "all"
+    fig = plots.limits_plot(only_ok)
+    for ax in _data_axes(fig):
+        _labelled(ax)
+
+
+# --------------------------------------------------------------------------------------
+# output and global state
+# --------------------------------------------------------------------------------------
+def test_save_figure_writes_150_dpi_png_and_svg(stored, tmp_path):
+    from PIL import Image
+
+    data, _ = stored
+    fig = plots.line_plot(data, x=fab.INCL, y="capacity_margin", hue="architecture", axes=AXES)
+    png, svg = plots.save_figure(fig, tmp_path / "figures" / "gamma")
+    assert png.name == "gamma.png" and svg.name == "gamma.svg"
+    with Image.open(png) as im:
+        dpi = im.info["dpi"]
+        assert dpi[0] == pytest.approx(150, abs=0.5)
+        assert im.size == (round(6.4 * 150), round(4.3 * 150))
+    text = svg.read_text()
+    assert text.startswith("<?xml") and "<svg" in text
+    # reproducible SVG: no date stamp
+    assert "<dc:date>" not in text
+
+
+def test_figures_leave_no_pyplot_or_rc_state():
+    code = f"""
+import sys, json, importlib.util
+import matplotlib
+# (reading rcParams["backend"] would itself import pyplot: leave it out)
+before = {{k: matplotlib.rcParams[k] for k in matplotlib.rcParams if k != "backend"}}
+import numpy as np
+from vacts_design import plots
+spec = importlib.util.spec_from_file_location("f", {str(HERE / "data/report/fabricate.py")!r})
+fab = importlib.util.module_from_spec(spec); spec.loader.exec_module(fab)
+cols, designs = fab.results()
+data = {{k: np.asarray(v, dtype=object if isinstance(v[0], str) else None)
+        for k, v in cols.items()}}
+import tempfile, pathlib
+out = pathlib.Path(tempfile.mkdtemp())
+figs = [
+    plots.line_plot(data, x=fab.INCL, y="capacity_margin", hue="architecture", mark="optimum"),
+    plots.heatmap_plot(data, x=fab.RADIUS, y=fab.INCL),
+    plots.spaces_plot(designs["nominal-acts"]),
+    plots.limits_plot(data),
+]
+for i, f in enumerate(figs):
+    plots.save_figure(f, out / str(i))
+pyplot = "matplotlib.pyplot" in sys.modules
+changed = [k for k in before if before[k] != matplotlib.rcParams[k]]
+print(json.dumps({{"pyplot": pyplot, "changed": changed}}))
+"""
+    proc = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
+    assert proc.returncode == 0, proc.stderr
+    out = json.loads(proc.stdout.strip().splitlines()[-1])
+    assert out == {"pyplot": False, "changed": []}

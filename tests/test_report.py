@@ -1,0 +1,397 @@
+"""report.html: self-contained, complete, rebuilt from stored results only, loads in a browser."""
+
+from __future__ import annotations
+
+import base64
+import importlib.util
+import json
+import os
+import re
+import shutil
+import subprocess
+import sys
+import types
+from pathlib import Path
+
+import pytest
+import yaml
+
+from vacts_design.errors import RunError
+from vacts_design.report import build_report, read_results
+
+HERE = Path(__file__).resolve().parent
+REPO = HERE.parent
+FABRICATE = HERE / "data" / "report" / "fabricate.py"
+
+
+def _load_fabricate():
+    spec = importlib.util.spec_from_file_location("report_fabricate", FABRICATE)
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    return mod
+
+
+fab = _load_fabricate()
+
+
+@pytest.fixture(scope="module")
+def run_dir(tmp_path_factory) -> Path:
+    return fab.make_run_dir(tmp_path_factory.mktemp("run") / "fixture-study")
+
+
+@pytest.fixture(scope="module")
+def light_run(tmp_path_factory) -> Path:
+    """The same run with one declared plot: for the tests of rebuilding (fast)."""
+    run = fab.make_run_dir(
+        tmp_path_factory.mktemp("light") / "light", plots=[fab.STUDY["plots"][0]]
+    )
+    build_report(run)
+    return run
+
+
+@pytest.fixture(scope="module")
+def report(run_dir) -> Path:
+    return build_report(run_dir)
+
+
+@pytest.fixture(scope="module")
+def html_text(report) -> str:
+    return report.read_text(encoding="utf-8")
+
+
+def _imgs(text: str) -> list[str]:
+    return re.findall(r"<img\b[^>]*\bsrc=\"([^\"]*)\"", text)
+
+
+# --------------------------------------------------------------------------------------
+# content
+# --------------------------------------------------------------------------------------
+def test_every_figure_is_written_and_embedded(run_dir, report, html_text):
+    assert report == run_dir / "report.html"
+    pngs = sorted((run_dir / "figures").glob("*.png"))
+    svgs = sorted((run_dir / "figures").glob("*.svg"))
+    # 5 line/heatmap plots, the spaces plot once per architecture, the limits chart
+    assert len(pngs) == 8 and [p.stem for p in pngs] == [p.stem for p in svgs]
+    assert any(p.stem == "limits" for p in pngs)
+    assert {p.stem for p in pngs if "spaces" in p.stem} == {
+        "06-spaces-nominal-acts",
+        "06-spaces-nominal-vacts",
+    }
+    srcs = _imgs(html_text)
+    assert len(srcs) == len(pngs)
+    embedded = []
+    for src in srcs:
+        assert src.startswith("data:image/png;base64,")
+        embedded.append(base64.b64decode(src.split(",", 1)[1]))
+    for p in pngs:
+        assert p.read_bytes() in embedded, f"{p.name} not embedded"
+    # every figure has a caption
+    assert html_text.count("<figcaption>") == len(pngs)
+    assert "could not be drawn" not in html_text
+
+
+def test_report_names_the_study_and_system(html_text):
+    assert "<h1>fixture-study</h1>" in html_text
+    assert fab.STUDY["description"] in html_text
+    assert "<title>fixture-study" in html_text
+    for text in ("point mass, 1 kg", "3 / 3", "drum radius 0.02 m", "torque ≤ 0.5886 N·m"):
+        assert text in html_text
+    # the sweep axes with their units and sizes
+    assert "inclination θ [°]" in html_text and "drum radius [mm]" in html_text
+    assert "136 × 2 rows" in html_text
+
+
+def test_best_designs_table(html_text, run_dir):
+    data = read_results(run_dir / "results.parquet")
+    section = html_text.split('<section id="best">')[1].split("</section>")[0]
+    assert "ACTS — top 10 of 136 designs by γ" in section
+    assert "VACTS — top 10 of 136 designs by γ" in section
+    tables = re.findall(r"<table class=\"best\">(.*?)</table>", section, re.S)
+    assert len(tables) == 2
+    for t in tables:
+        assert len(re.findall(r"<tr>", t.split("<tbody>")[1])) == 10
+        assert "γ [N]" in t and "status" in t
+        assert "inclination θ [°]" in t and "winch offset [m] (x, y, z)" in t
+    # the best ACTS design: γ = 4.412 N at 50°, sorted first
+    first = re.search(r"<tbody><tr>(.*?)</tr>", tables[0], re.S).group(1)
+    cells = re.findall(r"<td>(.*?)</td>", first)
+    assert cells[0] == "1" and cells[2] == "50" and "4.412" in cells[5] and cells[6] == "ok"
+    import numpy as np
+
+    g = np.asarray(data["capacity_margin_N"], float)
+    acts = np.asarray(data["architecture"]).astype(str) == "acts"
+    assert f"{np.nanmax(g[acts]):.4g}" in first
+
+
+def test_limits_section(html_text):
+    section = html_text.split('<section id="limits">')[1].split("</section>")[0]
+    assert "148 of 272 rows" in section
+    assert "infeasible: task wrench outside the available wrench set" in section
+    assert "cannot hover" in section
+    assert re.search(r"<td>winch torque</td><td>0</td><td>51</td><td>51</td>", section)
+    assert 'id="limits"' in section and "data:image/png;base64," in section
+
+
+def test_provenance_and_links(html_text):
+    section = html_text.split('<section id="provenance">')[1].split("</section>")[0]
+    assert "0123456789abcdef0123456789abcdef01234567" in section
+    assert "90.67 points/s" in section and "1.5 s" in section
+    assert "loky" in section and "numpy" in section
+    assert '<a href="results.parquet">results.parquet</a>' in html_text
+    assert '<a href="designs/nominal-acts.json">json</a>' in html_text
+    assert 'href="figures/01-line-capacity_margin-vs-inclination.svg"' in html_text
+
+
+def test_report_is_self_contained(html_text):
+    # nothing to fetch: no remote (or local) resource, only data: images and inline CSS/JS
+    for attr in re.findall(r"\b(?:src|srcset|poster|data)\s*=\s*\"([^\"]*)\"", html_text):
+        assert attr.startswith("data:"), attr
+    assert not re.search(r"<link\b", html_text)
+    assert not re.search(r"<script[^>]*\bsrc=", html_text)
+    assert not re.search(r"@import|url\(", html_text)
+    assert not re.search(r"(?:src|href)\s*=\s*\"(?:https?:)?//", html_text)
+    assert "http://" not in html_text and "https://" not in html_text
+    # and the browser is told not to fetch anything even if something slipped in
+    assert "default-src 'none'; img-src data:" in html_text
+
+
+# --------------------------------------------------------------------------------------
+# rebuilding
+# --------------------------------------------------------------------------------------
+def test_rebuild_never_calls_the_analysis(light_run, monkeypatch, tmp_path):
+    def boom(*args, **kwargs):
+        raise AssertionError("build_report must not evaluate the model")
+
+    fake = types.ModuleType("vacts_design.analysis")
+    fake.evaluate_batch = boom
+    fake.evaluate_point = boom
+    monkeypatch.setitem(sys.modules, "vacts_design.analysis", fake)
+    try:
+        import vacts_design.analysis as real  # noqa: F401  (the fake, via sys.modules)
+    except ImportError:
+        pass
+    run = tmp_path / "copy"
+    shutil.copytree(light_run, run)
+    (run / "report.html").unlink()
+    out = build_report(run)
+    assert out.is_file() and _imgs(out.read_text())
+
+
+def test_report_module_does_not_import_the_analysis(light_run, tmp_path):
+    """In a fresh interpreter where importing the analysis fails, the report still builds."""
+    run = tmp_path / "copy"
+    shutil.copytree(light_run, run)
+    code = f"""
+import sys
+class Block:
+    def find_spec(self, name, path=None, target=None):
+        if name in ("vacts_design.analysis", "vacts_design.runner", "vacts_design.margin"):
+            raise ImportError("blocked: " + name)
+        return None
+sys.meta_path.insert(0, Block())
+from vacts_design.report import build_report
+p = build_report({str(run)!r})
+assert "vacts_design.analysis" not in sys.modules
+print(p)
+"""
+    proc = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
+    assert proc.returncode == 0, proc.stderr
+    assert proc.stdout.strip().endswith("report.html")
+
+
+def test_cli_report_rebuilds(light_run, tmp_path, capsys):
+    from vacts_design.cli import main
+
+    run = tmp_path / "copy"
+    shutil.copytree(light_run, run)
+    for p in (run / "figures").iterdir():
+        p.unlink()
+    (run / "report.html").unlink()
+    assert main(["report", str(run)]) == 0
+    assert f"report: {run / 'report.html'}" in capsys.readouterr().out
+    assert len(list((run / "figures").glob("*.png"))) == 2  # the line plot + limits
+    # not a run directory: one line, exit 1
+    assert main(["report", str(tmp_path / "nowhere")]) == 1
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "not a directory" in err
+
+
+def test_bad_plot_declaration_is_reported_not_fatal(light_run, tmp_path):
+    run = tmp_path / "copy"
+    shutil.copytree(light_run, run)
+    study = yaml.safe_load((run / "study.yaml").read_text())
+    study["plots"].append({"type": "line", "x": "cables[*].length", "y": "capacity_margin"})
+    study["plots"].append({"type": "spaces", "design": "missing"})
+    study["plots"].append({"type": "line", "x": fab.INCL, "y": "capacity_margin", "name": "g"})
+    (run / "study.yaml").write_text(yaml.safe_dump(study, allow_unicode=True))
+    text = build_report(run).read_text()
+    assert text.count("could not be drawn") == 2
+    assert "no results column for sweep axis" in text
+    assert "no exported design &#x27;missing&#x27;" in text
+    assert (run / "figures" / "g.png").is_file()  # a plot's `name` is its file name
+
+
+def test_stale_figures_are_removed(light_run, tmp_path):
+    run = tmp_path / "copy"
+    shutil.copytree(light_run, run)
+    (run / "figures" / "old-figure.png").write_bytes(b"x")
+    build_report(run)
+    assert not (run / "figures" / "old-figure.png").exists()
+
+
+def test_not_a_run_directory(tmp_path):
+    with pytest.raises(RunError, match="not a directory"):
+        build_report(tmp_path / "missing")
+    with pytest.raises(RunError, match=r"no results\.parquet"):
+        build_report(tmp_path)
+    (tmp_path / "results.parquet").write_bytes(b"not parquet")
+    with pytest.raises(RunError, match="cannot read the results table"):
+        build_report(tmp_path)
+
+
+def test_minimal_run_directory(tmp_path):
+    """Only results.parquet: the report still builds (a default figure, no provenance)."""
+    import pyarrow as pa
+    import pyarrow.parquet as pq
+
+    cols, _ = fab.results()
+    pq.write_table(pa.table(cols), tmp_path / "results.parquet")
+    (tmp_path / "study.yaml").write_text(
+        yaml.safe_dump({"name": "bare", "sweep": {fab.INCL: [5, 10]}})
+    )
+    text = build_report(tmp_path).read_text()
+    assert "<h1>bare</h1>" in text
+    assert "No <code>provenance.json</code>" in text
+    assert len(_imgs(text)) == 2  # default γ line + limits
+
+
+# --------------------------------------------------------------------------------------
+# a real browser
+# --------------------------------------------------------------------------------------
+@pytest.fixture
+def chromium() -> str:
+    """Debian's chromium: skipped locally when absent, a failure in CI (.ci/run installs it)."""
+    path = shutil.which("chromium")
+    if path is None:
+        if os.environ.get("CI"):
+            pytest.fail("chromium is not installed (CI is set: .ci/run installs it)")
+        pytest.skip("chromium is not installed (apt-get install chromium)")
+    return path
+
+
+def _page_requests(netlog: Path) -> list[str]:
+    """URLs the *page* requested (browser-internal requests have no origin)."""
+    text = netlog.read_text(encoding="utf-8", errors="replace").rstrip().rstrip(",")
+    try:
+        log = json.loads(text)
+    except ValueError:  # the log may lack its closing brackets
+        log = json.loads(text + "]}")
+    names = {v: k for k, v in log["constants"]["logEventTypes"].items()}
+    urls = []
+    for ev in log.get("events", []):
+        params = ev.get("params") or {}
+        if names.get(ev.get("type")) == "URL_REQUEST_START_JOB" and "url" in params:
+            if params.get("initiator") != "not an origin":
+                urls.append(params["url"])
+    return urls
+
+
+def _open(chromium: str, page: Path, tmp: Path) -> tuple[dict, list[str]]:
+    tmp.mkdir(parents=True, exist_ok=True)
+    netlog = tmp / "netlog.json"
+    cmd = [
+        chromium,
+        "--headless",
+        "--no-sandbox",
+        "--disable-gpu",
+        "--no-first-run",
+        "--disable-background-networking",
+        "--disable-component-update",
+        "--disable-sync",
+        "--disable-dev-shm-usage",
+        f"--user-data-dir={tmp / 'profile'}",
+        "--host-resolver-rules=MAP * ~NOTFOUND",  # nothing can leave the machine anyway
+        f"--log-net-log={netlog}",
+        "--virtual-time-budget=5000",
+        "--dump-dom",
+        page.resolve().as_uri(),
+    ]
+    proc = subprocess.run(cmd, capture_output=True, text=True, timeout=120)
+    assert proc.returncode == 0, proc.stderr[-2000:]
+    body = re.search(r"<body\b([^>]*)>", proc.stdout)
+    assert body, proc.stdout[:500]
+    attrs = dict(re.findall(r"data-([a-z-]+)=\"([^\"]*)\"", body.group(1)))
+    return attrs, _page_requests(netlog) if netlog.is_file() else []
+
+
+@pytest.mark.timeout(240)
+def test_report_in_headless_chromium(chromium, report, tmp_path):
+    n_images = len(_imgs(report.read_text()))
+    attrs, requests = _open(chromium, report, tmp_path / "report")
+    assert attrs.get("ready") == "1", attrs
+    assert attrs["images-total"] == str(n_images)
+    assert attrs["images-ok"] == str(n_images), "an image did not decode"
+    assert attrs["fetched"] == "0"
+    remote = [u for u in requests if not u.startswith(("file:", "data:"))]
+    assert remote == []
+
+    # control: the same checks see an image that is fetched from the network
+    control = tmp_path / "control.html"
+    text = report.read_text()
+    text = text.replace('<meta http-equiv="Content-Security-Policy"', '<meta name="x"')
+    text = text.replace("<main>", '<main><img src="http://example.invalid/x.png">', 1)
+    control.write_text(text)
+    attrs, requests = _open(chromium, control, tmp_path / "control")
+    assert attrs["images-total"] == str(n_images + 1)
+    assert attrs["images-ok"] == str(n_images)
+    assert attrs["fetched"] == "1"
+    assert "http://example.invalid/x.png" in requests
+
+
+# --------------------------------------------------------------------------------------
+# real runs of the shipped studies (reduced grids)
+# --------------------------------------------------------------------------------------
+STUDIES = REPO / "studies"
+SHIPPED = (
+    "fig5_spaces",
+    "fig6_winch_design",
+    "fig7_manipulability",
+    "inclination",
+    "heatmap_radius_inclination",
+)
+
+
+def _reduced(name: str, tmp: Path) -> Path:
+    """The shipped study with a small grid (same axes, plots and designs)."""
+    study = yaml.safe_load((STUDIES / f"{name}.yaml").read_text())
+    study["system"] = str((STUDIES / study["system"]).resolve())
+    for key, spec in list(study["sweep"].items()):
+        if isinstance(spec, dict) and "linspace" in spec:
+            a, b, n = spec["linspace"]
+            study["sweep"][key] = {"linspace": [a, b, min(n, 5)]}
+        elif isinstance(spec, list):
+            study["sweep"][key] = spec[:2]
+    if name == "inclination":  # around the paper's optimum, 1° steps
+        study["sweep"]["cables[*].inclination"] = {"linspace": [46, 54, 9]}
+    path = tmp / f"{name}.yaml"
+    path.write_text(yaml.safe_dump(study, sort_keys=False, allow_unicode=True))
+    return path
+
+
+@pytest.mark.parametrize("name", SHIPPED)
+def test_shipped_study_reports_from_a_real_run(name, tmp_path):
+    runner = pytest.importorskip("vacts_design.runner")
+    study = yaml.safe_load((STUDIES / f"{name}.yaml").read_text())
+    assert study["system"] == "../configs/vacts_table2.yaml"
+    run = runner.run_study(_reduced(name, tmp_path), out=tmp_path / "run", report=False)
+    text = build_report(run).read_text()
+    assert "could not be drawn" not in text
+    assert f"<h1>{study['name']}</h1>" in text
+    n_png = len(list((Path(run) / "figures").glob("*.png")))
+    assert len(_imgs(text)) == n_png >= len(study["plots"])
+    kinds = {p["type"] for p in study["plots"]}
+    if "spaces" in kinds:
+        assert any("spaces" in p.name for p in (Path(run) / "figures").glob("*.png"))
+    if name == "inclination":
+        # the figure caption carries the optimum: the paper's ACTS optimum at 50°, γ ≈ 4.41 N
+        assert "ACTS: γ* = 4.41 N at 50°" in text

@@ -93,6 +93,11 @@ class SystemBatch:
         return [i for i, q in enumerate(self.cable_quadrotor) if q == j]
 
 
+def _compact(x: NDArray) -> NDArray:
+    """``x[:1]`` when every design has the same value (computed once, broadcast later)."""
+    return x[:1] if np.all(x == x[:1]) else x
+
+
 def _is_number(x: Any) -> bool:
     return isinstance(x, int | float | np.integer | np.floating) and not isinstance(
         x, bool | np.bool_
@@ -255,10 +260,11 @@ def build_system(
         if q["layout"] == "custom":
             pos, spins = layout_geometry("custom", np.zeros(B), q["propellers"])
         else:
-            pos, spins = layout_geometry(q["layout"], leaves.get(f"{pre}.arm_length"))
-        kappa = leaves.get(f"{pre}.km") / leaves.get(f"{pre}.kf")
+            pos, spins = layout_geometry(q["layout"], _compact(leaves.get(f"{pre}.arm_length")))
+        kappa = _compact(leaves.get(f"{pre}.km") / leaves.get(f"{pre}.kf"))
+        alloc = allocation_matrix(pos, spins, kappa)
         thrust = ThrustModel(
-            allocation_matrix(pos, spins, kappa),
+            np.broadcast_to(alloc, (B, *alloc.shape[-2:])),
             leaves.get(f"{pre}.thrust_min"),
             leaves.get(f"{pre}.thrust_max"),
         )
@@ -300,7 +306,10 @@ def build_system(
                     kind=spec["exit"],
                     point=leaves.get(f"{wp}.guide_point", (3,)),
                     offset=leaves.get(f"{wp}.offset", (3,)),
-                    R_w=winch_rotation(leaves.get(f"{wp}.rot_z", degrees=True)),
+                    R_w=np.broadcast_to(
+                        winch_rotation(_compact(leaves.get(f"{wp}.rot_z", degrees=True))),
+                        (B, 3, 3),
+                    ),
                     drum_radius=leaves.get(f"{wp}.drum_radius"),
                     exit_offset=leaves.get(f"{wp}.exit_offset"),
                     wind=leaves.get(f"{wp}.wind"),

@@ -179,7 +179,7 @@ class MultirotorStatics:
             u_b = np.einsum("...ji,...j->...i", R, np.broadcast_to(u[ex3], f.shape))
             x_I, tau_pt = cab.exit(u_b, ex)
             moment = moment + t[..., None] * np.cross(x_I, u_b)
-            with np.errstate(divide="ignore", invalid="ignore"):
+            with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
                 t_tau = np.where(np.abs(tau_pt) > 0, cab.torque_max[ex] / np.abs(tau_pt), np.inf)
             tau_slack = np.minimum(tau_slack, t_tau - t)
         fz_lo, fz_hi = self.thrust.window(moment.reshape(self.size, -1, 3))

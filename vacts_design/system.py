@@ -160,6 +160,8 @@ def _check_ranges(numeric: dict[str, NDArray], source: str) -> None:
         if not np.all(finite):
             raise ConfigError(source, path, "finite numbers", arr[~finite][0].item())
         kind, bound = _RANGES.get(name, ("any", 0.0))
+        if name == "mass" and (path.startswith("payload") or ".winches[" in path):
+            kind = ">="  # payload and winch masses may be zero; a multirotor's may not
         if kind == ">" and np.any(arr <= bound):
             raise ConfigError(source, path, f"numbers > {bound:g}", arr[arr <= bound][0].item())
         if kind == ">=" and np.any(arr < bound):

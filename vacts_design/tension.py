@@ -489,6 +489,32 @@ def multirotor_tension_interval(
     )
 
 
+def _take(ms: MultirotorStatics, idx: NDArray) -> MultirotorStatics:
+    """The designs ``idx`` of a multirotor batch (repeats allowed)."""
+    th = ms.thrust
+    exits = [
+        CableExit(
+            e.kind,
+            e.point[idx],
+            e.offset[idx],
+            e.R_w[idx],
+            e.drum_radius[idx],
+            e.exit_offset[idx],
+            e.wind[idx],
+            e.torque_max[idx],
+        )
+        for e in ms.exits
+    ]
+    return MultirotorStatics(
+        mass=ms.mass[idx],
+        x_G=ms.x_G[idx],
+        gravity=ms.gravity[idx],
+        thrust=ThrustModel(th.M[idx], th.thrust_min[idx], th.thrust_max[idx], th.method),
+        exits=exits,
+        tension_min=ms.tension_min[idx],
+    )
+
+
 def optimal_heading(
     ms: MultirotorStatics,
     u: NDArray,
@@ -503,9 +529,16 @@ def optimal_heading(
     refines it inside the neighbouring grid cells (``yaw: optimal``, SPEC §2).  Designs whose
     tension set is empty at every heading keep the radial heading.
     """
+    B = ms.size
     psi = np.linspace(-np.pi, np.pi, grid, endpoint=False)
-    cand = np.broadcast_to(psi, (ms.size, grid))
-    his = multirotor_tension_interval(ms, u, cand, samples=samples, xtol=xtol).hi
+    # every (design, heading) pair as one design of a larger batch: the compiled path applies
+    rep = _take(ms, np.repeat(np.arange(B), grid))
+    # many small evaluations follow: use the compiled kernel whenever it applies
+    engine = "numba" if (len(ms.exits) == 1 and ms.thrust.closed_form) else "numpy"
+    his = multirotor_tension_interval(
+        rep, np.repeat(u, grid, axis=0), np.tile(psi, B), samples=samples, xtol=xtol,
+        engine=engine,
+    ).hi.reshape(B, grid)  # fmt: skip
     his = np.where(np.isnan(his), -np.inf, his)
     best = psi[np.argmax(his, axis=-1)]
     step = 2 * np.pi / grid
@@ -514,21 +547,23 @@ def optimal_heading(
     ratio = (np.sqrt(5.0) - 1.0) / 2.0
 
     def value(p):
-        hi = multirotor_tension_interval(ms, u, p, samples=samples, xtol=xtol).hi
+        hi = multirotor_tension_interval(ms, u, p, samples=samples, xtol=xtol, engine=engine).hi
         return np.where(np.isnan(hi), -np.inf, hi)
 
     c = b - ratio * (b - a)
     d = a + ratio * (b - a)
     fc, fd = value(c), value(d)
-    for _ in range(iterations):
-        left = fc >= fd
-        b = np.where(left, d, b)
-        a = np.where(left, a, c)
-        c_new = b - ratio * (b - a)
-        d_new = a + ratio * (b - a)
-        # golden section reuses one point; recompute both for simplicity of batching
-        c, d = c_new, d_new
-        fc, fd = value(c), value(d)
+    for _ in range(iterations):  # golden section: one new evaluation per iteration
+        left = fc >= fd  # the maximum lies in [a, d]
+        a, b = np.where(left, a, c), np.where(left, d, b)
+        x = np.where(left, b - ratio * (b - a), a + ratio * (b - a))
+        fx = value(x)
+        c, d, fc, fd = (
+            np.where(left, x, d),
+            np.where(left, c, x),
+            np.where(left, fx, fd),
+            np.where(left, fc, fx),
+        )
     out = 0.5 * (a + b)
     all_empty = ~np.isfinite(his).any(axis=-1)
     radial = np.arctan2(u[:, 1], u[:, 0])

@@ -198,3 +198,11 @@ def test_optimal_yaw_never_worse_than_radial():
     best = evaluate_point(s)
     assert np.all(best.tension.hi >= radial.tension.hi - 1e-9)
     assert best.capacity_margin[0] >= radial.capacity_margin[0] - 1e-9
+
+
+def test_propeller_thrusts_at_the_upper_bound_saturate_one_propeller():
+    d = evaluate_point(VACTS).point(0)
+    for q in d["quadrotors"]:
+        f = np.array(q["propeller_thrusts_at_max_tension_N"])
+        assert f.sum() == pytest.approx(q["thrust_at_max_tension_N"], abs=1e-9)
+        assert f.max() == pytest.approx(4.5, abs=1e-9) and f.min() >= -1e-9

@@ -164,6 +164,28 @@ class BatchResult:
             cols[f"wrench_volume_{unit}"] = self.wrench_volume
         return cols
 
+    def _propellers(self, b: int, j: int) -> list[float] | None:
+        """Propeller thrusts (eq. 29) of multirotor j at its cable's upper tension bound.
+
+        At ``‖f_j‖ = fz`` the closed form gives ``f_p = fz b + A m`` (four propellers);
+        other layouts and two-cable multirotors give None.
+        """
+        from .tension import _take
+
+        sysb = self.system
+        mine = sysb.cables_of(j)
+        ms = sysb.multirotors[j]
+        hi = self.tension.hi[b, mine[0]] if len(mine) == 1 else np.nan
+        if len(mine) != 1 or not ms.thrust.closed_form or not np.isfinite(hi):
+            return None
+        one = _take(ms, np.array([b]))
+        u = cable_direction(sysb.azimuth[b, mine[0]], sysb.inclination[b, mine[0]])
+        u = (sysb.payload_rotation[b] @ u)[None]
+        s = one.slacks(np.array([hi]), u, self.tension.heading[b : b + 1, j])
+        bvec, A = one.thrust._factors
+        f_p = bvec[0] * s["thrust"][0] + A[0] @ s["moment"][0]
+        return [float(x) for x in f_p]
+
     def point(self, b: int = 0) -> dict[str, Any]:
         """JSON-ready summary of design ``b`` (what ``vacts point --json`` prints)."""
         sysb = self.system
@@ -197,6 +219,7 @@ class BatchResult:
                     "hover_thrust_window_N": [num(v) for v in t.hover_window[b, j]],
                     "thrust_window_at_max_tension_N": [num(v) for v in t.thrust_window[b, j]],
                     "thrust_at_max_tension_N": num(t.thrust[b, j]),
+                    "propeller_thrusts_at_max_tension_N": self._propellers(b, j),
                 }
             )
         facet = int(self.margin.facet[b])

@@ -160,7 +160,7 @@ class MultirotorStatics:
 
         ``ts[k]`` are the tensions of cable k (all of one shape (B, ...)), ``us[k]`` (B, 3)
         its world direction.  ``tau`` is the smallest winch-torque slack over the cables, in
-        N of tension.
+        N of tension.  ``moment`` (shape + (3,)) is the body moment of eq. (21), N·m.
         """
         ts = [np.asarray(t, dtype=float) for t in ts]
         shape = ts[0].shape
@@ -193,6 +193,7 @@ class MultirotorStatics:
             "fz_max": fz_hi,
             "thrust": fn,
             "window_empty": fz_lo > fz_hi,
+            "moment": moment,
         }
 
 

@@ -1,0 +1,365 @@
+"""Study runner and run directories: results table, parallel backends, kill/resume, locks."""
+
+import hashlib
+import json
+import os
+import shutil
+import signal
+import socket
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+import pytest
+import yaml
+
+import vacts_design.analysis as analysis
+from vacts_design.errors import ComputationError, RunError, StudyError
+from vacts_design.runner import run_study
+from vacts_design.storage import resolve_run_dir
+from vacts_design.study import load_study
+
+ROOT = Path(__file__).resolve().parents[1]
+DATA = ROOT / "tests" / "data" / "studies"
+SMALL = DATA / "table2_small.yaml"
+KILL = DATA / "kill_resume.yaml"
+R = "quadrotors[*].winches[0].drum_radius"
+I = "cables[*].inclination"
+CLI = [sys.executable, "-m", "vacts_design.cli"]
+
+
+def read(run_dir):
+    return pd.read_parquet(Path(run_dir) / "results.parquet")
+
+
+def sha(path):
+    return hashlib.sha256(Path(path).read_bytes()).hexdigest()
+
+
+@pytest.fixture(scope="module")
+def small_run(tmp_path_factory):
+    out = tmp_path_factory.mktemp("small") / "run"
+    return run_study(SMALL, out=out, jobs=1, report=False)
+
+
+@pytest.fixture(scope="module")
+def kill_ref(tmp_path_factory):
+    out = tmp_path_factory.mktemp("kill") / "ref"
+    return run_study(KILL, out=out, jobs=1, report=False)
+
+
+# --------------------------------------------------------------------------------------
+# the results table
+# --------------------------------------------------------------------------------------
+def test_results_table_layout_and_values(small_run):
+    df = read(small_run)
+    study = load_study(SMALL)
+    assert len(df) == 12
+    assert df["point"].dtype == np.int64
+    assert df["point"].tolist() == [p for p in range(6) for _ in range(2)]
+    assert df["architecture"].astype(str).tolist() == ["acts", "vacts"] * 6
+    metric_cols = list(
+        analysis.evaluate_batch(study.system, size=1, metrics=study.metrics).columns(study.metrics)
+    )
+    assert list(df.columns) == ["point", R, I, *metric_cols]
+    assert metric_cols[:4] == ["architecture", "status", "reason", "feasible"]
+    assert df[R].tolist() == [0.01] * 6 + [0.03] * 6
+    assert df[I].tolist() == [40.0, 40.0, 50.0, 50.0, 60.0, 60.0] * 2
+    for col in ("architecture", "status", "reason", "limit_hi[0]"):
+        assert isinstance(df[col].dtype, pd.CategoricalDtype), col
+    assert set(df["status"].astype(str)) <= {"ok", "infeasible", "error"}
+    # every row equals a direct batched evaluation of the same grid
+    ov = study.overrides(0, study.size)
+    for arch in ("acts", "vacts"):
+        direct = analysis.evaluate_batch(
+            study.system, ov, size=6, architecture=arch, metrics=study.metrics
+        ).columns(study.metrics)
+        rows = df[df["architecture"] == arch].reset_index(drop=True)
+        for name, values in direct.items():
+            got = rows[name].astype(object if values.dtype == object else values.dtype)
+            np.testing.assert_array_equal(got.to_numpy(), values, err_msg=name)
+
+
+def test_designs_meshes_and_provenance(small_run):
+    import trimesh
+
+    df = read(small_run)
+    for arch in ("acts", "vacts"):
+        rows = df[df["architecture"] == arch]
+        best_point = int(rows.loc[rows["capacity_margin_N"].idxmax(), "point"])
+        d = json.loads((small_run / "designs" / f"best-{arch}.json").read_text())
+        assert d["point"] == best_point and d["architecture"] == arch
+        assert d["capacity_margin"] == pytest.approx(rows["capacity_margin_N"].max(), abs=1e-12)
+        n = json.loads((small_run / "designs" / f"nominal-{arch}.json").read_text())
+        assert n["point"] == 1 and n["sweep"] == {R: 0.01, I: 50.0}
+        for doc in (d, n):
+            assert np.asarray(doc["W"]).shape == (3, 3)
+            assert len(doc["tension_lo"]) == len(doc["tension_hi"]) == 3
+            assert doc["thrust_max"] == [4.5] * 3 and doc["n_propellers"] == [4] * 3
+            assert np.asarray(doc["required"]).shape[1] == 3
+        mesh = trimesh.load(small_run / "meshes" / f"best-{arch}.ply")
+        assert mesh.is_watertight and mesh.volume > 0
+        assert (small_run / "meshes" / f"best-{arch}.glb").stat().st_size > 0
+    prov = json.loads((small_run / "provenance.json").read_text())
+    for key in (
+        "versions",
+        "git",
+        "platform",
+        "python",
+        "cpu_count",
+        "command",
+        "study",
+        "start_time",
+        "end_time",
+        "wall_time_s",
+        "points",
+        "points_per_second",
+        "jobs",
+        "backend",
+    ):
+        assert key in prov, key
+    for dist in ("vacts_design", "numpy", "scipy", "qpsolvers", "clarabel", "trimesh"):
+        assert dist in prov["versions"]
+    for dist in ("matplotlib", "joblib", "PyYAML", "pyarrow"):
+        assert prov["versions"][dist]
+    assert prov["study"]["sha256"] == sha(SMALL)
+    assert prov["points"] == 6 and prov["rows"] == 12 and prov["points_per_second"] > 0
+    assert (small_run / "study.yaml").exists() and (small_run / "system.yaml").exists()
+    assert yaml.safe_load((small_run / "study.yaml").read_text())["system"] == str(
+        (ROOT / "configs" / "vacts_table2.yaml").resolve()
+    )
+    assert not (small_run / "run.lock").exists()
+
+
+def test_same_table_with_jobs_2_dask_and_reruns(small_run, tmp_path):
+    distributed = pytest.importorskip("distributed")
+    ref = read(small_run)
+    two = run_study(SMALL, out=tmp_path / "j2", jobs=2, chunk_size=2, report=False)
+    pd.testing.assert_frame_equal(ref, read(two))
+    # same chunk size: bit-identical files whatever the backend and the number of jobs
+    one = run_study(SMALL, out=tmp_path / "j1", jobs=1, chunk_size=2, report=False)
+    assert sha(one / "results.parquet") == sha(two / "results.parquet")
+    with distributed.LocalCluster(
+        n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None
+    ) as cluster:
+        dk = run_study(
+            SMALL,
+            out=tmp_path / "dask",
+            backend="dask",
+            scheduler=cluster.scheduler_address,
+            chunk_size=2,
+            report=False,
+        )
+    pd.testing.assert_frame_equal(ref, read(dk))
+    assert sha(dk / "results.parquet") == sha(two / "results.parquet")
+    assert json.loads((dk / "provenance.json").read_text())["backend"] == "dask"
+    # a rerun into the same directory (no --resume) recomputes and gives the same file
+    again = run_study(SMALL, out=tmp_path / "j1", jobs=1, chunk_size=2, report=False)
+    assert sha(again / "results.parquet") == sha(two / "results.parquet")
+
+
+def test_text_axes_are_grouped_and_reassembled(tmp_path):
+    # chunks of 4 points mix both exit models: each chunk is evaluated as two batches
+    exit_ = "quadrotors[*].winches[0].exit"
+    study = load_study(DATA / "text_axes.yaml")
+    run = run_study(DATA / "text_axes.yaml", out=tmp_path / "t", report=False)
+    df = read(run)
+    assert len(df) == 12 and df["point"].tolist() == [p for p in range(6) for _ in range(2)]
+    assert df[exit_].astype(str).tolist()[::2] == ["drum", "guide"] * 3
+    for arch in ("acts", "vacts"):
+        rows = df[df["architecture"] == arch].reset_index(drop=True)
+        for value in ("drum", "guide"):
+            sel = rows[exit_] == value
+            res = analysis.evaluate_batch(
+                study.system,
+                {I: rows.loc[sel, I].to_numpy(), exit_: np.array([value], object)},
+                architecture=arch,
+                metrics=study.metrics,
+            )
+            np.testing.assert_array_equal(
+                rows.loc[sel, "capacity_margin_N"].to_numpy(), res.capacity_margin
+            )
+    vacts = df[df["architecture"] == "vacts"]
+    drum = vacts.loc[vacts[exit_] == "drum", "capacity_margin_N"].to_numpy()
+    guide = vacts.loc[vacts[exit_] == "guide", "capacity_margin_N"].to_numpy()
+    assert not np.array_equal(drum, guide)  # the exit model matters (for vacts)
+
+
+def test_failed_evaluations_are_rows_with_status_error(tmp_path, monkeypatch):
+    real = analysis.evaluate_batch
+
+    def flaky(system, overrides=None, *, size=None, architecture=None, **kw):
+        if architecture == "acts" and size and size > 1:
+            raise ComputationError("solver exploded\non two lines")
+        return real(system, overrides, size=size, architecture=architecture, **kw)
+
+    monkeypatch.setattr(analysis, "evaluate_batch", flaky)
+    run = run_study(SMALL, out=tmp_path / "e", jobs=1, report=False)
+    df = read(run)
+    assert len(df) == 12
+    acts = df[df["architecture"] == "acts"]
+    assert (acts["status"] == "error").all()
+    assert (acts["reason"] == "error: solver exploded on two lines").all()
+    assert acts["capacity_margin_N"].isna().all() and not acts["feasible"].any()
+    assert (df[df["architecture"] == "vacts"]["status"] != "error").all()
+    prov = json.loads((run / "provenance.json").read_text())
+    assert prov["status_counts"]["acts"]["error"] == 6
+
+
+def test_bad_swept_value_is_reported_before_any_computation(tmp_path):
+    doc = yaml.safe_load(SMALL.read_text())
+    doc["system"] = str(ROOT / "configs" / "vacts_table2.yaml")
+    doc["sweep"][R] = {"linspace": [-0.01, 0.03, 5]}
+    p = tmp_path / "neg.yaml"
+    p.write_text(yaml.safe_dump(doc))
+    with pytest.raises(StudyError, match=r"sweep\['quadrotors\[\*\]\.winches\[0\]\.drum_radius'\]"):
+        run_study(p, out=tmp_path / "neg", report=False)
+    assert not (tmp_path / "neg").exists()
+
+
+def test_dask_backend_without_distributed_is_a_clear_error(tmp_path, monkeypatch):
+    monkeypatch.setitem(sys.modules, "distributed", None)
+    with pytest.raises(RunError, match="needs the 'distributed' package"):
+        run_study(SMALL, out=tmp_path / "d", backend="dask", report=False)
+    assert not (tmp_path / "d").exists()
+
+
+def test_report_skipped_when_module_missing(tmp_path, monkeypatch, capsys):
+    monkeypatch.setitem(sys.modules, "vacts_design.report", None)
+    run = run_study(SMALL, out=tmp_path / "r", report=True, progress=True)
+    assert (run / "results.parquet").exists() and not (run / "report.html").exists()
+    assert "pt" in capsys.readouterr().err  # the tqdm bar went to stderr
+
+
+# --------------------------------------------------------------------------------------
+# robustness: kill/resume, corrupted chunks, locks, unsafe output paths
+# --------------------------------------------------------------------------------------
+def _manifests(out):
+    return sorted((Path(out) / "chunks").glob("chunk-*.json"))
+
+
+def _wait_for(predicate, proc, timeout=60.0):
+    t0 = time.monotonic()
+    while not predicate():
+        if proc.poll() is not None or time.monotonic() - t0 > timeout:
+            return False
+        time.sleep(0.002)
+    return True
+
+
+def test_killed_run_resumes_to_identical_results(kill_ref, tmp_path):
+    n_chunks = json.loads((kill_ref / "provenance.json").read_text())["chunks"]
+    assert n_chunks >= 20
+    out = tmp_path / "killed"
+    seen = 0
+    for attempt in range(2):
+        args = [*CLI, "run", str(KILL), "--out", str(out), "-q", "--no-report"]
+        proc = subprocess.Popen(
+            args + (["--resume"] if attempt else []),
+            stdout=subprocess.DEVNULL,
+            stderr=subprocess.PIPE,
+        )
+        target = seen + (1 if attempt == 0 else 3)
+        assert _wait_for(lambda t=target: len(_manifests(out)) >= t, proc), proc.stderr.read()
+        if attempt == 0:  # a concurrent second run into the same directory is refused
+            with pytest.raises(RunError, match="another run is writing"):
+                run_study(KILL, out=out, report=False)
+        proc.send_signal(signal.SIGKILL)
+        proc.wait()
+        proc.stderr.close()
+        seen = len(_manifests(out))
+        assert seen < n_chunks, "the run finished before it could be killed"
+        assert (out / "run.lock").exists()  # left behind by the killed run
+        assert not (out / "results.parquet").exists()
+    with pytest.raises(RunError, match="--resume"):  # stale lock: only --resume takes it over
+        run_study(KILL, out=out, report=False)
+    resumed = run_study(KILL, out=out, resume=True, report=False)
+    pd.testing.assert_frame_equal(read(kill_ref), read(resumed))
+    assert sha(kill_ref / "results.parquet") == sha(resumed / "results.parquet")
+    prov = json.loads((resumed / "provenance.json").read_text())
+    assert prov["chunks_reused"] >= seen - 1, prov["chunks_rejected"]
+    assert prov["chunks_computed"] < n_chunks
+    assert prov["lock_taken_over"]["pid"] == proc.pid
+    assert not (out / "run.lock").exists()
+
+
+def test_truncated_or_corrupted_chunks_are_recomputed(kill_ref, tmp_path):
+    out = tmp_path / "copy"
+    shutil.copytree(kill_ref, out)
+    chunks = out / "chunks"
+    a = chunks / "chunk-000003.parquet"
+    a.write_bytes(a.read_bytes()[: a.stat().st_size // 2])  # truncated
+    b = chunks / "chunk-000005.parquet"
+    data = bytearray(b.read_bytes())
+    data[len(data) // 2] ^= 0xFF  # same size, one byte flipped
+    b.write_bytes(bytes(data))
+    (chunks / "chunk-000007.json").unlink()  # data without its manifest
+    run_study(KILL, out=out, resume=True, report=False)
+    prov = json.loads((out / "provenance.json").read_text())
+    assert prov["chunks_computed"] == 3 and prov["chunks_reused"] == prov["chunks"] - 3
+    for k in (3, 5, 7):
+        name = f"chunk-{k:06d}.parquet"
+        assert sha(chunks / name) == sha(kill_ref / "chunks" / name)
+    assert sha(out / "results.parquet") == sha(kill_ref / "results.parquet")
+
+
+def test_lock_refusal_via_cli_and_stale_lock_takeover(tmp_path):
+    out = tmp_path / "locked"
+    out.mkdir()
+    lock = {"pid": os.getpid(), "hostname": socket.gethostname()}
+    (out / "run.lock").write_text(json.dumps(lock))
+    r = subprocess.run(
+        [*CLI, "run", str(SMALL), "--out", str(out), "-q", "--no-report"],
+        capture_output=True,
+        text=True,
+    )
+    assert r.returncode == 1
+    lines = r.stderr.strip().splitlines()
+    assert len(lines) == 1 and str(out) in lines[0] and "another run" in lines[0]
+    assert json.loads((out / "run.lock").read_text()) == lock  # untouched
+    dead = subprocess.run(
+        [sys.executable, "-c", "import os; print(os.getpid())"], capture_output=True
+    )
+    (out / "run.lock").write_text(
+        json.dumps({"pid": int(dead.stdout), "hostname": lock["hostname"]})
+    )
+    with pytest.raises(RunError, match="stale lock"):
+        run_study(SMALL, out=out, report=False)
+    run_study(SMALL, out=out, resume=True, report=False)
+    assert (out / "results.parquet").exists() and not (out / "run.lock").exists()
+
+
+def test_unsafe_names_and_output_directories(tmp_path):
+    doc = yaml.safe_load(SMALL.read_text())
+    doc["system"] = str(ROOT / "configs" / "vacts_table2.yaml")
+    doc["name"] = "../../etc"
+    p = tmp_path / "evil.yaml"
+    p.write_text(yaml.safe_dump(doc))
+    work = tmp_path / "cwd"
+    work.mkdir()
+    r = subprocess.run([*CLI, "run", str(p), "-q"], capture_output=True, text=True, cwd=work)
+    assert r.returncode == 2 and "name: expected a slug" in r.stderr
+    assert len(r.stderr.strip().splitlines()) == 1
+    assert list(work.iterdir()) == []
+    with pytest.raises(RunError, match="not a safe slug"):
+        resolve_run_dir(None, "../../etc")
+    # a non-empty directory that is not a run directory is never written into
+    home = tmp_path / "home"
+    home.mkdir()
+    (home / "notes.txt").write_text("mine")
+    with pytest.raises(RunError, match="not a vacts run directory"):
+        run_study(SMALL, out=home, report=False)
+    assert sorted(x.name for x in home.iterdir()) == ["notes.txt"]
+    # sub-directories of a run directory that point elsewhere are refused
+    run = tmp_path / "run"
+    (run).mkdir()
+    elsewhere = tmp_path / "elsewhere"
+    elsewhere.mkdir()
+    (run / "study.yaml").write_text("old")
+    (run / "chunks").symlink_to(elsewhere)
+    with pytest.raises(RunError, match="symbolic link"):
+        run_study(SMALL, out=run, report=False)
+    assert list(elsewhere.iterdir()) == []

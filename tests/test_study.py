@@ -1,0 +1,331 @@
+"""Study files: grid expansion against hand-written expectations, validation messages."""
+
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+import yaml
+
+from vacts_design.errors import ConfigError, StudyError
+from vacts_design.study import load_study
+
+ROOT = Path(__file__).resolve().parents[1]
+DATA = ROOT / "tests" / "data" / "studies"
+TABLE2 = ROOT / "configs" / "vacts_table2.yaml"
+
+
+def write_study(tmp_path, doc, name="study.yaml"):
+    doc = {"name": "t", "system": str(TABLE2), **doc}
+    p = tmp_path / name
+    p.write_text(yaml.safe_dump(doc, sort_keys=False))
+    return p
+
+
+# --------------------------------------------------------------------------------------
+# grid expansion
+# --------------------------------------------------------------------------------------
+def test_product_order_first_axis_slowest(tmp_path):
+    s = load_study(
+        write_study(
+            tmp_path,
+            {
+                "sweep": {
+                    "cables[*].inclination": [40, 50],
+                    "quadrotors[0].winches[0].drum_radius": [0.01, 0.02, 0.03],
+                }
+            },
+        )
+    )
+    assert s.size == 6 and s.shape == (2, 3)
+    ov = s.overrides(0, 6)
+    assert ov["cables[*].inclination"].tolist() == [40, 40, 40, 50, 50, 50]
+    assert ov["quadrotors[0].winches[0].drum_radius"].tolist() == [0.01, 0.02, 0.03] * 2
+    idx = s.grid_indices(2, 5)
+    assert idx["cables[*].inclination"].tolist() == [0, 1, 1]
+    assert idx["quadrotors[0].winches[0].drum_radius"].tolist() == [2, 0, 1]
+    assert s.axis("cables[*].inclination").targets == tuple(
+        f"cables[{i}].inclination" for i in range(3)
+    )
+    assert s.compare == ("vacts",)  # default: the system's own architecture
+
+
+def test_zip_wildcard_range_vector_fixture():
+    s = load_study(DATA / "grid.yaml")
+    # dims: (inclination zip azimuth: 3) x (radius: 3) x (offset: 2)
+    assert s.shape == (3, 3, 2) and s.size == 18
+    assert s.system["quadrotors"][2]["thrust_max"] == 5.0  # `set` applied
+    ov = s.overrides(0, 18)
+    inc = [40.0] * 6 + [50.0] * 6 + [60.0] * 6
+    assert ov["cables[*].inclination"].tolist() == inc
+    assert ov["cables[0].azimuth"].tolist() == [(v - 40.0) for v in inc]  # moves with it
+    assert (
+        ov["quadrotors[1].winches[0].drum_radius"].tolist()
+        == [0.01, 0.01, 0.02, 0.02, 0.03, 0.03] * 3
+    )
+    off = ov["quadrotors[*].winches[0].offset"]
+    assert off.shape == (18, 3)
+    assert off[:2].tolist() == [[0, 0, 0], [0.02, 0, -0.01]]
+    assert s.columns == (
+        "cables[*].inclination",
+        "quadrotors[1].winches[0].drum_radius",
+        "cables[0].azimuth",
+        "quadrotors[*].winches[0].offset[0]",
+        "quadrotors[*].winches[0].offset[1]",
+        "quadrotors[*].winches[0].offset[2]",
+    )
+    cols = s.sweep_columns(5, 8)
+    assert cols["quadrotors[*].winches[0].offset[2]"].tolist() == [-0.01, 0.0, -0.01]
+    assert cols["cables[0].azimuth"].tolist() == [0.0, 10.0, 10.0]
+    assert s.axis("quadrotors[1].winches[0].drum_radius").targets == (
+        "quadrotors[1].winches[0].drum_radius",
+    )
+    assert s.point_values(17) == {
+        "cables[*].inclination": 60.0,
+        "quadrotors[1].winches[0].drum_radius": 0.03,
+        "cables[0].azimuth": 20.0,
+        "quadrotors[*].winches[0].offset": [0.02, 0.0, -0.01],
+    }
+
+
+@pytest.mark.parametrize(
+    "spec, expected",
+    [
+        ({"linspace": [0.005, 0.05, 4]}, [0.005, 0.02, 0.035, 0.05]),
+        ({"logspace": [-2, 0, 3]}, [0.01, 0.1, 1.0]),
+        ({"range": [1, 1.3, 0.1]}, [1.0, 1.1, 1.2]),  # numpy.arange gives 4 values
+        ({"range": [0, 0.35, 0.1]}, [0.0, 0.1, 0.2, 0.3]),  # 0.3, not 0.30000000000000004
+        ({"range": [0, 1, 0.25]}, [0.0, 0.25, 0.5, 0.75]),  # b excluded
+        ({"range": [90, 0, -30]}, [90.0, 60.0, 30.0]),
+        ([0.02], [0.02]),
+    ],
+)
+def test_generated_values(tmp_path, spec, expected):
+    s = load_study(write_study(tmp_path, {"sweep": {"quadrotors[*].winches[0].rot_z": spec}}))
+    v = s.axis("quadrotors[*].winches[0].rot_z").values
+    assert v.dtype == np.float64
+    assert v.tolist() == pytest.approx(expected, rel=1e-15, abs=0)
+    if "range" in spec:
+        assert v.tolist() == expected  # exactly, after rounding
+
+
+def test_text_axis_is_grouped(tmp_path):
+    s = load_study(DATA / "text_axes.yaml")
+    a = s.axis("quadrotors[*].winches[0].exit")
+    assert a.kind == "text" and a.grouped and s.grouped_axes == (a,)
+    assert s.sweep_columns(0, 6)["quadrotors[*].winches[0].exit"].tolist() == ["drum", "guide"] * 3
+    # numbers for a leaf that is text in the config (yaw: radial) are grouped too
+    s2 = load_study(write_study(tmp_path, {"sweep": {"quadrotors[*].yaw": ["optimal", 0, 30]}}))
+    assert s2.axis("quadrotors[*].yaw").grouped
+    assert s2.sweep_columns(0, 3)["quadrotors[*].yaw"].tolist() == ["optimal", "0.0", "30.0"]
+
+
+def test_large_grid_is_never_materialised(tmp_path):
+    s = load_study(
+        write_study(
+            tmp_path,
+            {
+                "sweep": {
+                    "cables[*].inclination": {"linspace": [30, 70, 1000]},
+                    "quadrotors[*].winches[0].drum_radius": {"linspace": [0.005, 0.05, 100]},
+                    "quadrotors[*].winches[0].rot_z": {"linspace": [0, 90, 100]},
+                }
+            },
+        )
+    )
+    assert s.size == 10_000_000
+    ov = s.overrides(s.size - 3, s.size)
+    assert ov["cables[*].inclination"].tolist() == [70.0] * 3
+    assert ov["quadrotors[*].winches[0].rot_z"][-3:].tolist() == pytest.approx(
+        [90 - 2 * 90 / 99, 90 - 90 / 99, 90.0]
+    )
+    # any slice equals the same rows of a direct expansion
+    lo, hi = 1_234_567, 1_234_567 + 250
+    flat = np.arange(lo, hi)
+    i, j, k = np.unravel_index(flat, (1000, 100, 100))
+    ov = s.overrides(lo, hi)
+    assert np.array_equal(ov["cables[*].inclination"], np.linspace(30, 70, 1000)[i])
+    assert np.array_equal(
+        ov["quadrotors[*].winches[0].drum_radius"], np.linspace(0.005, 0.05, 100)[j]
+    )
+    assert np.array_equal(ov["quadrotors[*].winches[0].rot_z"], np.linspace(0, 90, 100)[k])
+
+
+def test_nearest_point_and_resolved(tmp_path):
+    s = load_study(DATA / "table2_small.yaml")
+    # inclination 51 -> 50 (index 1), drum radius at its first value
+    assert s.nearest_point({"cables[*].inclination": 51}) == 1
+    assert (
+        s.nearest_point({"cables[*].inclination": 59, "quadrotors[*].winches[0].drum_radius": 0.04})
+        == 5
+    )
+    doc = s.resolved()
+    assert doc["system"] == str(TABLE2) and doc["compare"] == ["acts", "vacts"]
+    p = tmp_path / "resolved.yaml"
+    p.write_text(yaml.safe_dump(doc, sort_keys=False))
+    again = load_study(p)
+    assert again.size == s.size and again.system == s.system
+
+
+# --------------------------------------------------------------------------------------
+# validation: one line naming the study file and the key path
+# --------------------------------------------------------------------------------------
+R = "quadrotors[*].winches[0].drum_radius"
+
+
+@pytest.mark.parametrize(
+    "doc, where, expected",
+    [
+        ({"colour": "red"}, "colour", "expected one of the keys name, description"),
+        ({"name": "../../etc"}, "name", "expected a slug"),
+        (
+            {"sweep": {R: {"linspace": [0, 1]}}},
+            f"sweep['{R}'].linspace",
+            "expected a list [a, b, n]",
+        ),
+        ({"sweep": {R: {"linspace": [0, 1, 2.5]}}}, f"sweep['{R}'].linspace[2]", "integer"),
+        ({"sweep": {R: {"range": [1, 0, 0.1]}}}, f"sweep['{R}'].range", "non-empty range"),
+        ({"sweep": {R: {"arange": [0, 1, 0.1]}}}, f"sweep['{R}']", "linspace"),
+        ({"sweep": {R: []}}, f"sweep['{R}']", "a non-empty list"),
+        ({"sweep": {R: [0.01, float("nan")]}}, f"sweep['{R}'][1]", "a finite number"),
+        ({"sweep": {R: [0.01, "big"]}}, f"sweep['{R}']", "values the system accepts"),
+        ({"sweep": {R: [[0.01, 0.02]]}}, f"sweep['{R}']", "single values"),
+        (
+            {"sweep": {"quadrotors[*].winches[0].offset": [0.01]}},
+            "sweep['quadrotors[*].winches[0].offset']",
+            "vectors of 3 numbers",
+        ),
+        (
+            {"sweep": {"quadrotors[*].winches[0].drum_radiu": [1]}},
+            "sweep[",
+            "a key path of the system",
+        ),
+        (
+            {"sweep": {"cables[*].inclination": [40], "cables[0].inclination": [45]}},
+            "sweep['cables[0].inclination']",
+            "both set cables[0].inclination",
+        ),
+        ({"sweep": {"architecture": ["acts"]}}, "sweep.architecture", "use compare"),
+        (
+            {"sweep": {R: {"linspace": [-0.01, 0.05, 5]}}},
+            f"sweep['{R}']",
+            "values the system accepts (quadrotors[0].winches[0].drum_radius: numbers >= 0), "
+            "got -0.01",
+        ),
+        (
+            {"sweep": {"quadrotors[*].layout": ["plus", "hexa"]}},
+            "sweep['quadrotors[*].layout']",
+            "values the system accepts",
+        ),
+        (
+            {
+                "sweep": {"cables[*].inclination": [40, 50], R: [0.01, 0.02, 0.03]},
+                "zip": [["cables[*].inclination", R]],
+            },
+            "zip[0]",
+            "expected axes of equal length, got lengths cables[*].inclination: 2",
+        ),
+        (
+            {"sweep": {"cables[*].inclination": [40]}, "zip": [["cables[*].inclination", "x"]]},
+            "zip[0][1]",
+            "a sweep axis",
+        ),
+        (
+            {"metrics": ["capacity_margin", "speed"]},
+            "metrics[1]",
+            "expected one of capacity_margin",
+        ),
+        ({"compare": ["acts", "tacts"]}, "compare[1]", "expected one of acts, vacts"),
+        ({"chunk_size": 0}, "chunk_size", "an integer >= 1"),
+        (
+            {
+                "sweep": {"cables[*].inclination": [40]},
+                "plots": [{"type": "line", "x": "cables[*].azimuth", "y": "capacity_margin"}],
+            },
+            "plots[0].x",
+            "expected a sweep axis (one of cables[*].inclination)",
+        ),
+        (
+            {
+                "sweep": {"cables[*].inclination": [40]},
+                "plots": [{"type": "line", "x": "cables[*].inclination", "y": "speed"}],
+            },
+            "plots[0].y",
+            "a metric column name",
+        ),
+        (
+            {
+                "sweep": {"cables[*].inclination": [40]},
+                "metrics": ["capacity_margin"],
+                "plots": [
+                    {"type": "line", "x": "cables[*].inclination", "y": "reciprocal_manipulability"}
+                ],
+            },
+            "plots[0].y",
+            "add reciprocal_manipulability to metrics",
+        ),
+        (
+            {"plots": [{"type": "spaces", "design": "nope"}]},
+            "plots[0].design",
+            "a label of designs",
+        ),
+        ({"plots": [{"type": "pie"}]}, "plots[0].type", "expected one of line, heatmap, spaces"),
+        (
+            {
+                "sweep": {"cables[*].inclination": [40]},
+                "designs": [{"label": "a", "select": "best", "at": {"cables[*].inclination": 40}}],
+            },
+            "designs[0]",
+            "exactly one of",
+        ),
+        (
+            {"designs": [{"label": "a", "at": {"cables[*].length": 1}}]},
+            "designs[0].at['cables[*].length']",
+            "a sweep axis",
+        ),
+        ({"system": "nope.yaml"}, "system", "expected an existing, readable system config file"),
+        (
+            {"set": {"cables[*].inclination": -500}},
+            "cables[0].inclination",
+            "after set cables[*].inclination=-500",
+        ),
+    ],
+)
+def test_validation_errors(tmp_path, doc, where, expected):
+    p = write_study(tmp_path, doc)
+    with pytest.raises(StudyError) as info:
+        load_study(p)
+    msg = str(info.value)
+    assert "\n" not in msg
+    assert msg.startswith(str(p)), msg
+    assert where in msg, msg
+    assert expected in msg, msg
+
+
+def test_invalid_system_config_names_the_system_file(tmp_path):
+    bad = tmp_path / "bad_system.yaml"
+    bad.write_text(TABLE2.read_text().replace("mass: 1.05", "mass: -1.05"))
+    p = write_study(tmp_path, {"system": "bad_system.yaml"})
+    with pytest.raises(ConfigError) as info:
+        load_study(p)
+    assert str(info.value).startswith(str(bad)) and "quadrotors[0].mass" in str(info.value)
+
+
+def test_cli_validate_study(tmp_path):
+    ok = subprocess.run(
+        [sys.executable, "-m", "vacts_design.cli", "validate", str(DATA / "grid.yaml")],
+        capture_output=True,
+        text=True,
+    )
+    assert ok.returncode == 0, ok.stderr
+    assert "18 design points" in ok.stdout
+    p = write_study(tmp_path, {"sweep": {R: {"linspace": [-0.01, 0.05, 5]}}})
+    bad = subprocess.run(
+        [sys.executable, "-m", "vacts_design.cli", "validate", str(p)],
+        capture_output=True,
+        text=True,
+    )
+    assert bad.returncode == 2
+    lines = bad.stderr.strip().splitlines()
+    assert len(lines) == 1 and str(p) in lines[0] and f"sweep['{R}']" in lines[0]

@@ -114,3 +114,16 @@ def test_console_script_runs_without_traceback(tmp_path):
     assert proc.returncode == 2
     assert "Traceback" not in proc.stderr
     assert "payload.mass" in proc.stderr
+
+
+def test_config_errors_survive_pickling():
+    """Worker processes send errors back pickled: the structured fields must survive."""
+    import pickle
+
+    from vacts_design.errors import ConfigError, StudyError
+
+    for cls in (ConfigError, StudyError):
+        err = pickle.loads(pickle.dumps(cls("a.yaml", "x[0].y", "a number >= 0", -1)))
+        assert type(err) is cls
+        assert (err.source, err.path, err.got) == ("a.yaml", "x[0].y", -1)
+        assert str(err) == "a.yaml: x[0].y: expected a number >= 0, got -1"

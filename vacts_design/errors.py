@@ -43,7 +43,17 @@ class ConfigError(VactsError, ValueError):
         msg = f"{where}: expected {expected}"
         if show_got:
             msg += f", got {_short(got)}"
+        self.show_got = show_got
         super().__init__(msg)
+
+    def __reduce__(self):
+        # keep the structured fields across processes (joblib/dask workers)
+        return (_rebuild, (type(self), self.source, self.path, self.expected, self.got,
+                           self.show_got))  # fmt: skip
+
+
+def _rebuild(cls, source, path, expected, got, show_got):
+    return cls(source, path, expected, got, show_got=show_got)
 
 
 class StudyError(ConfigError):

@@ -14,19 +14,24 @@ $(STAMP): pyproject.toml
 venv: $(STAMP)
 
 demo: $(STAMP)
-	@for c in configs/*.yaml; do echo "== vacts point $$c"; $(VENV)/bin/vacts point $$c || exit 1; done
+	@echo "== vacts point configs/vacts_table2.yaml"; $(VENV)/bin/vacts point configs/vacts_table2.yaml
+	@for s in studies/*.yaml; do echo "== vacts run $$s"; $(VENV)/bin/vacts run $$s --jobs 2 -q || exit 1; done
+	@echo; echo "Reports (open in a browser):"; ls -1 $(CURDIR)/results/*/report.html
+
+bench: $(STAMP)
+	$(PY) benchmarks/run.py $(BENCH_ARGS)
 
 test: $(STAMP)
-	$(PY) -m ruff check vacts_design tests benchmarks
-	$(PY) -m ruff format --check vacts_design tests benchmarks
+	$(PY) -m ruff check .
+	$(PY) -m ruff format --check .
 	$(PY) -m pytest -q
 
 lint: $(STAMP)
-	$(PY) -m ruff check vacts_design tests benchmarks
+	$(PY) -m ruff check .
 
 format: $(STAMP)
-	$(PY) -m ruff format vacts_design tests benchmarks
-	$(PY) -m ruff check --fix vacts_design tests benchmarks
+	$(PY) -m ruff format .
+	$(PY) -m ruff check --fix .
 
 clean:
 	rm -rf $(VENV) build *.egg-info

@@ -256,6 +256,8 @@ def tension_interval_kernel(
     B = varying.shape[0]
     out = np.empty(7)
     feas = np.empty(samples, dtype=np.bool_)
+    gs = np.empty(samples)
+    hover_ok = True
     p = const.copy()
     ncol = cols.shape[0]
     for b in range(B):
@@ -265,11 +267,17 @@ def tension_interval_kernel(
         stop = p[50]
         step = (stop - start) / (samples - 1)
         for k in range(samples):
-            feas[k] = _g(start + step * k, p, out) >= 0.0
-        _eval(0.0, p, out)
-        hover_ok = (out[0] >= 0.0) and (out[6] < 0.5)
-        hover_out[b, 0] = out[3]
-        hover_out[b, 1] = out[4]
+            gs[k] = _g(start + step * k, p, out)
+            feas[k] = gs[k] >= 0.0
+            if k == 0 and start == 0.0:  # the first sample is the unloaded hover point
+                hover_ok = (out[0] >= 0.0) and (out[6] < 0.5)
+                hover_out[b, 0] = out[3]
+                hover_out[b, 1] = out[4]
+        if start != 0.0:
+            _eval(0.0, p, out)
+            hover_ok = (out[0] >= 0.0) and (out[6] < 0.5)
+            hover_out[b, 0] = out[3]
+            hover_out[b, 1] = out[4]
         k0 = -1
         rising = 0
         for k in range(samples):
@@ -306,7 +314,7 @@ def tension_interval_kernel(
         else:
             a = start + step * k0
             c = start + step * (k0 - 1)
-            x_in, _ = _brent(a, _g(a, p, out), c, _g(c, p, out), p, out, xtol)
+            x_in, _ = _brent(a, gs[k0], c, gs[k0 - 1], p, out, xtol)
             _eval(x_in - CLASSIFY_STEP, p, out)
             lo_out[b] = x_in
             llo_out[b] = _binding(out)
@@ -316,7 +324,7 @@ def tension_interval_kernel(
         else:
             a = start + step * k1
             c = start + step * (k1 + 1)
-            x_in, _ = _brent(a, _g(a, p, out), c, _g(c, p, out), p, out, xtol)
+            x_in, _ = _brent(a, gs[k1], c, gs[k1 + 1], p, out, xtol)
             _eval(x_in + CLASSIFY_STEP, p, out)
             hi_out[b] = x_in
             lhi_out[b] = _binding(out)

@@ -107,6 +107,7 @@ def test_metric_and_axis_columns_resolve():
         plots.axis_columns(names, "b")
     assert plots.format_value("quadrotors[*].winches[0].rot_z", 90.0) == "RotZ = 90°"
     assert plots.format_value("architecture", "vacts") == "VACTS"
+    assert plots.format_value("quadrotors[*].yaw", "optimal") == "yaw = optimal"
     off = plots.format_value("quadrotors[*].winches[0].offset", (0.02, 0.0, 0.0))
     assert off == "offset = [0.02, 0, 0] m"
 

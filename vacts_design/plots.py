@@ -277,7 +277,7 @@ def format_value(key: str, value: Any) -> str:
     else:
         text = _num(_scaled(value, scale))
     sep = "" if unit in ("°", "-") else " "
-    unit_text = "" if unit == "-" else f"{sep}{unit}"
+    unit_text = "" if unit == "-" or isinstance(value, str) else f"{sep}{unit}"
     return f"{short} = {text}{unit_text}"
 
 

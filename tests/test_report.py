@@ -352,13 +352,7 @@ def test_report_in_headless_chromium(chromium, report, tmp_path):
 # real runs of the shipped studies (reduced grids)
 # --------------------------------------------------------------------------------------
 STUDIES = REPO / "studies"
-SHIPPED = (
-    "fig5_spaces",
-    "fig6_winch_design",
-    "fig7_manipulability",
-    "inclination",
-    "heatmap_radius_inclination",
-)
+SHIPPED = tuple(sorted(p.stem for p in STUDIES.glob("*.yaml")))
 
 
 def _reduced(name: str, tmp: Path) -> Path:

@@ -9,6 +9,7 @@ $(STAMP): pyproject.toml
 	@test -x $(PY) || python3 -m venv $(VENV)
 	$(PY) -m pip install -q --upgrade pip
 	$(PY) -m pip install -q -e '.[test]'
+	$(PY) -c "from vacts_design._kernels import warmup; warmup()"
 	@touch $(STAMP)
 
 venv: $(STAMP)

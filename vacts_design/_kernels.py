@@ -436,3 +436,21 @@ def box_ls_enumerate(W, lo, hi, p, t_out):
                 best = obj
                 for k in range(m):
                     t_out[b, k] = t[k]
+
+
+def warmup() -> None:
+    """Compile (or load from numba's cache) every kernel on a tiny problem.
+
+    ``make`` runs this once after installing, so the first ``vacts point`` does not pay
+    the compilation.
+    """
+    from .analysis import evaluate_batch
+    from .config import load_system
+
+    root = __import__("pathlib").Path(__file__).resolve().parents[1] / "configs"
+    path = root / "vacts_table2.yaml"
+    if path.exists():
+        system = load_system(path)
+        incl = np.linspace(10.0, 85.0, 64)  # some designs outside W_a: enumeration kernel
+        evaluate_batch(system, {"cables[*].inclination": incl}, metrics=["capacity_margin"])
+        evaluate_batch(system, {"cables[*].inclination": incl[:1]}, metrics=["capacity_margin"])

@@ -1000,6 +1000,8 @@ def spaces_plot(
     if fmin is not None and fmax is not None:
         plo, phi = np.full(k3, fmin[0]), np.full(k3, fmax[0])
         props = design.get("propeller_thrusts")
+        if props is None and quads and quads[0].get("propeller_thrusts_at_max_tension_N"):
+            props = [q.get("propeller_thrusts_at_max_tension_N") for q in quads]
         extra = []
         if props is not None and np.asarray(props[0], float).size >= k3:
             op = np.asarray(props[0], float)[:k3]

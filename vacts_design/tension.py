@@ -9,12 +9,14 @@ tension ``t ≥ tension_min`` is feasible when
 
 The attitude, the exit point of a ``drum`` winch and hence the moment all depend on t, so the
 feasible set is found numerically: the slack ``g(t) = min(fz_max − ‖f‖, ‖f‖ − fz_min,
-τ_max/|τ'| − t)`` (all in N) is sampled on ``[tension_min, T_up]`` with
-``T_up = n_p f_max + m_j g + 1`` (no tension above ``n_p f_max + m_j g`` is feasible since
-``‖f_j‖ ≥ t − m_j g``), the runs of ``g ≥ 0`` give the pieces of the set, and every end is
-refined by bisection to ``xtol`` (1e-12 N by default).  A set of more than one piece is
-reported (``split``), never hidden: the bounds then describe its first piece.  Pieces
-narrower than the sampling step ``(T_up − tension_min)/(samples − 1)`` can escape detection.
+τ_max/|τ'| − t)`` (all in N) is sampled on ``[tension_min, t_cap]``, where ``t_cap`` is the
+tension at which ‖f_j‖ reaches ``n_p f_max`` (no larger tension is feasible, see
+:meth:`MultirotorStatics.upper_search_bound`); the runs of ``g ≥ 0`` give the pieces of the
+set, and every end is refined (bisection here, Brent in the compiled kernel) to ``xtol``
+(1e-12 N by default).  A set of more than one piece is reported (``split``), never hidden:
+the bounds then describe its first piece.  Pieces or gaps narrower than the sampling step
+``(t_cap − tension_min)/(samples − 1)`` (about 1.2 N for the Table II multirotor at 50°)
+can escape detection.
 """
 
 from __future__ import annotations
@@ -56,10 +58,10 @@ LIMITS = (
 #: Per-cable status codes.
 STATUSES = ("ok", "empty", "split", "cannot_hover", "error")
 
-#: Sampling points of ``[tension_min, T_up]`` used to find the pieces of a tension set: a
-#: piece (or gap) narrower than ``(T_up - tension_min) / (DEFAULT_SAMPLES - 1)`` (about
-#: 1.5 N for the Table II multirotor) can escape detection.
-DEFAULT_SAMPLES = 17
+#: Sampling points of ``[tension_min, t_cap]`` used to find the pieces of a tension set: a
+#: piece (or gap) narrower than ``(t_cap - tension_min) / (DEFAULT_SAMPLES - 1)`` (about
+#: 1.2 N for the Table II multirotor at 50°) can escape detection.
+DEFAULT_SAMPLES = 9
 
 #: The limit binding at an interval end is read this far (N) outside the end, so that the
 #: numpy and compiled paths (whose ends agree to ~1e-12 N) classify ties alike.
@@ -138,10 +140,26 @@ class MultirotorStatics:
     def size(self) -> int:
         return int(self.mass.shape[0])
 
-    def upper_search_bound(self) -> NDArray[np.float64]:
-        """T_up = n_p f_max + m_j g + 1 N: no larger tension can be feasible."""
-        t_up = self.thrust.total_max() + self.mass * self.gravity + 1.0
-        return np.maximum(t_up, self.tension_min + 1.0)
+    def upper_search_bound(self, u: NDArray | None = None) -> NDArray[np.float64]:
+        """A tension above which no tension of the cable can be feasible.
+
+        Without ``u``: ``T_up = n_p f_max + m_j g + 1`` (since ``‖f_j‖ ≥ t − m_j g``).  With
+        the world cable direction ``u`` (B, 3): just beyond the thrust cap ``t_cap``, the
+        larger root of ``‖t u + w e_z‖ = F`` (``F = n_p f_max`` bounds every thrust window,
+        ``w = m_j g``): ``t_cap = −w u_z + sqrt(F² − w²(1 − u_z²))``, past which ‖f_j‖ > F.
+        The bound returned is ``t_cap (1 + 1e-9) + 1e-9`` (never below ``tension_min``), so
+        the last sample of a search is always infeasible.
+        """
+        F = self.thrust.total_max()
+        w = self.mass * self.gravity
+        if u is None:
+            return np.maximum(F + w + 1.0, self.tension_min + 1.0)
+        uz = np.asarray(u, dtype=float)[:, 2]
+        disc = F**2 - w**2 * (1.0 - uz**2)
+        with np.errstate(invalid="ignore"):
+            t_cap = -w * uz + np.sqrt(np.maximum(disc, 0.0))
+        t_cap = np.where(disc >= 0, t_cap, self.tension_min)
+        return np.maximum(t_cap * (1.0 + 1e-9) + 1e-9, self.tension_min + 1e-9)
 
     def slacks(self, t: NDArray, u: NDArray, heading: NDArray) -> dict[str, NDArray]:
         """Slacks of a single cable at tensions ``t`` (shape (B, ...)).
@@ -396,7 +414,7 @@ def _kernel_interval(ms, u, heading, samples, xtol) -> _SingleInterval:
         wind=cab.wind,
         tau_max=cab.torque_max,
         tmin=ms.tension_min,
-        tup=ms.upper_search_bound(),
+        tup=ms.upper_search_bound(u),
     )
     tension_interval_kernel(
         const, cols, varying, int(samples), float(xtol),
@@ -447,7 +465,7 @@ def multirotor_tension_interval(
     lead = heading.shape
     ex = (slice(None),) + (None,) * extra
     start = np.broadcast_to(ms.tension_min[ex], lead)
-    stop = np.broadcast_to(ms.upper_search_bound()[ex], lead)
+    stop = np.broadcast_to(ms.upper_search_bound(u)[ex], lead)
     res = feasible_interval(fun, start, stop, samples=samples, xtol=xtol)
 
     def at(t):

@@ -21,6 +21,7 @@ plots:
     x: 'quadrotors[*].winches[0].drum_radius'
     y: capacity_margin
     hue: ['quadrotors[*].winches[0].offset', 'quadrotors[*].winches[0].rot_z']
+    reference: {x: 0.02, label: "paper: drum radius ≤ 2 cm advised"}
     title: Capacity margin against drum radius per winch mounting (paper Fig. 6)
   - type: line
     x: 'quadrotors[*].winches[0].drum_radius'

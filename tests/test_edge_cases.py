@@ -337,13 +337,6 @@ def test_thrust_min_makes_the_tension_set_start_above_zero(system):
     assert res.capacity_margin[0] == pytest.approx(g_ref, abs=1e-9)
 
 
-@pytest.mark.xfail(
-    strict=True,
-    reason="tension.feasible_interval (and the kernel) look for the set only at "
-    "DEFAULT_SAMPLES points of [tension_min, search bound] (steps of 1.2 N here): the "
-    "feasible set [9.334, 9.557] N falls between two samples and "
-    "is reported empty ('no feasible tension for cable 1')",
-)
 def test_narrow_tension_set_above_zero_is_found():
     """thrust_min = 4.45 N: the ACTS window is [17.8, 18] N, the set a 0.22 N interval."""
     res = point(ACTS, {"quadrotors[*].thrust_min": 4.45})
@@ -392,12 +385,6 @@ def test_propeller_bounds_that_make_the_moment_impossible(j):
     assert window[0] > window[1]  # empty thrust window at hover
 
 
-@pytest.mark.xfail(
-    strict=True,
-    reason="analysis.evaluate_batch marks 'cannot produce the moment' for an empty set "
-    "only when limit_lo == 'moment', but tension sets limit_lo = 'empty' for every empty "
-    "set, so the branch is dead and the reason says 'no feasible tension for cable 1'",
-)
 def test_moment_impossible_at_every_tension_above_tension_min():
     """A guide point 0.3 m off the centroid: from t ≈ 4 N on, t·x_I × u needs more moment
     than the propellers have; with tension_min = 6 N no tension is left for that reason."""
@@ -424,12 +411,6 @@ def _u_world(sysb):
     return cable_direction(sysb.azimuth, sysb.inclination)
 
 
-@pytest.mark.xfail(
-    strict=True,
-    reason="system._check_ranges does not apply the schema's thrust_min <= thrust_max rule "
-    "to overrides, and thrust._window_from_factors swaps inverted bounds: multirotor 1 "
-    "gets the window [18, 20] N and γ = -4.41 N instead of an error",
-)
 def test_thrust_min_above_thrust_max_in_an_override_is_refused():
     with pytest.raises(ConfigError, match=r"quadrotors\[0\]\.thrust_min: expected a number <="):
         evaluate_point(ACTS, {"quadrotors[0].thrust_min": 5.0})
@@ -524,13 +505,6 @@ def _multirotor_nan(field):
     return change
 
 
-@pytest.mark.xfail(
-    strict=True,
-    reason="tension.multirotor_tension_interval (numpy and kernel) never sets the 'error' "
-    "status / 'non_finite' limit: a NaN slack reads as infeasible, so the design is "
-    "reported 'infeasible: multirotor 1 cannot hover' (or, kernel with NaN thrust_max, "
-    "'no feasible tension for cable 1') instead of 'error: non-finite input or result'",
-)
 @pytest.mark.parametrize("n", [2, 40], ids=["numpy", "kernel"])
 @pytest.mark.parametrize("field", ["mass", "thrust_max"])
 def test_nan_in_multirotor_statics_is_an_error(n, field):

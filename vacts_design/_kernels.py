@@ -163,6 +163,9 @@ def _eval(t, p, out):
             lo = t1
         if t2 < hi:
             hi = t2
+    if fmin > fmax:  # no propeller thrust at all: empty window (as the numpy path)
+        lo = _INF
+        hi = -_INF
     atpt = abs(tpt)
     s_tau = p[48] / atpt - t if atpt > 0.0 else _INF
     out[0] = hi - fn

@@ -423,6 +423,8 @@ def evaluate_batch(
         index = np.where(new, np.int16(k), index)
 
     mark(~np.isfinite(W).all(axis=(1, 2)), 1)
+    tension_error = (tension.status == STATUSES.index("error")).any(axis=1)
+    mark(tension_error, 1)
     for j in range(sysb.n_multirotors):
         i = sysb.cables_of(j)[0]
         st = tension.status[:, i]
@@ -448,7 +450,7 @@ def evaluate_batch(
     for j in range(sysb.n_multirotors):
         for i in sysb.cables_of(j):
             cannot_hover |= tension.status[:, i] == STATUSES.index("cannot_hover")
-    gamma = np.where(cannot_hover, np.nan, gamma)
+    gamma = np.where(cannot_hover | tension_error, np.nan, gamma)
     feasible = (code == 0) & np.isfinite(gamma) & (gamma >= 0)
     status = np.where(feasible, "ok", "infeasible").astype("<U10")
     status = np.where(np.isin(code, (1, 7, 8)), "error", status)

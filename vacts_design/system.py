@@ -120,11 +120,22 @@ def _split_overrides(
         arr = np.asarray(values)
         if arr.ndim == 0:
             arr = arr[None]
-        sizes.add(arr.shape[0])
         for concrete in expand_path(data, key, source=source):
             base = get_path(data, concrete)
             if arr.dtype.kind in "fiu" and not isinstance(base, str | bool):
-                numeric[concrete] = arr.astype(float)
+                val = arr.astype(float)
+                shape = np.shape(base) if isinstance(base, list) else ()
+                if shape and val.shape == shape:  # one vector value, not a batch of scalars
+                    val = val[None]
+                if val.shape[1:] != shape and val.size != val.shape[0] * int(np.prod(shape)):
+                    raise ConfigError(
+                        source,
+                        concrete,
+                        f"override values of shape (B{''.join(f', {n}' for n in shape)})",
+                        val.shape,
+                    )
+                numeric[concrete] = val
+                sizes.add(val.shape[0])
                 continue
             flat = arr.reshape(arr.shape[0], -1) if arr.dtype.kind != "O" else arr
             first = flat[0]
@@ -137,6 +148,7 @@ def _split_overrides(
                     "grouped by the study runner)",
                     list(np.unique(arr.astype(str)))[:4],
                 )
+            sizes.add(arr.shape[0])
             value = arr[0]
             structural[concrete] = value.item() if isinstance(value, np.generic) else value
     if size is None:
@@ -263,6 +275,16 @@ def build_system(
             pos, spins = layout_geometry("custom", np.zeros(B), q["propellers"])
         else:
             pos, spins = layout_geometry(q["layout"], _compact(leaves.get(f"{pre}.arm_length")))
+        fmin_j, fmax_j = leaves.get(f"{pre}.thrust_min"), leaves.get(f"{pre}.thrust_max")
+        inverted = fmin_j > fmax_j
+        if np.any(inverted):
+            k = int(np.argmax(inverted))
+            raise ConfigError(
+                source,
+                f"{pre}.thrust_min",
+                f"a number <= thrust_max ({fmax_j[k]:g}) for every design",
+                float(fmin_j[k]),
+            )
         kappa = _compact(leaves.get(f"{pre}.km") / leaves.get(f"{pre}.kf"))
         alloc = allocation_matrix(pos, spins, kappa)
         thrust = ThrustModel(

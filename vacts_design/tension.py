@@ -454,6 +454,78 @@ def multirotor_tension_interval(
     kernel for batches of at least :data:`KERNEL_MIN_BATCH` designs when it applies).
     """
     heading = np.asarray(heading, dtype=float)
+    res = _search(ms, u, heading, samples, xtol, engine)
+    if heading.ndim != 1:
+        return res
+    return _finish(ms, u, heading, res, samples, xtol, engine)
+
+
+#: Sampling points of the second search given to a cable whose first search found no
+#: feasible sample: a narrow tension set can lie between the first samples.
+DENSE_SAMPLES = 257
+
+
+def _finish(ms, u, heading, res: _SingleInterval, samples, xtol, engine) -> _SingleInterval:
+    """Second look at the designs the first search called empty, and non-finite inputs.
+
+    * A set narrower than the sampling step can fall between samples: designs with no
+      feasible sample are searched again with :data:`DENSE_SAMPLES` points.
+    * Designs still empty whose thrust window is empty at every dense sample are classified
+      as ``moment`` (the propellers cannot produce the moment at any thrust).
+    * Designs with non-finite inputs get status ``error`` and limit ``non_finite``.
+    """
+    empty = res.status == STATUSES.index("empty")
+    empty |= (res.status == STATUSES.index("cannot_hover")) & np.isnan(res.hi)
+    idx = np.flatnonzero(empty)
+    if len(idx) and samples < DENSE_SAMPLES:
+        sub = _take(ms, idx)
+        again = _search(sub, u[idx], heading[idx], DENSE_SAMPLES, xtol, engine)
+        found = ~np.isnan(again.hi)
+        for name in _SingleInterval.__dataclass_fields__:
+            arr = getattr(res, name)
+            arr[idx[found]] = getattr(again, name)[found]
+        still = idx[~found]
+        if len(still):
+            sub = _take(ms, still)
+            frac = np.linspace(0.0, 1.0, DENSE_SAMPLES)
+            lo_t = sub.tension_min[:, None]
+            ts = lo_t + (sub.upper_search_bound(u[still])[:, None] - lo_t) * frac
+            sl = sub.slacks(ts, u[still], heading[still][:, None])
+            moment = sl["window_empty"].all(axis=1)
+            code = np.where(moment, np.int8(LIMITS.index("moment")), np.int8(6))
+            res.limit_lo[still] = code
+            res.limit_hi[still] = code
+    bad = ~_finite_inputs(ms, u, heading)
+    if np.any(bad):
+        res.status[bad] = STATUSES.index("error")
+        res.limit_lo[bad] = LIMITS.index("non_finite")
+        res.limit_hi[bad] = LIMITS.index("non_finite")
+        for name in ("lo", "hi", "thrust"):
+            getattr(res, name)[bad] = np.nan
+        res.window[bad] = np.nan
+    return res
+
+
+def _finite_inputs(ms: MultirotorStatics, u: NDArray, heading: NDArray) -> NDArray[np.bool_]:
+    """Designs whose statics inputs are all finite (an unbounded torque may be +inf)."""
+    B = ms.size
+
+    def fin(x, allow_inf=False):
+        x = np.broadcast_to(np.asarray(x, dtype=float), (B, *np.shape(x)[1:]))
+        ok = np.isfinite(x) | (allow_inf & (x == np.inf))
+        return ok.reshape(B, -1).all(axis=1)
+
+    ok = fin(ms.mass) & fin(ms.x_G) & fin(ms.gravity) & fin(ms.tension_min)
+    ok &= fin(ms.thrust.M) & fin(ms.thrust.thrust_min) & fin(ms.thrust.thrust_max)
+    ok &= fin(u) & fin(heading)
+    for e in ms.exits:
+        ok &= fin(e.point) & fin(e.offset) & fin(e.R_w) & fin(e.drum_radius)
+        ok &= fin(e.exit_offset) & fin(e.wind) & fin(e.torque_max, allow_inf=True)
+    return ok
+
+
+def _search(ms, u, heading, samples, xtol, engine) -> _SingleInterval:
+    """One interval search (sampling + end refinement) on the chosen engine."""
     if _use_kernel(ms, heading, engine):
         return _kernel_interval(ms, u, heading, samples, xtol)
     extra = heading.ndim - 1

@@ -73,7 +73,12 @@ def _window_from_factors(b, A, moment, thrust_min, thrust_max):
         inside = (a >= fmin) & (a <= fmax)
         lo_k = np.where(flat, np.where(inside, -np.inf, np.inf), lo_k)
         hi_k = np.where(flat, np.where(inside, np.inf, -np.inf), hi_k)
-    return lo_k.max(axis=-1), hi_k.min(axis=-1)
+    lo, hi = lo_k.max(axis=-1), hi_k.min(axis=-1)
+    inverted = fmin[..., 0] > fmax[..., 0]  # no propeller thrust at all: empty window
+    if np.any(inverted):
+        lo = np.where(inverted, np.inf, lo)
+        hi = np.where(inverted, -np.inf, hi)
+    return lo, hi
 
 
 def thrust_window_lp(

@@ -462,7 +462,7 @@ def multirotor_tension_interval(
 
 #: Sampling points of the second search given to a cable whose first search found no
 #: feasible sample: a narrow tension set can lie between the first samples.
-DENSE_SAMPLES = 257
+DENSE_SAMPLES = 65
 
 
 def _finish(ms, u, heading, res: _SingleInterval, samples, xtol, engine) -> _SingleInterval:

@@ -511,9 +511,12 @@ def _finite_inputs(ms: MultirotorStatics, u: NDArray, heading: NDArray) -> NDArr
     B = ms.size
 
     def fin(x, allow_inf=False):
-        x = np.broadcast_to(np.asarray(x, dtype=float), (B, *np.shape(x)[1:]))
+        x = np.asarray(x, dtype=float)
+        if x.ndim and x.shape[0] == B and x.strides[0] == 0:
+            x = x[:1]  # a broadcast constant: check it once
         ok = np.isfinite(x) | (allow_inf & (x == np.inf))
-        return ok.reshape(B, -1).all(axis=1)
+        ok = ok.reshape(len(x), -1).all(axis=1) if x.ndim else np.atleast_1d(ok)
+        return np.broadcast_to(ok, (B,))
 
     ok = fin(ms.mass) & fin(ms.x_G) & fin(ms.gravity) & fin(ms.tension_min)
     ok &= fin(ms.thrust.M) & fin(ms.thrust.thrust_min) & fin(ms.thrust.thrust_max)

@@ -909,13 +909,6 @@ def test_bad_run_arguments_exit_2_before_anything_is_written(tmp_path, args, nee
     assert not (tmp_path / "out").exists()
 
 
-@pytest.mark.xfail(
-    strict=True,
-    reason="bug: study._parse_spec computes the length of {range: [a, b, step]} as "
-    "math.ceil(span - 1e-9 * max(1, span)) with span = (b - a) / step; a tiny step makes "
-    "span inf, inf - inf is NaN and math.ceil raises ValueError: `vacts validate` says "
-    "'internal error: ValueError: cannot convert float NaN to integer', exit 1",
-)
 @pytest.mark.timeout(60)
 @pytest.mark.parametrize(
     "spec",
@@ -932,15 +925,6 @@ def test_range_whose_length_overflows_is_a_study_error(tmp_path, spec):
     assert "at most 10000000 values" in line, line
 
 
-@pytest.mark.xfail(
-    strict=True,
-    reason="bug: system._RANGES (the range checks of swept values, used by "
-    "study._check_values) is looser than config.SYSTEM_SCHEMA: inclination has no [0, 180] "
-    "check, arm_length and km accept 0 (schema: > 0); such a sweep validates, runs and is "
-    "refused only by runner._export_design (override_system -> validate_system), exit 2 "
-    "after results.parquet was written and without provenance.json; without designs the "
-    "run succeeds with values that `vacts point --set` refuses",
-)
 @pytest.mark.timeout(60)
 @pytest.mark.parametrize(
     ("key", "values"),

@@ -301,13 +301,6 @@ def test_whole_chunk_directory_lost(reference, tmp_path):
     assert_same_run(out, reference)
 
 
-@pytest.mark.xfail(
-    strict=True,
-    reason="bug: storage.verify_chunk checks a manifest's fingerprint, bounds, rows, size and "
-    "the sha256 of the Parquet data, but not the manifest's own 'best' and 'status' fields; "
-    "runner._best_points/_export_designs and the provenance status_counts trust them on "
-    "--resume, so one corrupted digit exports a wrong 'best' design and wrong counts",
-)
 @pytest.mark.parametrize("field", ["best", "status"])
 def test_corrupted_manifest_metadata_is_detected(reference, tmp_path, field):
     out = tmp_path / "meta"

@@ -440,8 +440,16 @@ def write_chunk(
         "sha256": hashlib.sha256(data).hexdigest(),
         **meta,
     }
+    manifest["manifest_sha256"] = manifest_digest(manifest)
     write_json_atomic(chunks_dir / f"{name}.json", manifest)
     return manifest
+
+
+def manifest_digest(manifest: Mapping[str, Any]) -> str:
+    """sha256 of a manifest's own content (every key but ``manifest_sha256``), so that its
+    metadata (best designs, status counts, timings) is verified like the chunk data."""
+    body = {k: v for k, v in manifest.items() if k != "manifest_sha256"}
+    return hashlib.sha256(json.dumps(body, sort_keys=True).encode()).hexdigest()
 
 
 def read_chunk_manifest(chunks_dir: str | os.PathLike, index: int, n_chunks: int) -> dict | None:
@@ -474,6 +482,8 @@ def verify_chunk(
         return None, "no manifest"
     if manifest.get("format") != CHUNK_FORMAT or manifest.get("chunk") != index:
         return None, "manifest of another format or chunk"
+    if manifest.get("manifest_sha256") != manifest_digest(manifest):
+        return None, "manifest content differs from its sha256 (corrupted)"
     for key, value in expect.items():
         if manifest.get(key) != value:
             return None, f"manifest {key} differs (another study or chunk size)"

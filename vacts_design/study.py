@@ -439,6 +439,10 @@ def _parse_spec(spec: Any, source: str, where: str) -> tuple[str, NDArray]:
                 list(args),
                 sub,
             )
+        if not math.isfinite(span) or span > MAX_AXIS_VALUES + 1:
+            raise fail(
+                f"a range of at most {MAX_AXIS_VALUES} values", Prose(f"{span:.3g} values"), sub
+            )
         n = math.ceil(span - 1e-9 * max(1.0, span))
         if n > MAX_AXIS_VALUES:
             raise fail(f"a range of at most {MAX_AXIS_VALUES} values", Prose(f"{n} values"), sub)

@@ -16,7 +16,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from .config import validate_system
+from .config import MAX_MAGNITUDE, validate_system
 from .errors import ConfigError
 from .geometry import rpy_matrix
 from .paths import expand_path, get_path, set_path
@@ -29,15 +29,16 @@ __all__ = ["SystemBatch", "build_system"]
 
 #: Leaf names whose values are angles in degrees in YAML.
 _DEGREES = {"azimuth", "inclination", "rot_z", "yaw", "orientation"}
-#: Numeric range constraints applied to swept values (leaf name -> (kind, bound)).
+#: Numeric range constraints applied to swept values (leaf name -> (kind, bound)), the same
+#: as the schema's (config.SYSTEM_SCHEMA) for the numeric leaves a sweep can reach.
 _RANGES: dict[str, tuple[str, float]] = {
     "mass": (">", 0.0),
     "length": (">", 0.0),
     "gravity": (">", 0.0),
     "moment_scale": (">", 0.0),
-    "arm_length": (">=", 0.0),
+    "arm_length": (">", 0.0),
     "kf": (">", 0.0),
-    "km": (">=", 0.0),
+    "km": (">", 0.0),
     "thrust_min": (">=", 0.0),
     "thrust_max": (">", 0.0),
     "drum_radius": (">=", 0.0),
@@ -174,6 +175,15 @@ def _check_ranges(numeric: dict[str, NDArray], source: str) -> None:
         kind, bound = _RANGES.get(name, ("any", 0.0))
         if name == "mass" and (path.startswith("payload") or ".winches[" in path):
             kind = ">="  # payload and winch masses may be zero; a multirotor's may not
+        big = np.abs(arr) > MAX_MAGNITUDE
+        if name != "torque_max" and np.any(big):
+            raise ConfigError(source, path, f"numbers of magnitude <= {MAX_MAGNITUDE:g}",
+                              arr[big][0].item())  # fmt: skip
+        if name == "inclination" and np.any((arr < 0) | (arr > 180)):
+            bad = arr[(arr < 0) | (arr > 180)][0].item()
+            raise ConfigError(source, path, "numbers in [0, 180] (degrees)", bad)
+        if name == "wind" and np.any((arr != 1) & (arr != -1)):
+            raise ConfigError(source, path, "1 or -1", arr[(arr != 1) & (arr != -1)][0].item())
         if kind == ">" and np.any(arr <= bound):
             raise ConfigError(source, path, f"numbers > {bound:g}", arr[arr <= bound][0].item())
         if kind == ">=" and np.any(arr < bound):

@@ -127,3 +127,15 @@ def test_config_errors_survive_pickling():
         assert type(err) is cls
         assert (err.source, err.path, err.got) == ("a.yaml", "x[0].y", -1)
         assert str(err) == "a.yaml: x[0].y: expected a number >= 0, got -1"
+
+
+@pytest.mark.parametrize(
+    "argv",
+    [["point"], ["bogus"], ["point", "x.yaml", "--set", "-x=1"], ["run", "s.yaml", "--jobs", "x"]],
+)
+def test_usage_errors_are_one_line_exit_2(capsys, argv):
+    with pytest.raises(SystemExit) as exc:
+        main(argv)
+    err = capsys.readouterr().err
+    assert exc.value.code == 2
+    assert len(err.strip().splitlines()) == 1 and "error:" in err

@@ -22,14 +22,21 @@ from .errors import ConfigError, VactsError
 __all__ = ["main"]
 
 
+class _Parser(argparse.ArgumentParser):
+    """argparse with one-line usage errors (exit 2), like every other input error."""
+
+    def error(self, message: str):  # type: ignore[override]
+        self.exit(2, f"{self.prog}: error: {' '.join(message.split())} (see {self.prog} -h)\n")
+
+
 def _parser() -> argparse.ArgumentParser:
-    p = argparse.ArgumentParser(
+    p = _Parser(
         prog="vacts",
         description="Wrench-capability design-space explorer for (variable) aerial cable "
         "towed systems (Li et al., RA-L 2020).",
     )
     p.add_argument("--version", action="version", version=f"vacts_design {__version__}")
-    sub = p.add_subparsers(dest="command", required=True, metavar="COMMAND")
+    sub = p.add_subparsers(dest="command", required=True, metavar="COMMAND", parser_class=_Parser)
 
     pt = sub.add_parser("point", help="analyse one design: tensions, thrust windows, γ, w_s")
     pt.add_argument("config", help="system config (YAML)")

@@ -75,6 +75,8 @@ def pack(B: int, **columns) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         val = np.broadcast_to(val.reshape(-1, width) if val.ndim >= 2 else val.reshape(-1, 1),
                               (B, width))  # fmt: skip
         const[start : start + width] = val[0]
+        if val.strides[0] == 0:  # a broadcast constant
+            continue
         varies = ~(val == val[:1]).all(axis=0)
         for c in np.flatnonzero(varies):
             cols.append(start + int(c))

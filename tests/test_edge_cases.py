@@ -132,7 +132,7 @@ def reference(res, b=0):
 
 def test_reason_templates_are_the_documented_ones():
     assert REASONS[6] == FLAT and REASONS[5] == OUTSIDE
-    assert REASONS[1] == NONFINITE and REASONS[8] == MARGIN_ERROR
+    assert REASONS[1] == NONFINITE and REASONS[7] == MARGIN_ERROR
     assert REASONS[2].format(k=2) == hover(2) and REASONS[3].format(k=1) == no_moment(1)
 
 

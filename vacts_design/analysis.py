@@ -58,7 +58,6 @@ REASONS = (
     "infeasible: no feasible tension for cable {k}",
     "infeasible: task wrench outside the available wrench set",
     "infeasible: the available wrench set is flat (rank-deficient W, no interior)",
-    "error: reserved",
     "error: capacity margin could not be computed",
 )
 
@@ -406,7 +405,8 @@ def evaluate_batch(
         )
     lo = np.where(np.isnan(tension.lo), 0.0, tension.lo)
     hi = np.where(np.isnan(tension.hi), 0.0, tension.hi)
-    tension_ok = ~np.isnan(tension.lo).any(axis=1) & (tension.status != 4).all(axis=1)
+    tension_error = (tension.status == STATUSES.index("error")).any(axis=1)
+    tension_ok = ~np.isnan(tension.lo).any(axis=1) & ~tension_error
     if tension.polygons:
         margin = _polytope_margin(sysb, W, tension, required)
     else:
@@ -423,7 +423,6 @@ def evaluate_batch(
         index = np.where(new, np.int16(k), index)
 
     mark(~np.isfinite(W).all(axis=(1, 2)), 1)
-    tension_error = (tension.status == STATUSES.index("error")).any(axis=1)
     mark(tension_error, 1)
     for j in range(sysb.n_multirotors):
         i = sysb.cables_of(j)[0]
@@ -442,18 +441,14 @@ def evaluate_batch(
     for i in range(sysb.n_cables):
         mark(tension.status[:, i] == STATUSES.index("empty"), 4, i + 1)
     margin_status = np.asarray(margin.status)
-    mark(tension_ok & (margin_status == "error"), 8)
-    flat = getattr(margin, "flat", np.zeros(B, bool))
-    mark(tension_ok & flat & (margin_status != "error"), 6)
+    mark(tension_ok & (margin_status == "error"), 7)
+    mark(tension_ok & margin.flat & (margin_status != "error"), 6)
     mark(tension_ok & (gamma < 0), 5)
-    cannot_hover = np.zeros(B, bool)
-    for j in range(sysb.n_multirotors):
-        for i in sysb.cables_of(j):
-            cannot_hover |= tension.status[:, i] == STATUSES.index("cannot_hover")
+    cannot_hover = (tension.status == STATUSES.index("cannot_hover")).any(axis=1)
     gamma = np.where(cannot_hover | tension_error, np.nan, gamma)
     feasible = (code == 0) & np.isfinite(gamma) & (gamma >= 0)
     status = np.where(feasible, "ok", "infeasible").astype("<U10")
-    status = np.where(np.isin(code, (1, 7, 8)), "error", status)
+    status = np.where(np.isin(code, (1, 7)), "error", status)
 
     manip = None
     if "manipulability" in metrics or "reciprocal_manipulability" in metrics:

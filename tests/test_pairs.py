@@ -3,6 +3,7 @@
 from pathlib import Path
 
 import numpy as np
+import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
@@ -10,6 +11,7 @@ from vacts_design.analysis import evaluate_batch
 from vacts_design.config import load_system
 from vacts_design.hull import polytope_margin
 from vacts_design.margin import capacity_margin
+from vacts_design.paths import set_path
 from vacts_design.tension import pair_tension_polygon
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -114,3 +116,11 @@ def test_polygon_sums_equal_qhull_in_3d(seed):
             np.testing.assert_allclose(gamma, s.min(), atol=1e-9)
         else:
             assert gamma < 0
+
+
+def test_optimal_yaw_on_a_two_cable_multirotor_is_a_config_error():
+    from vacts_design.errors import ConfigError
+
+    with pytest.raises(ConfigError, match=r"pairs\.yaml: quadrotors\[0\]\.yaw: expected radial"):
+        s = set_path(PAIRS, "quadrotors[0].yaw", "optimal")
+        evaluate_batch(s, source="pairs.yaml")

@@ -14,7 +14,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from .errors import VactsError
+from .errors import ConfigError
 from .geometry import cable_direction
 from .kinematics import manipulability as _manipulability
 from .margin import MarginResult, capacity_margin, facet_cables
@@ -265,7 +265,10 @@ def _headings(sysb: SystemBatch, j: int, u_world: NDArray, ms) -> NDArray:
 
 
 def tension_space(
-    sysb: SystemBatch, u_world: NDArray, samples: int = DEFAULT_SAMPLES
+    sysb: SystemBatch,
+    u_world: NDArray,
+    samples: int = DEFAULT_SAMPLES,
+    source: str = "<system>",
 ) -> TensionResult:
     """Tension interval of every cable of the batch (SPEC §2), shape (B, m).
 
@@ -294,7 +297,7 @@ def tension_space(
         if len(mine) == 2:
             acc = dict(lo=lo, hi=hi, limit_lo=limit_lo, limit_hi=limit_hi, status=status)
             acc.update(pieces=pieces, hover=hover, heading=heading, polygons=polygons)
-            _pair(sysb, j, ms, mine, u_world, samples, acc)
+            _pair(sysb, j, ms, mine, u_world, samples, acc, source)
             continue
         i = mine[0]
         u = u_world[:, i]
@@ -314,15 +317,18 @@ def tension_space(
 PAIR_DIRECTIONS = 7
 
 
-def _pair(sysb, j, ms, mine, u_world, samples, out) -> None:
+def _pair(sysb, j, ms, mine, u_world, samples, out, source) -> None:
     """Tension set of multirotor j carrying two cables (s_j = 2): a polygon (SPEC §1)."""
     i1, i2 = mine
     u1, u2 = u_world[:, i1], u_world[:, i2]
     mode = sysb.yaw_mode[j]
     if mode == "optimal":
-        raise VactsError(
-            f"multirotor {j + 1} carries two cables: yaw 'optimal' is defined for one cable; "
-            "use radial or a fixed heading"
+        raise ConfigError(
+            source,
+            f"quadrotors[{j}].yaw",
+            "radial or a fixed heading for a multirotor carrying two cables "
+            "('optimal' maximises a single cable's tension bound)",
+            "optimal",
         )
     if mode == "fixed":
         psi = sysb.yaw_angle[:, j]
@@ -389,7 +395,7 @@ def evaluate_batch(
     B = sysb.size
     u_payload = cable_direction(sysb.azimuth, sysb.inclination)  # (B, m, 3)
     u_world = np.einsum("bij,bmj->bmi", sysb.payload_rotation, u_payload)
-    tension = tension_space(sysb, u_world, samples=samples)
+    tension = tension_space(sysb, u_world, samples=samples, source=source)
     if sysb.dim == 3:
         W = wrench_matrix(u_payload, None, sysb.payload_rotation)
         required = required_wrench_set(*_weight(sysb), None, None, _external(sysb), dim=3)

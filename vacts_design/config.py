@@ -317,7 +317,15 @@ _TYPE_CHECKER = jsonschema.Draft202012Validator.TYPE_CHECKER.redefine_many(
 _Validator = jsonschema.validators.extend(
     jsonschema.Draft202012Validator, type_checker=_TYPE_CHECKER
 )
-_VALIDATOR = _Validator(SYSTEM_SCHEMA)
+
+
+def schema_validator(schema: Mapping) -> jsonschema.protocols.Validator:
+    """A JSON-schema validator with this package's types: booleans are not numbers, 1.0 is
+    an integer, tuples are arrays (shared by system configs and study files)."""
+    return _Validator(schema)
+
+
+_VALIDATOR = schema_validator(SYSTEM_SCHEMA)
 
 
 # --------------------------------------------------------------------------------------

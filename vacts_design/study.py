@@ -30,7 +30,6 @@ from __future__ import annotations
 
 import hashlib
 import math
-import numbers
 import os
 import re
 from collections.abc import Mapping
@@ -38,11 +37,18 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-import jsonschema
 import numpy as np
 from numpy.typing import NDArray
 
-from .config import load_system, load_yaml, override_system
+from .config import (  # the schema's notion of numbers
+    MAX_MAGNITUDE,
+    _is_integer,
+    _is_real,
+    load_system,
+    load_yaml,
+    override_system,
+    schema_validator,
+)
 from .errors import ConfigError, StudyError
 from .paths import expand_path, format_path, get_path, parse_path
 from .yamlio import Prose, one_line
@@ -82,7 +88,6 @@ _SLUG_TEXT = "a slug [a-z0-9][a-z0-9_.-]* (lower-case letters, digits, _ . -)"
 MAX_AXIS_VALUES = 10_000_000
 #: Largest number of design points of a study.
 MAX_POINTS = 10_000_000_000
-_MAX_MAGNITUDE = 1e9
 _MAX_COMBOS = 256  # text-value combinations checked one by one up front
 
 # --------------------------------------------------------------------------------------
@@ -193,28 +198,7 @@ STUDY_SCHEMA: dict = {
 }
 
 
-def _is_real(x: object) -> bool:
-    return isinstance(x, numbers.Real) and not isinstance(x, bool)
-
-
-def _is_integer(x: object) -> bool:
-    if isinstance(x, bool) or not isinstance(x, numbers.Real):
-        return False
-    return isinstance(x, numbers.Integral) or (math.isfinite(float(x)) and float(x).is_integer())
-
-
-_TYPE_CHECKER = jsonschema.Draft202012Validator.TYPE_CHECKER.redefine_many(
-    {
-        "array": lambda _c, x: isinstance(x, list | tuple),
-        "object": lambda _c, x: isinstance(x, Mapping),
-        "number": lambda _c, x: _is_real(x),
-        "integer": lambda _c, x: _is_integer(x),
-    }
-)
-_Validator = jsonschema.validators.extend(
-    jsonschema.Draft202012Validator, type_checker=_TYPE_CHECKER
-)
-_VALIDATOR = _Validator(STUDY_SCHEMA)
+_VALIDATOR = schema_validator(STUDY_SCHEMA)
 _RANK = {"type": 0, "required": 1, "additionalProperties": 2}
 
 
@@ -406,8 +390,8 @@ def _parse_spec(spec: Any, source: str, where: str) -> tuple[str, NDArray]:
         if not _is_real(x):
             raise fail("a number", x, sub)
         f = float(x)
-        if not math.isfinite(f) or abs(f) > _MAX_MAGNITUDE:
-            raise fail(f"a finite number of magnitude at most {_MAX_MAGNITUDE:g}", x, sub)
+        if not math.isfinite(f) or abs(f) > MAX_MAGNITUDE:
+            raise fail(f"a finite number of magnitude at most {MAX_MAGNITUDE:g}", x, sub)
         return f
 
     if isinstance(spec, Mapping):

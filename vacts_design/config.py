@@ -294,11 +294,11 @@ SYSTEM_SCHEMA: dict = {
 }
 
 
-def _is_real(x: object) -> bool:
+def is_real(x: object) -> bool:
     return isinstance(x, numbers.Real) and not isinstance(x, bool)
 
 
-def _is_integer(x: object) -> bool:
+def is_integer(x: object) -> bool:
     if isinstance(x, bool):
         return False
     if isinstance(x, numbers.Integral):
@@ -310,8 +310,8 @@ _TYPE_CHECKER = jsonschema.Draft202012Validator.TYPE_CHECKER.redefine_many(
     {
         "array": lambda _c, x: isinstance(x, (list, tuple)),
         "object": lambda _c, x: isinstance(x, Mapping),
-        "number": lambda _c, x: _is_real(x),
-        "integer": lambda _c, x: _is_integer(x),
+        "number": lambda _c, x: is_real(x),
+        "integer": lambda _c, x: is_integer(x),
     }
 )
 _Validator = jsonschema.validators.extend(
@@ -819,6 +819,6 @@ def leaf_paths(system: Any) -> list[str]:
             stack.extend(((*path, k), v) for k, v in reversed(list(node.items())))
         elif isinstance(node, (list, tuple)):
             stack.extend(((*path, i), v) for i, v in reversed(list(enumerate(node))))
-        elif _is_real(node):
+        elif is_real(node):
             out.append(format_path(path))
     return out

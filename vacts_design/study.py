@@ -42,8 +42,8 @@ from numpy.typing import NDArray
 
 from .config import (  # the schema's notion of numbers
     MAX_MAGNITUDE,
-    _is_integer,
-    _is_real,
+    is_integer,
+    is_real,
     load_system,
     load_yaml,
     override_system,
@@ -387,7 +387,7 @@ def _parse_spec(spec: Any, source: str, where: str) -> tuple[str, NDArray]:
         return StudyError(source, where + sub, expected, got, show_got=show)
 
     def finite(x: Any, sub: str) -> float:
-        if not _is_real(x):
+        if not is_real(x):
             raise fail("a number", x, sub)
         f = float(x)
         if not math.isfinite(f) or abs(f) > MAX_MAGNITUDE:
@@ -407,7 +407,7 @@ def _parse_spec(spec: Any, source: str, where: str) -> tuple[str, NDArray]:
         b = finite(args[1], f"{sub}[1]")
         if kind in ("linspace", "logspace"):
             n = args[2]
-            if not _is_integer(n) or not 1 <= n <= MAX_AXIS_VALUES:
+            if not is_integer(n) or not 1 <= n <= MAX_AXIS_VALUES:
                 raise fail(
                     f"an integer number of values from 1 to {MAX_AXIS_VALUES}", n, sub + "[2]"
                 )
@@ -442,7 +442,7 @@ def _parse_spec(spec: Any, source: str, where: str) -> tuple[str, NDArray]:
                 if not v:
                     raise fail("a non-empty text value", v, f"[{i}]")
                 continue
-            if isinstance(v, bool) or not _is_real(v):
+            if isinstance(v, bool) or not is_real(v):
                 raise fail("text or numbers (values of a text leaf)", v, f"[{i}]")
             finite(v, f"[{i}]")
         vals = np.empty(len(spec), dtype=object)
@@ -498,7 +498,7 @@ def _make_axis(
     for t in targets:
         base = get_path(system, t)
         if isinstance(base, Mapping) or (
-            isinstance(base, list) and (not base or not all(_is_real(x) for x in base))
+            isinstance(base, list) and (not base or not all(is_real(x) for x in base))
         ):
             raise StudyError(
                 source,
@@ -747,11 +747,11 @@ def _check_value_for(a: Axis, value: Any, source: str, where: str) -> None:
         if (
             not isinstance(value, list | tuple)
             or len(value) != k
-            or not all(_is_real(x) and math.isfinite(float(x)) for x in value)
+            or not all(is_real(x) and math.isfinite(float(x)) for x in value)
         ):
             raise StudyError(source, where, f"a vector of {k} finite numbers", value)
         return
-    if not _is_real(value) or not math.isfinite(float(value)):
+    if not is_real(value) or not math.isfinite(float(value)):
         raise StudyError(source, where, "a finite number", value)
 
 

@@ -18,7 +18,6 @@ from dataclasses import dataclass
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
-from scipy.optimize import linprog
 
 from .errors import ComputationError, VactsError
 
@@ -117,7 +116,7 @@ def thrust_window_lp(
         bounds = list(zip(np.full(n_p, lo_b[i]), np.full(n_p, hi_b[i]), strict=True))
         res = []
         for sign in (1.0, -1.0):
-            r = linprog(sign * c, A_eq=Mb[i, 1:], b_eq=mb[i], bounds=bounds, method="highs")
+            r = _linprog()(sign * c, A_eq=Mb[i, 1:], b_eq=mb[i], bounds=bounds, method="highs")
             if r.status == 2:  # infeasible: the moment cannot be produced
                 res.append(None)
             elif r.status != 0:
@@ -129,6 +128,13 @@ def thrust_window_lp(
         else:
             out_lo[i], out_hi[i] = res[0], res[1]
     return out_lo.reshape(shape), out_hi.reshape(shape)
+
+
+def _linprog():
+    """scipy's linprog, imported on first use (the closed-form fast path never needs it)."""
+    from scipy.optimize import linprog
+
+    return linprog
 
 
 @dataclass(frozen=True)

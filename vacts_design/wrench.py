@@ -19,7 +19,6 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
-from scipy.spatial import ConvexHull
 
 from .errors import ComputationError
 
@@ -372,6 +371,8 @@ def _hull_vertex_indices(points: NDArray[np.float64]) -> NDArray[np.intp]:
     coords = centred @ vt[:rank].T
     if rank == 1:
         return np.unique([np.argmin(coords[:, 0]), np.argmax(coords[:, 0])])
+    from scipy.spatial import ConvexHull  # only the (one-design) vertex/mesh helpers need it
+
     return np.sort(ConvexHull(coords).vertices)
 
 
@@ -423,6 +424,8 @@ def wrench_set_mesh(W: ArrayLike, lo: ArrayLike, hi: ArrayLike) -> trimesh.Trime
     pts = corner_images(W[:3], lo, hi)
     if np.linalg.matrix_rank(pts - pts.mean(axis=0), tol=None) < 3:
         raise ComputationError("the wrench set is flat (rank < 3): no volume mesh")
+    from scipy.spatial import ConvexHull
+
     hull = ConvexHull(pts)
     used = np.unique(hull.simplices)
     remap = np.full(len(pts), -1, dtype=np.intp)

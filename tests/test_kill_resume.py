@@ -173,8 +173,8 @@ def test_sigkill_at_random_moments_then_resume(reference, tmp_path):
     out = tmp_path / "killed"
     # (resume?, jobs, how the kill moment is chosen)
     plan = [
-        (False, 1, ("after", 0.3)),  # during start-up
-        (True, 1, ("after", rng.uniform(0.6, 1.6))),  # start-up or first chunks
+        (False, 1, ("after", 0.2)),  # during start-up
+        (True, 1, ("chunks", rng.randint(1, 3))),  # the first chunks of a resumed run
         (True, 2, ("chunks", rng.randint(2, 5))),  # two workers, mid-chunk
         (True, 1, ("chunks", rng.randint(2, 5))),
     ]

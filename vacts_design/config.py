@@ -385,7 +385,8 @@ def _describe(schema: Mapping) -> str:
     return " or ".join(words) or "a valid value"
 
 
-def _doc_position(root: Any, tokens: tuple) -> tuple:
+def document_position(root: Any, tokens: tuple) -> tuple:
+    """Position of a key path in document order (sorts schema errors: first one wins)."""
     pos: list[int] = []
     node = root
     for t in tokens:
@@ -402,7 +403,8 @@ def _doc_position(root: Any, tokens: tuple) -> tuple:
     return tuple(pos)
 
 
-_RANK = {"type": 0, "required": 1, "additionalProperties": 2}
+#: Among errors at one place, which a person should read first.
+ERROR_RANK = {"type": 0, "required": 1, "additionalProperties": 2}
 
 
 def _translate(err: jsonschema.ValidationError) -> tuple[tuple, str, object, bool]:
@@ -429,7 +431,7 @@ def _schema_error(data: Any, source: str) -> ConfigError | None:
     best = None
     for err in _VALIDATOR.iter_errors(data):
         tokens, expected, got, show = _translate(err)
-        key = (_doc_position(data, tokens), _RANK.get(err.validator, 9))
+        key = (document_position(data, tokens), ERROR_RANK.get(err.validator, 9))
         if best is None or key < best[0]:
             best = (key, tokens, expected, got, show)
     if best is None:

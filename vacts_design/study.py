@@ -40,8 +40,10 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from .config import (  # the schema's notion of numbers
+from .config import (
+    ERROR_RANK,
     MAX_MAGNITUDE,
+    document_position,
     is_integer,
     is_real,
     load_system,
@@ -199,7 +201,6 @@ STUDY_SCHEMA: dict = {
 
 
 _VALIDATOR = schema_validator(STUDY_SCHEMA)
-_RANK = {"type": 0, "required": 1, "additionalProperties": 2}
 
 
 def _lit(v: object) -> str:
@@ -226,23 +227,6 @@ def _describe(schema: Mapping) -> str:
     return "a valid value"
 
 
-def _doc_position(root: Any, tokens: tuple) -> tuple:
-    pos: list[int] = []
-    node = root
-    for t in tokens:
-        if isinstance(node, Mapping):
-            keys = list(node)
-            pos.append(keys.index(t) if t in node else len(keys))
-            node = node.get(t)
-        elif isinstance(node, list | tuple) and isinstance(t, int) and 0 <= t < len(node):
-            pos.append(t)
-            node = node[t]
-        else:
-            pos.append(0)
-            node = None
-    return tuple(pos)
-
-
 def _schema_error(data: Any, source: str) -> StudyError | None:
     best = None
     for err in _VALIDATOR.iter_errors(data):
@@ -263,7 +247,7 @@ def _schema_error(data: Any, source: str) -> StudyError | None:
             tokens, expected, got = path, _describe(schema), err.instance
         else:
             tokens, expected, got = path, _describe(schema), err.instance
-        rank = (_doc_position(data, tokens), _RANK.get(err.validator, 9))
+        rank = (document_position(data, tokens), ERROR_RANK.get(err.validator, 9))
         if best is None or rank < best[0]:
             best = (rank, tokens, expected, got, show)
     if best is None:

@@ -398,7 +398,7 @@ def evaluate_batch(
     tension = tension_space(sysb, u_world, samples=samples, source=source)
     if sysb.dim == 3:
         W = wrench_matrix(u_payload, None, sysb.payload_rotation)
-        required = required_wrench_set(*_weight(sysb), None, None, _external(sysb), dim=3)
+        required = required_wrench_set(*_weight(sysb), None, None, sysb.external, dim=3)
     else:
         att = sysb.attachments[:, list(sysb.cable_attachment)]
         W = wrench_matrix(u_payload, att, sysb.payload_rotation)
@@ -406,7 +406,7 @@ def evaluate_batch(
             *_weight(sysb),
             sysb.payload_com,
             sysb.payload_rotation,
-            _external(sysb),
+            sysb.external,
             dim=6,
         )
     lo = np.where(np.isnan(tension.lo), 0.0, tension.lo)
@@ -543,12 +543,6 @@ def _weight(sysb: SystemBatch) -> tuple[NDArray, float]:
     if np.all(g == g[0]):
         return sysb.payload_mass, float(g[0])
     return sysb.payload_mass * g, 1.0  # only the weight m_p·g enters the required wrench
-
-
-def _external(sysb: SystemBatch):
-    if sysb.external_kind is None:
-        return None
-    return sysb.external
 
 
 def evaluate_point(

@@ -78,7 +78,6 @@ class SystemBatch:
     multirotors: tuple[MultirotorStatics, ...]
     yaw_mode: tuple[str, ...]
     yaw_angle: NDArray[np.float64]
-    external_kind: str | None
     external: NDArray[np.float64] | None
 
     @property
@@ -367,13 +366,10 @@ def build_system(
         mq_all[:, j] = mq
         mj_all[:, j] = mass
 
-    ext = data["task"]["external_wrench"]
-    ext_kind = None
+    ext = data["task"]["external_wrench"]  # a box (d, 2) or vertices (V, d): see wrench.py
     ext_arr = None
     if ext is not None:
-        arr = np.asarray(ext, dtype=float)
-        ext_kind = "box" if arr.ndim == 2 and arr.shape[1] == 2 else "vertices"
-        ext_arr = leaves.get("task.external_wrench", arr.shape)
+        ext_arr = leaves.get("task.external_wrench", np.shape(ext))
     return SystemBatch(
         size=B,
         architecture=arch,
@@ -398,6 +394,5 @@ def build_system(
         multirotors=tuple(multirotors),
         yaw_mode=tuple(yaw_modes),
         yaw_angle=yaw_angles,
-        external_kind=ext_kind,
         external=ext_arr,
     )

@@ -374,7 +374,7 @@ _EXIT_KINDS = {"com": 0, "guide": 1, "drum": 2}
 
 
 def _kernel_interval(ms, u, heading, samples, xtol) -> _SingleInterval:
-    from ._kernels import tension_interval_kernel
+    from ._kernels import pack, tension_interval_kernel
 
     B = ms.size
     cab = ms.exits[0]
@@ -388,8 +388,6 @@ def _kernel_interval(ms, u, heading, samples, xtol) -> _SingleInterval:
     window = np.empty((B, 2))
     thrust = np.empty(B)
     hover = np.empty((B, 2))
-    from ._kernels import pack
-
     with np.errstate(divide="ignore"):
         inv_b = 1.0 / bvec
     const, cols, varying = pack(

@@ -181,7 +181,7 @@ class BatchResult:
         u = cable_direction(sysb.azimuth[b, mine[0]], sysb.inclination[b, mine[0]])
         u = (sysb.payload_rotation[b] @ u)[None]
         s = one.slacks(np.array([hi]), u, self.tension.heading[b : b + 1, j])
-        bvec, A = one.thrust._factors
+        bvec, A = one.thrust.factors
         f_p = bvec[0] * s["thrust"][0] + A[0] @ s["moment"][0]
         return [float(x) for x in f_p]
 

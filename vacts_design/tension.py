@@ -378,7 +378,7 @@ def _kernel_interval(ms, u, heading, samples, xtol) -> _SingleInterval:
 
     B = ms.size
     cab = ms.exits[0]
-    bvec, amat = ms.thrust._factors
+    bvec, amat = ms.thrust.factors
     lo = np.empty(B)
     hi = np.empty(B)
     llo = np.empty(B, np.int8)

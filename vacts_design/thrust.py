@@ -161,10 +161,11 @@ class ThrustModel:
     @property
     def closed_form(self) -> bool:
         """Whether the fast closed form applies to every design."""
-        return self._factors is not None
+        return self.factors is not None
 
     @property
-    def _factors(self):
+    def factors(self) -> tuple[NDArray[np.float64], NDArray[np.float64]] | None:
+        """``(b, A)`` with ``[b | A] = M⁻¹`` per design (closed form), or None (LP path)."""
         cached = self.__dict__.get("_cached_factors", False)
         if cached is not False:
             return cached
@@ -205,7 +206,7 @@ class ThrustModel:
         fmin = self.thrust_min[expand]
         fmax = self.thrust_max[expand]
         if self.closed_form:
-            b, A = self._factors
+            b, A = self.factors
             return _window_from_factors(b[expand], A[expand], moment, fmin, fmax)
         return thrust_window_lp(self.M[expand], moment, fmin, fmax)
 

@@ -267,7 +267,8 @@ def damage(run_dir: Path, rng: random.Random) -> set[int]:
     manifest(n).write_text(json.dumps(doc))  # a manifest that disagrees with the plan
     # stray files: a chunk outside the plan, a foreign name, a temporary file, a broken
     # results table and a missing provenance
-    (chunks / "chunk-000999.parquet").write_bytes(data(rng.randrange(N_CHUNKS)).read_bytes())
+    intact = [x for x in range(N_CHUNKS) if x not in picks]  # e.g. not the unlinked one
+    (chunks / "chunk-000999.parquet").write_bytes(data(rng.choice(intact)).read_bytes())
     (chunks / "chunk-000999.json").write_text(manifest(a).read_text())
     (chunks / "notes.txt").write_text("mine")
     (chunks / ".chunk-000001.parquet.tmp-4242").write_bytes(b"partial")

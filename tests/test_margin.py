@@ -259,8 +259,8 @@ def test_clarabel_path_is_exact_too():
         a = distance_to_zonotope(W, lo, hi, P, method="clarabel")
         assert a.converged.all() and set(a.method) <= {"clarabel+newton", "active-set"}
         fast = distance_to_zonotope(W, lo, hi, P)
-        # m ≤ 4: exact face enumeration certifies; larger m: FISTA + face Newton
-        assert ("enumeration" if m <= 4 else "fista+newton") in set(fast.method)
+        # well-conditioned problems: the compiled active set certifies every design
+        assert set(fast.method) == {"bvls"}
         for b in range(5):
             dist = _bvls_distance(W[b], lo[b], hi[b], P[b])
             assert a.distance[b] == pytest.approx(dist, abs=1e-9)
@@ -547,3 +547,41 @@ def test_active_set_method_from_bad_starts():
             assert U[0] == pytest.approx(_bvls_distance(W, lo, hi, p), abs=1e-9)
             assert min(U[0], U[0] - L[0]) <= 1e-9  # in W_a, or KKT certified
             _assert_kkt(W, lo, hi, p, t)
+
+
+@SETTINGS
+@given(
+    dm=st.sampled_from(DM),
+    seed=st.integers(0, 2**32 - 1),
+    pinned=st.booleans(),
+    far=st.floats(0.1, 30.0),
+)
+def test_compiled_bvls_is_certified_and_matches_enumeration_and_scipy(dm, seed, pinned, far):
+    """box_ls_active_set: a feasible minimiser, certified bounds that bracket the exact
+    distance (face enumeration), and U = L (or U = 0 inside W_a) on
+    well-conditioned problems."""
+    from vacts_design._box_ls import box_ls_active_set, box_ls_enumerate
+
+    d, m = dm
+    rng = np.random.default_rng(seed)
+    B = 6
+    W = rng.normal(size=(B, d, m))
+    lo = rng.uniform(0.0, 1.0, (B, m))
+    hi = lo + rng.uniform(0.1, 2.0, (B, m))
+    if pinned:
+        hi[:, 0] = lo[:, 0]  # a cable with lo = hi never moves
+    P = np.einsum("bij,bj->bi", W, rng.uniform(lo, hi)) + far * rng.normal(size=(B, d))
+    t, U, L = np.empty((B, m)), np.empty(B), np.empty(B)
+    box_ls_active_set(W, lo, hi, P, t, U, L)
+    assert np.all(t >= lo) and np.all(t <= hi)
+    Uk, _ = kkt_gap(W, lo, hi, P, t)
+    np.testing.assert_allclose(U, Uk, rtol=1e-12, atol=1e-12)
+    te = np.empty((B, m))
+    box_ls_enumerate(W, lo, hi, P, te)  # 3^m faces: exact
+    exact = np.linalg.norm(np.einsum("bij,bj->bi", W, te) - P, axis=-1)
+    scale = 1.0 + np.linalg.norm(P, axis=-1)
+    assert np.all(L <= exact + 1e-9 * scale) and np.all(exact <= U + 1e-9 * scale)
+    # certified: the bounds meet, or the point is in W_a (U = 0, no separating direction)
+    assert np.all((U - L <= 1e-9 * scale) | (U <= 1e-9 * scale))
+    for b in range(B):
+        _assert_kkt(W[b], lo[b], hi[b], P[b], t[b])

@@ -242,3 +242,82 @@ def test_compiled_kernel_equals_numpy_reference(kind):
         np.testing.assert_array_equal(getattr(a, name), getattr(b, name), err_msg=name)
     # the sample exercises every status the kernel can produce
     assert {0, 1, 3} <= set(np.unique(a.status))
+
+
+def test_joint_kernel_equals_one_multirotor_at_a_time_and_solves_symmetric_problems_once():
+    """tension_intervals (one compiled pass, heading frame, symmetric problems shared) gives
+    what multirotor_tension_interval gives for each multirotor on the numpy reference."""
+    from vacts_design import _kernels
+    from vacts_design.tension import tension_intervals
+
+    rng = np.random.default_rng(11)
+    B = 300
+    theta = rng.uniform(0.1, 1.4, B)
+    r = rng.uniform(0.0, 0.05, B)
+    off = rng.uniform(-0.03, 0.03, (B, 3))
+    mss, us, psis = [], [], []
+    for j, phi in enumerate((0.0, 2 * np.pi / 3, -2 * np.pi / 3)):
+        u = cable_direction(np.full(B, phi), theta)
+        # multirotor 2 differs (another drum): it must not share the others' results
+        mss.append(make(B=B, r=r if j < 2 else r + 0.01, offset=off, rot=0.3))
+        us.append(u)
+        psis.append(radial(u))
+    framed = [np.stack([np.sin(theta), np.zeros(B), np.cos(theta)], axis=-1)] * 3
+    calls = []
+    original = _kernels._interval.py_func
+    joint = _kernels.tension_intervals_kernel.py_func
+
+    def counting(*args):
+        calls.append(1)
+        return original(*args)
+
+    # run the pure-Python body of the kernel once to count the interval searches
+    g = joint.__globals__
+    g["_interval"], saved = counting, g["_interval"]
+    try:
+        from vacts_design.tension import _pack_one
+
+        packs = [_pack_one(ms, f, 1.0, 0.0) for ms, f in zip(mss, framed, strict=True)]
+        res = np.empty((3, len(_kernels.RESULT), 20))
+        joint(
+            np.stack([p[0] for p in packs]),
+            np.concatenate([p[1] for p in packs]).astype(np.int64),
+            np.cumsum([0] + [len(p[1]) for p in packs]).astype(np.int64),
+            np.ascontiguousarray(np.concatenate([p[2][:20] for p in packs], axis=1)),
+            9, 1e-12, res,
+        )  # fmt: skip
+    finally:
+        g["_interval"] = saved
+    assert len(calls) == 2 * 20  # multirotors 0 and 1 share every design's search
+    fast = tension_intervals(mss, us, psis, framed=framed)
+    rotated = tension_intervals(mss, us, psis)  # heading frame by rotation, not given
+    for j in range(3):
+        ref = multirotor_tension_interval(mss[j], us[j], psis[j], engine="numpy")
+        for res_ in (fast[j], rotated[j]):
+            for name in ("lo", "hi", "window", "thrust", "hover_window"):
+                x, y = getattr(ref, name), getattr(res_, name)
+                np.testing.assert_array_equal(np.isnan(x), np.isnan(y), err_msg=name)
+                np.testing.assert_allclose(x, y, atol=1e-9, rtol=0, err_msg=name)
+            for name in ("limit_lo", "limit_hi", "status", "pieces"):
+                np.testing.assert_array_equal(getattr(ref, name), getattr(res_, name), name)
+    assert not np.allclose(fast[2].hi, fast[0].hi)
+
+
+def test_joint_kernel_reports_non_finite_designs_as_errors():
+    from vacts_design.tension import tension_intervals
+
+    B = 40
+    u = cable_direction(np.zeros(B), np.full(B, 0.8))
+    mq = np.full(B, 1.05)
+    mq[3] = np.nan
+    ms = make(B=B, mq=mq)
+    psi = radial(u)
+    psi_bad = psi.copy()
+    psi_bad[5] = np.inf
+    a, b = tension_intervals([ms, ms], [u, u], [psi, psi_bad])
+    assert STATUSES[a.status[3]] == "error" and LIMITS[a.limit_hi[3]] == "non_finite"
+    assert np.isnan(a.hi[3]) and np.isnan(b.hi[3])
+    assert STATUSES[b.status[5]] == "error" and np.isnan(b.hi[5])
+    ok = np.ones(B, bool)
+    ok[[3, 5]] = False
+    assert (a.status[ok] == 0).all() and (b.status[ok] == 0).all()

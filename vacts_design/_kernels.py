@@ -20,7 +20,7 @@ from numba import njit
 
 from .tension import CLASSIFY_STEP
 
-__all__ = ["LAYOUT", "pack", "tension_interval_kernel"]
+__all__ = ["LAYOUT", "RESULT", "pack", "tension_interval_kernel", "tension_intervals_kernel"]
 
 #: Column layout of the packed parameter rows.
 LAYOUT = {
@@ -72,22 +72,22 @@ def pack(B: int, **columns) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         val = np.asarray(columns[name], dtype=float)
         width = sl.stop - sl.start if isinstance(sl, slice) else 1
         start = sl.start if isinstance(sl, slice) else sl
-        val = np.broadcast_to(val.reshape(-1, width) if val.ndim >= 2 else val.reshape(-1, 1),
-                              (B, width))  # fmt: skip
-        const[start : start + width] = val[0]
-        if val.strides[0] == 0:  # a broadcast constant
+        if val.ndim == 0 or (val.ndim == 1 and width > 1):  # one value for every design
+            const[start : start + width] = np.broadcast_to(val, (width,))
             continue
-        varies = ~(val == val[:1]).all(axis=0)
+        if val.shape[0] == 1 or val.strides[0] == 0:  # a broadcast constant
+            const[start : start + width] = val[0].reshape(width)
+            continue
+        val = val.reshape(B, width)
+        first = val[0]
+        const[start : start + width] = first
+        varies = (val != first).any(axis=0) | np.isnan(first)
         for c in np.flatnonzero(varies):
             cols.append(start + int(c))
             blocks.append(val[:, c])
-    if blocks:
-        varying = np.empty((len(blocks), B))
-        for k, col in enumerate(blocks):
-            varying[k] = col
-        varying = varying.T
-    else:
-        varying = np.empty((B, 0))
+    varying = np.empty((B, len(blocks)))
+    for k, col in enumerate(blocks):
+        varying[:, k] = col
     return const, np.asarray(cols, dtype=np.int64), varying
 
 
@@ -252,6 +252,87 @@ def _brent(xa, fa, xb, fb, p, out, xtol):
     return xblk, xcur
 
 
+#: Entries of one interval result row (see :func:`_interval`).
+RESULT = ("lo", "hi", "limit_lo", "limit_hi", "status", "pieces", "w_lo", "w_hi", "thrust",
+          "hover_lo", "hover_hi")  # fmt: skip
+_NRES = len(RESULT)
+
+
+@njit(cache=True)
+def _interval(p, samples, xtol, out, feas, gs, r):
+    """Tension interval of one design (parameter row ``p``) into the result row ``r``."""
+    hover_ok = True
+    start = p[49]
+    stop = p[50]
+    step = (stop - start) / (samples - 1)
+    for k in range(samples):
+        gs[k] = _g(start + step * k, p, out)
+        feas[k] = gs[k] >= 0.0
+        if k == 0 and start == 0.0:  # the first sample is the unloaded hover point
+            hover_ok = (out[0] >= 0.0) and (out[6] < 0.5)
+            r[9] = out[3]
+            r[10] = out[4]
+    if start != 0.0:
+        _eval(0.0, p, out)
+        hover_ok = (out[0] >= 0.0) and (out[6] < 0.5)
+        r[9] = out[3]
+        r[10] = out[4]
+    k0 = -1
+    rising = 0
+    for k in range(samples):
+        if feas[k]:
+            if k0 < 0:
+                k0 = k
+            if k > 0 and not feas[k - 1]:
+                rising += 1
+    r[5] = (1 if feas[0] else 0) + rising
+    if k0 < 0:
+        r[0] = math.nan
+        r[1] = math.nan
+        r[2] = 6
+        r[3] = 6
+        r[4] = 1 if hover_ok else 3
+        r[6] = math.nan
+        r[7] = math.nan
+        r[8] = math.nan
+        return
+    k1 = samples - 1
+    for k in range(k0 + 1, samples):
+        if not feas[k]:
+            k1 = k - 1
+            break
+    split = False
+    for k in range(k1 + 2, samples):
+        if feas[k]:
+            split = True
+            break
+    r[4] = 3 if not hover_ok else (2 if split else 0)
+    if k0 == 0:
+        r[0] = start
+        r[2] = 4
+    else:
+        a = start + step * k0
+        c = start + step * (k0 - 1)
+        x_in, _ = _brent(a, gs[k0], c, gs[k0 - 1], p, out, xtol)
+        _eval(x_in - CLASSIFY_STEP, p, out)
+        r[0] = x_in
+        r[2] = _binding(out)
+    if k1 == samples - 1:
+        r[1] = stop
+        r[3] = 0
+    else:
+        a = start + step * k1
+        c = start + step * (k1 + 1)
+        x_in, _ = _brent(a, gs[k1], c, gs[k1 + 1], p, out, xtol)
+        _eval(x_in + CLASSIFY_STEP, p, out)
+        r[1] = x_in
+        r[3] = _binding(out)
+    _eval(r[1], p, out)
+    r[6] = out[3]
+    r[7] = out[4]
+    r[8] = out[5]
+
+
 @njit(cache=True)
 def tension_interval_kernel(
     const, cols, varying, samples, xtol,
@@ -262,185 +343,66 @@ def tension_interval_kernel(
     out = np.empty(7)
     feas = np.empty(samples, dtype=np.bool_)
     gs = np.empty(samples)
-    hover_ok = True
+    r = np.empty(_NRES)
     p = const.copy()
     ncol = cols.shape[0]
     for b in range(B):
         for c in range(ncol):
             p[cols[c]] = varying[b, c]
-        start = p[49]
-        stop = p[50]
-        step = (stop - start) / (samples - 1)
-        for k in range(samples):
-            gs[k] = _g(start + step * k, p, out)
-            feas[k] = gs[k] >= 0.0
-            if k == 0 and start == 0.0:  # the first sample is the unloaded hover point
-                hover_ok = (out[0] >= 0.0) and (out[6] < 0.5)
-                hover_out[b, 0] = out[3]
-                hover_out[b, 1] = out[4]
-        if start != 0.0:
-            _eval(0.0, p, out)
-            hover_ok = (out[0] >= 0.0) and (out[6] < 0.5)
-            hover_out[b, 0] = out[3]
-            hover_out[b, 1] = out[4]
-        k0 = -1
-        rising = 0
-        for k in range(samples):
-            if feas[k]:
-                if k0 < 0:
-                    k0 = k
-                if k > 0 and not feas[k - 1]:
-                    rising += 1
-        pieces_out[b] = (1 if feas[0] else 0) + rising
-        if k0 < 0:
-            lo_out[b] = math.nan
-            hi_out[b] = math.nan
-            llo_out[b] = 6
-            lhi_out[b] = 6
-            status_out[b] = 1 if hover_ok else 3
-            window_out[b, 0] = math.nan
-            window_out[b, 1] = math.nan
-            thrust_out[b] = math.nan
-            continue
-        k1 = samples - 1
-        for k in range(k0 + 1, samples):
-            if not feas[k]:
-                k1 = k - 1
-                break
-        split = False
-        for k in range(k1 + 2, samples):
-            if feas[k]:
-                split = True
-                break
-        status_out[b] = 3 if not hover_ok else (2 if split else 0)
-        if k0 == 0:
-            lo_out[b] = start
-            llo_out[b] = 4
-        else:
-            a = start + step * k0
-            c = start + step * (k0 - 1)
-            x_in, _ = _brent(a, gs[k0], c, gs[k0 - 1], p, out, xtol)
-            _eval(x_in - CLASSIFY_STEP, p, out)
-            lo_out[b] = x_in
-            llo_out[b] = _binding(out)
-        if k1 == samples - 1:
-            hi_out[b] = stop
-            lhi_out[b] = 0
-        else:
-            a = start + step * k1
-            c = start + step * (k1 + 1)
-            x_in, _ = _brent(a, gs[k1], c, gs[k1 + 1], p, out, xtol)
-            _eval(x_in + CLASSIFY_STEP, p, out)
-            hi_out[b] = x_in
-            lhi_out[b] = _binding(out)
-        _eval(hi_out[b], p, out)
-        window_out[b, 0] = out[3]
-        window_out[b, 1] = out[4]
-        thrust_out[b] = out[5]
+        _interval(p, samples, xtol, out, feas, gs, r)
+        lo_out[b] = r[0]
+        hi_out[b] = r[1]
+        llo_out[b] = int(r[2])
+        lhi_out[b] = int(r[3])
+        status_out[b] = int(r[4])
+        pieces_out[b] = int(r[5])
+        window_out[b, 0] = r[6]
+        window_out[b, 1] = r[7]
+        thrust_out[b] = r[8]
+        hover_out[b, 0] = r[9]
+        hover_out[b, 1] = r[10]
 
 
 @njit(cache=True)
-def box_ls_enumerate(W, lo, hi, p, t_out):
-    """Exact box-constrained least squares ``min ‖W t − p‖, lo ≤ t ≤ hi`` by face enumeration.
+def tension_intervals_kernel(consts, cols, offsets, varying, samples, xtol, res_out):
+    """Tension intervals of the n single-cable multirotors of B designs in one pass.
 
-    For small m (3^m faces: every cable at its lower bound, upper bound or free) the optimum
-    is the best feasible face solution: on each face the free cables solve the normal
-    equations (Gaussian elimination with partial pivoting); a face whose free columns are
-    rank-deficient is skipped.  Writes the best t per design; the caller certifies it with
-    the duality gap (KKT) and falls back to the iterative path where needed.
+    ``consts`` (n, width) are the constant rows of the multirotors; the varying entries of
+    multirotor j for design b are ``varying[b, offsets[j]:offsets[j+1]]`` at the columns
+    ``cols[offsets[j]:offsets[j+1]]``.  A multirotor whose complete parameter row equals
+    that of an earlier multirotor of the same design (a symmetric system, rows put in the
+    heading frame by the caller) copies its result instead of searching again; rows with a
+    NaN never compare equal, so they are always searched.  ``res_out`` (n, len(RESULT), B).
     """
-    B, d, m = W.shape
-    n_faces = 3**m
-    Q = np.empty((m, m))
-    rhs = np.empty(m)
-    t = np.empty(m)
-    free = np.empty(m, dtype=np.int64)
+    B = varying.shape[0]
+    n, width = consts.shape
+    out = np.empty(7)
+    feas = np.empty(samples, dtype=np.bool_)
+    gs = np.empty(samples)
+    r = np.empty(_NRES)
+    P = consts.copy()
     for b in range(B):
-        best = math.inf
-        for k in range(m):
-            t_out[b, k] = lo[b, k]
-        for face in range(n_faces):
-            code = face
-            nf = 0
-            for k in range(m):
-                s = code % 3
-                code //= 3
-                if s == 0:
-                    t[k] = lo[b, k]
-                elif s == 1:
-                    t[k] = hi[b, k]
-                else:
-                    free[nf] = k
-                    nf += 1
-            ok = True
-            if nf > 0:
-                # residual of the fixed part: r0 = p − W_fixed t_fixed
-                for a in range(nf):
-                    ka = free[a]
-                    acc = 0.0
-                    for r in range(d):
-                        r0 = p[b, r]
-                        for k in range(m):
-                            is_free = False
-                            for c in range(nf):
-                                if free[c] == k:
-                                    is_free = True
-                                    break
-                            if not is_free:
-                                r0 -= W[b, r, k] * t[k]
-                        acc += W[b, r, ka] * r0
-                    rhs[a] = acc
-                    for c in range(nf):
-                        kc = free[c]
-                        q = 0.0
-                        for r in range(d):
-                            q += W[b, r, ka] * W[b, r, kc]
-                        Q[a, c] = q
-                # Gaussian elimination with partial pivoting
-                scale = 0.0
-                for a in range(nf):
-                    scale = max(scale, abs(Q[a, a]))
-                for col in range(nf):
-                    piv = col
-                    for r in range(col + 1, nf):
-                        if abs(Q[r, col]) > abs(Q[piv, col]):
-                            piv = r
-                    if abs(Q[piv, col]) <= 1e-12 * max(scale, 1e-300):
-                        ok = False
+        for j in range(n):
+            p = P[j]
+            for c in range(offsets[j], offsets[j + 1]):
+                p[cols[c]] = varying[b, c]
+            dup = -1
+            for jj in range(j):
+                same = True
+                for w in range(width):
+                    if P[jj, w] != p[w]:
+                        same = False
                         break
-                    if piv != col:
-                        for c in range(nf):
-                            Q[col, c], Q[piv, c] = Q[piv, c], Q[col, c]
-                        rhs[col], rhs[piv] = rhs[piv], rhs[col]
-                    for r in range(col + 1, nf):
-                        f = Q[r, col] / Q[col, col]
-                        for c in range(col, nf):
-                            Q[r, c] -= f * Q[col, c]
-                        rhs[r] -= f * rhs[col]
-                if not ok:
-                    continue
-                for a in range(nf - 1, -1, -1):
-                    acc = rhs[a]
-                    for c in range(a + 1, nf):
-                        acc -= Q[a, c] * t[free[c]]
-                    t[free[a]] = acc / Q[a, a]
-                for a in range(nf):
-                    k = free[a]
-                    if t[k] < lo[b, k] or t[k] > hi[b, k]:
-                        ok = False
-                        break
-                if not ok:
-                    continue
-            obj = 0.0
-            for r in range(d):
-                res = -p[b, r]
-                for k in range(m):
-                    res += W[b, r, k] * t[k]
-                obj += res * res
-            if obj < best:
-                best = obj
-                for k in range(m):
-                    t_out[b, k] = t[k]
+                if same:
+                    dup = jj
+                    break
+            if dup >= 0:
+                for e in range(_NRES):
+                    res_out[j, e, b] = res_out[dup, e, b]
+            else:
+                _interval(p, samples, xtol, out, feas, gs, r)
+                for e in range(_NRES):
+                    res_out[j, e, b] = r[e]
 
 
 def warmup() -> None:

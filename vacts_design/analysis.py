@@ -24,9 +24,9 @@ from .tension import (
     LIMITS,
     STATUSES,
     TensionResult,
-    multirotor_tension_interval,
     optimal_heading,
     pair_tension_polygon,
+    tension_intervals,
 )
 from .wrench import required_wrench_set, wrench_matrix, zonotope_volume
 
@@ -292,17 +292,40 @@ def tension_space(
     hover = np.full((B, n, 2), np.nan)
     heading = np.zeros((B, n))
     polygons: dict[int, NDArray] = {}
+    singles: list[int] = []
     for j, ms in enumerate(sysb.multirotors):
         mine = sysb.cables_of(j)
         if len(mine) == 2:
             acc = dict(lo=lo, hi=hi, limit_lo=limit_lo, limit_hi=limit_hi, status=status)
             acc.update(pieces=pieces, hover=hover, heading=heading, polygons=polygons)
             _pair(sysb, j, ms, mine, u_world, samples, acc, source)
-            continue
-        i = mine[0]
-        u = u_world[:, i]
-        psi = _headings(sysb, j, u, ms)
-        r = multirotor_tension_interval(ms, u, psi, samples=samples)
+        else:
+            singles.append(j)
+    # every single-cable multirotor in one call: one compiled pass over the designs, in
+    # which identical problems of a design (symmetric systems) are solved once
+    R = sysb.payload_rotation
+    z_only = bool(np.all(R[:, 2, 2] == 1.0) and np.all(R[:, 2, :2] == 0.0))
+    z_only = z_only and bool(np.all(R[:, :2, 2] == 0.0))
+    cab = [sysb.cables_of(j)[0] for j in singles]
+    psis = [
+        _headings(sysb, j, u_world[:, i], sysb.multirotors[j])
+        for j, i in zip(singles, cab, strict=True)
+    ]
+    framed: list[NDArray | None] = []
+    for j, i in zip(singles, cab, strict=True):
+        if sysb.yaw_mode[j] == "radial" and z_only:
+            th = sysb.inclination[:, i]  # the radial heading frame, exactly
+            framed.append(np.stack([np.abs(np.sin(th)), np.zeros(B), np.cos(th)], axis=-1))
+        else:
+            framed.append(None)
+    results = tension_intervals(
+        [sysb.multirotors[j] for j in singles],
+        [u_world[:, i] for i in cab],
+        psis,
+        samples=samples,
+        framed=framed,
+    )
+    for j, i, psi, r in zip(singles, cab, psis, results, strict=True):
         lo[:, i], hi[:, i] = r.lo, r.hi
         limit_lo[:, i], limit_hi[:, i] = r.limit_lo, r.limit_hi
         status[:, i], pieces[:, i] = r.status, r.pieces

@@ -33,6 +33,10 @@ is at most ``tol · scale`` (``scale = max(1, ‖p‖, Σ_k ‖w_k‖ max(|lo_k|
 ``tol = 1e-12`` by default), well below 1e-9 N for wrench sets up to kN.  Candidates
 come from
 
+0. a compiled bounded-variable least squares (Stark-Parker active set, normal equations
+   on each face; :mod:`vacts_design._box_ls`) for every design, then, for m ≤ 4 and the
+   designs it has not certified, exact face enumeration (3^m faces, compiled) — between
+   them the common case; the designs still not certified go on to
 1. a batched accelerated projected gradient (FISTA with adaptive restart, step 1/λ_max(WᵀW))
    that identifies the active set, checked at a few iterations by exact *face Newton*
    steps: the least-squares problem on the free cables with the active ones fixed at their
@@ -296,7 +300,8 @@ class DistanceResult:
     converged : ndarray of bool, shape (B,)
         ``gap ≤ accept`` or ``distance ≤ accept``.
     method : ndarray of str (object), shape (B,)
-        What produced the accepted candidate: ``'fista+newton'``, ``'clarabel+newton'``,
+        What produced the accepted candidate: ``'bvls'`` (the compiled active set),
+        ``'enumeration'``, ``'fista+newton'``, ``'clarabel+newton'``,
         ``'active-set'``, ``'closed-form'`` (no free cable) or ``'failed'``.
     """
 
@@ -482,6 +487,10 @@ class _Best:
 
     def update(self, idx, W, lo, hi, p, t, Q=None, exact=False):
         U, L = (_bounds_exact if exact else _bounds)(W, lo, hi, p, t, Q)
+        self.record(idx, t, U, L)
+
+    def record(self, idx, t, U, L):
+        """Keep the candidates ``t`` with their certified bounds ``U, L``."""
         better = U <= self.U[idx] + self.tie[idx]
         self.U[idx[better]] = U[better]
         self.t[idx[better]] = t[better]
@@ -590,8 +599,10 @@ def distance_to_zonotope(
     p : array_like, shape (B, d) or (d,)
         Points (moment rows already scaled for d = 6).
     method : {'auto', 'clarabel'}
-        ``'auto'``: batched FISTA + face Newton, then Clarabel + polish, then the
-        active-set method for the designs not yet certified; ``'clarabel'``: skip FISTA
+        ``'auto'``: the compiled bounded-variable least squares
+        (:func:`vacts_design._box_ls.box_ls_active_set`), then for the designs not yet
+        certified face enumeration (m ≤ 4), batched FISTA + face Newton, Clarabel + polish
+        and the numpy active-set method, in this order; ``'clarabel'``: skip FISTA
         (Clarabel + polish for every design, a loop).
     tol : float
         Relative target of the certificate (stop refining when ``gap ≤ tol · scale``).
@@ -632,9 +643,21 @@ def distance_to_zonotope(
         best.update(idx, W[idx], lo[idx], hi[idx], p[idx], lo[idx])
         how[idx] = "closed-form"
     todo = np.flatnonzero(~closed)
+    if method == "auto" and len(todo):
+        # compiled bounded-variable least squares with its certificate (the common case)
+        from ._box_ls import box_ls_active_set
+
+        k = len(todo)
+        t_as, U_as, L_as = np.empty((k, m)), np.empty(k), np.empty(k)
+        box_ls_active_set(W[todo], lo[todo], hi[todo], p[todo], t_as, U_as, L_as)
+        ok = np.isfinite(U_as)
+        best.record(todo[ok], t_as[ok], U_as[ok], L_as[ok])
+        cert = (best.U[todo] - best.L[todo] <= atol[todo]) | (best.U[todo] <= atol[todo])
+        how[todo[cert]] = "bvls"
+        todo = todo[~cert]
     if method == "auto" and len(todo) and m <= ENUMERATE_MAX_CABLES:
         # exact face enumeration (compiled), certified like every other candidate
-        from ._kernels import box_ls_enumerate
+        from ._box_ls import box_ls_enumerate
 
         t_enum = np.empty((len(todo), m))
         box_ls_enumerate(W[todo], lo[todo], hi[todo], p[todo], t_enum)

@@ -374,11 +374,9 @@ _EXIT_KINDS = {"com": 0, "guide": 1, "drum": 2}
 
 
 def _kernel_interval(ms, u, heading, samples, xtol) -> _SingleInterval:
-    from ._kernels import pack, tension_interval_kernel
+    from ._kernels import tension_interval_kernel
 
     B = ms.size
-    cab = ms.exits[0]
-    bvec, amat = ms.thrust.factors
     lo = np.empty(B)
     hi = np.empty(B)
     llo = np.empty(B, np.int8)
@@ -388,13 +386,28 @@ def _kernel_interval(ms, u, heading, samples, xtol) -> _SingleInterval:
     window = np.empty((B, 2))
     thrust = np.empty(B)
     hover = np.empty((B, 2))
+    const, cols, varying = _pack_one(ms, u, np.cos(heading), np.sin(heading))
+    tension_interval_kernel(
+        const, cols, varying, int(samples), float(xtol),
+        lo, hi, llo, lhi, status, pieces, window, thrust, hover,
+    )  # fmt: skip
+    return _SingleInterval(lo, hi, llo, lhi, status, pieces, window, thrust, hover)
+
+
+def _pack_one(ms, u, cos, sin):
+    """Kernel parameter row (const, varying columns, values) of one single-cable multirotor."""
+    from ._kernels import pack
+
+    B = ms.size
+    cab = ms.exits[0]
+    bvec, amat = ms.thrust.factors
     with np.errstate(divide="ignore"):
         inv_b = 1.0 / bvec
-    const, cols, varying = pack(
+    return pack(
         B,
         u=u,
-        cos=np.cos(heading),
-        sin=np.sin(heading),
+        cos=cos,
+        sin=sin,
         w=ms.mass * ms.gravity,
         g=ms.gravity,
         mass=ms.mass,
@@ -414,11 +427,103 @@ def _kernel_interval(ms, u, heading, samples, xtol) -> _SingleInterval:
         tmin=ms.tension_min,
         tup=ms.upper_search_bound(u),
     )
-    tension_interval_kernel(
-        const, cols, varying, int(samples), float(xtol),
-        lo, hi, llo, lhi, status, pieces, window, thrust, hover,
-    )  # fmt: skip
-    return _SingleInterval(lo, hi, llo, lhi, status, pieces, window, thrust, hover)
+
+
+#: Packed columns that may legitimately be infinite: the reciprocals 1/b_k (b_k = 0) and
+#: an unbounded winch torque.
+_MAY_BE_INF = np.zeros(51, dtype=bool)
+_MAY_BE_INF[11:15] = True
+_MAY_BE_INF[48] = True
+
+
+def _packed_finite(const, cols, varying) -> NDArray[np.bool_]:
+    """Designs whose packed parameters are finite (NaN never; inf only where allowed)."""
+    c_ok = np.isfinite(const) | (_MAY_BE_INF & ~np.isnan(const))
+    fixed = np.ones(len(const), dtype=bool)
+    fixed[cols] = False
+    if not c_ok[fixed].all():
+        return np.zeros(varying.shape[0], dtype=bool)
+    if not len(cols):
+        return np.ones(varying.shape[0], dtype=bool)
+    ok = np.isfinite(varying)
+    allowed = _MAY_BE_INF[cols]
+    if allowed.any():
+        ok |= allowed & ~np.isnan(varying)
+    return ok.all(axis=1)
+
+
+def heading_frame(u: NDArray, heading: NDArray) -> NDArray[np.float64]:
+    """World cable directions (B, 3) expressed in the heading frame (rotated by -ψ about z).
+
+    The statics of a multirotor is invariant under a common rotation about the vertical of
+    its cable direction and its heading (gravity is vertical), so a problem can be solved
+    with heading 0 and this direction instead.
+    """
+    with np.errstate(invalid="ignore"):  # a non-finite heading is reported by the caller
+        c, s = np.cos(heading), np.sin(heading)
+    return np.stack([c * u[:, 0] + s * u[:, 1], c * u[:, 1] - s * u[:, 0], u[:, 2]], axis=-1)
+
+
+def tension_intervals(
+    statics: list[MultirotorStatics],
+    us: list[NDArray],
+    headings: list[NDArray],
+    samples: int = DEFAULT_SAMPLES,
+    xtol: float = 1e-12,
+    engine: str = "auto",
+    framed: list[NDArray | None] | None = None,
+) -> list[_SingleInterval]:
+    """Tension intervals of several single-cable multirotors of the same B designs.
+
+    The same results as :func:`multirotor_tension_interval` for each multirotor (to the
+    rounding of the heading-frame rotation).  On the compiled path every problem is put in
+    its heading frame (:func:`heading_frame`; ``framed[j]`` gives that direction exactly,
+    e.g. ``(sin θ, 0, cos θ)`` for a radial heading, or None to rotate ``us[j]``) and all
+    multirotors go through one kernel call, in which a problem identical to an earlier
+    multirotor's of the same design (a symmetric system) is solved once.
+    """
+    from ._kernels import RESULT, tension_intervals_kernel
+
+    n = len(statics)
+    heads = [np.asarray(h, dtype=float) for h in headings]
+    if n == 0:
+        return []
+    B = statics[0].size
+    use = all(_use_kernel(ms, h, engine) for ms, h in zip(statics, heads, strict=True))
+    if not use:
+        return [
+            multirotor_tension_interval(ms, u, h, samples=samples, xtol=xtol, engine=engine)
+            for ms, u, h in zip(statics, us, heads, strict=True)
+        ]
+    framed = framed or [None] * n
+    packs = []
+    for ms, u, h, uf in zip(statics, us, heads, framed, strict=True):
+        uf = heading_frame(u, h) if uf is None else uf
+        packs.append(_pack_one(ms, uf, 1.0, 0.0))
+    consts = np.stack([p[0] for p in packs])
+    cols = np.concatenate([p[1] for p in packs]).astype(np.int64)
+    offsets = np.cumsum([0] + [len(p[1]) for p in packs]).astype(np.int64)
+    varying = np.ascontiguousarray(np.concatenate([p[2] for p in packs], axis=1))
+    res = np.empty((n, len(RESULT), B))
+    tension_intervals_kernel(consts, cols, offsets, varying, int(samples), float(xtol), res)
+    out = []
+    for j, (ms, u, h) in enumerate(zip(statics, us, heads, strict=True)):
+        r = res[j]
+        single = _SingleInterval(
+            lo=r[0],
+            hi=r[1],
+            limit_lo=r[2].astype(np.int8),
+            limit_hi=r[3].astype(np.int8),
+            status=r[4].astype(np.int8),
+            pieces=r[5].astype(np.int64),
+            window=r[6:8].T,
+            thrust=r[8],
+            hover_window=r[9:11].T,
+        )
+        const, c, v = packs[j]
+        ok = _packed_finite(const, c, v) & np.isfinite(h)
+        out.append(_finish(ms, u, h, single, samples, xtol, engine, finite=ok))
+    return out
 
 
 @dataclass(frozen=True)
@@ -463,7 +568,9 @@ def multirotor_tension_interval(
 DENSE_SAMPLES = 65
 
 
-def _finish(ms, u, heading, res: _SingleInterval, samples, xtol, engine) -> _SingleInterval:
+def _finish(
+    ms, u, heading, res: _SingleInterval, samples, xtol, engine, finite=None
+) -> _SingleInterval:
     """Second look at the designs the first search called empty, and non-finite inputs.
 
     * A set narrower than the sampling step can fall between samples: designs with no
@@ -493,7 +600,7 @@ def _finish(ms, u, heading, res: _SingleInterval, samples, xtol, engine) -> _Sin
             code = np.where(moment, np.int8(LIMITS.index("moment")), np.int8(6))
             res.limit_lo[still] = code
             res.limit_hi[still] = code
-    bad = ~_finite_inputs(ms, u, heading)
+    bad = ~(_finite_inputs(ms, u, heading) if finite is None else finite)
     if np.any(bad):
         res.status[bad] = STATUSES.index("error")
         res.limit_lo[bad] = LIMITS.index("non_finite")

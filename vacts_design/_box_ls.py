@@ -26,7 +26,7 @@ from numba import njit
 __all__ = ["box_ls_active_set", "box_ls_enumerate"]
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def _solve_free(W, b, t, p, state, free, nf, Q, rhs, z, ridge):
     """Least squares of the free cables with the others fixed: z[:nf]; False if singular.
 
@@ -80,7 +80,7 @@ def _solve_free(W, b, t, p, state, free, nf, Q, rhs, z, ridge):
     return True
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def _lower(W, b, lo, hi, p, n):
     """``n·p − h(n)`` for the direction n normalised (−inf when ‖n‖ ≤ 0.5)."""
     d, m = W.shape[1], W.shape[2]
@@ -102,7 +102,7 @@ def _lower(W, b, lo, hi, p, n):
     return (val - h) / nn
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def _certify(W, b, lo, hi, p, t, Q, rhs, z, free, n, n2):
     """Certified ``(U, L)`` of a feasible t (see ``margin._bounds``)."""
     d, m = W.shape[1], W.shape[2]
@@ -174,7 +174,7 @@ def _certify(W, b, lo, hi, p, t, Q, rhs, z, free, n, n2):
     return U, L
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def box_ls_active_set(W, lo, hi, p, t_out, U_out, L_out):
     """Bounded-variable least squares per design, with its certified bounds.
 
@@ -298,7 +298,7 @@ def box_ls_active_set(W, lo, hi, p, t_out, U_out, L_out):
         L_out[b] = L
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def box_ls_enumerate(W, lo, hi, p, t_out):
     """Exact box-constrained least squares ``min ‖W t − p‖, lo ≤ t ≤ hi`` by face enumeration.
 

@@ -91,7 +91,7 @@ def pack(B: int, **columns) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     return const, np.asarray(cols, dtype=np.int64), varying
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def _eval(t, p, out):
     """Slacks at tension t; out = [s_hi, s_lo, s_tau, fz_min, fz_max, ‖f‖, empty]."""
     ux, uy, uz = p[0], p[1], p[2]
@@ -179,18 +179,123 @@ def _eval(t, p, out):
     out[6] = 1.0 if lo > hi else 0.0
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
+def _samples(p, start, step, n, gs, shi, wlo, whi, emp):
+    """``_g`` (and the hover quantities of ``_eval``) at ``start + step·k``, k < n.
+
+    The same arithmetic as :func:`_eval` in the same order (so the same values, bit for
+    bit), written without branches so that the compiler evaluates several tensions per
+    SIMD instruction: the samples of a search are independent, a Brent step is not.
+    """
+    ux, uy, uz = p[0], p[1], p[2]
+    c, s = p[3], p[4]
+    mg = p[7] * p[6]
+    gx0, gx1, gx2 = p[8], p[9], p[10]
+    drum = p[29] == 2.0
+    guide = p[29] == 1.0
+    r00, r01, r02 = p[36], p[37], p[38]
+    r10, r11, r12 = p[39], p[40], p[41]
+    r20, r21, r22 = p[42], p[43], p[44]
+    rr = p[47] * p[45]
+    fmin, fmax = p[27], p[28]
+    inverted = fmin > fmax
+    for k in range(n):
+        t = start + step * k
+        fx = t * ux
+        fy = t * uy
+        fz = t * uz + p[5]
+        fn = math.sqrt(fx * fx + fy * fy + fz * fz)
+        ifn = 1.0 / fn
+        zx, zy, zz = fx * ifn, fy * ifn, fz * ifn
+        yx, yy, yz = -zz * s, zz * c, zx * s - zy * c
+        ny = math.sqrt(yx * yx + yy * yy + yz * yz)
+        small = ny < 1e-12
+        yx = zy if small else yx
+        yy = -zx if small else yy
+        yz = 0.0 if small else yz
+        ny2 = math.sqrt(yx * yx + yy * yy)
+        ny = ny2 if small else ny
+        iny = 1.0 / ny
+        yx, yy, yz = yx * iny, yy * iny, yz * iny
+        xx = yy * zz - yz * zy
+        xy = yz * zx - yx * zz
+        xz = yx * zy - yy * zx
+        ubx = xx * ux + xy * uy + xz * uz
+        uby = yx * ux + yy * uy + yz * uz
+        ubz = zx * ux + zy * uy + zz * uz
+        wx, wy, wz = -mg * xz, -mg * yz, -mg * zz
+        mx = -(gx1 * wz - gx2 * wy)
+        my = -(gx2 * wx - gx0 * wz)
+        mz = -(gx0 * wy - gx1 * wx)
+        # drum exit (selected when the winch is a drum)
+        uwy = r01 * ubx + r11 * uby + r21 * ubz
+        uwz = r02 * ubx + r12 * uby + r22 * ubz
+        dy, dz = -uwy, -uwz
+        nd = math.sqrt(dy * dy + dz * dz)
+        flat = nd < 1e-12
+        inn = 1.0 / nd
+        py = 0.0 if flat else dy * inn
+        pz = -1.0 if flat else dz * inn
+        e0, e1, e2 = p[46], -rr * pz, rr * py
+        ix = p[33] + r00 * e0 + r01 * e1 + r02 * e2 if drum else p[30]
+        iy = p[34] + r10 * e0 + r11 * e1 + r12 * e2 if drum else p[31]
+        iz = p[35] + r20 * e0 + r21 * e1 + r22 * e2 if drum else p[32]
+        tpt = e1 * uwz - e2 * uwy if drum else (p[45] if guide else 0.0)
+        mx += t * (iy * ubz - iz * uby)
+        my += t * (iz * ubx - ix * ubz)
+        mz += t * (ix * uby - iy * ubx)
+        lo = -_INF
+        hi = _INF
+        for q in range(4):
+            a = p[15 + 3 * q] * mx + p[16 + 3 * q] * my + p[17 + 3 * q] * mz
+            ib = p[11 + q]
+            t1 = (fmin - a) * ib
+            t2 = (fmax - a) * ib
+            swap = t1 > t2
+            t1, t2 = (t2, t1) if swap else (t1, t2)
+            lo = t1 if t1 > lo else lo
+            hi = t2 if t2 < hi else hi
+        lo = _INF if inverted else lo
+        hi = -_INF if inverted else hi
+        atpt = abs(tpt)
+        s_tau = p[48] / atpt - t if atpt > 0.0 else _INF
+        s_hi = hi - fn
+        s_lo = fn - lo
+        zero = fn == 0.0
+        s_hi = math.nan if zero else s_hi
+        v = s_hi
+        v = s_lo if s_lo < v else v
+        v = s_tau if s_tau < v else v
+        nan = (s_hi != s_hi) or (s_lo != s_lo) or (s_tau != s_tau)
+        v = -_BIG if (nan or v < -_BIG) else v
+        v = _BIG if v > _BIG else v
+        gs[k] = -_BIG if zero else v
+        shi[k] = s_hi
+        wlo[k] = math.nan if zero else lo
+        whi[k] = math.nan if zero else hi
+        emp[k] = math.nan if zero else (1.0 if lo > hi else 0.0)
+
+
+@njit(cache=True, error_model="numpy")
 def _g(t, p, out):
+    """The slack g(t) (N): the smallest of the three, -1e300 for NaN (as np.minimum)."""
     _eval(t, p, out)
-    v = min(out[0], out[1], out[2])
-    if math.isnan(v) or v < -_BIG:
+    a, b, c = out[0], out[1], out[2]
+    if a != a or b != b or c != c:
+        return -_BIG
+    v = a
+    if b < v:
+        v = b
+    if c < v:
+        v = c
+    if v < -_BIG:
         return -_BIG
     if v > _BIG:
         return _BIG
     return v
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def _binding(out):
     a, b, c = out[0], out[1], out[2]
     a = -_INF if math.isnan(a) else a
@@ -208,7 +313,7 @@ def _binding(out):
     return code
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def _brent(xa, fa, xb, fb, p, out, xtol):
     """Brent's root bracketing (scipy brentq); returns (feasible end, infeasible end)."""
     xpre, fpre, xcur, fcur = xa, fa, xb, fb
@@ -258,21 +363,22 @@ RESULT = ("lo", "hi", "limit_lo", "limit_hi", "status", "pieces", "w_lo", "w_hi"
 _NRES = len(RESULT)
 
 
-@njit(cache=True)
-def _interval(p, samples, xtol, out, feas, gs, r):
+@njit(cache=True, error_model="numpy")
+def _interval(p, samples, xtol, out, feas, gs, work, r):
     """Tension interval of one design (parameter row ``p``) into the result row ``r``."""
     hover_ok = True
     start = p[49]
     stop = p[50]
     step = (stop - start) / (samples - 1)
+    shi, wlo, whi, emp = work[0], work[1], work[2], work[3]
+    _samples(p, start, step, samples, gs, shi, wlo, whi, emp)
     for k in range(samples):
-        gs[k] = _g(start + step * k, p, out)
         feas[k] = gs[k] >= 0.0
-        if k == 0 and start == 0.0:  # the first sample is the unloaded hover point
-            hover_ok = (out[0] >= 0.0) and (out[6] < 0.5)
-            r[9] = out[3]
-            r[10] = out[4]
-    if start != 0.0:
+    if start == 0.0:  # the first sample is the unloaded hover point
+        hover_ok = (shi[0] >= 0.0) and (emp[0] < 0.5)
+        r[9] = wlo[0]
+        r[10] = whi[0]
+    else:
         _eval(0.0, p, out)
         hover_ok = (out[0] >= 0.0) and (out[6] < 0.5)
         r[9] = out[3]
@@ -333,7 +439,7 @@ def _interval(p, samples, xtol, out, feas, gs, r):
     r[8] = out[5]
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def tension_interval_kernel(
     const, cols, varying, samples, xtol,
     lo_out, hi_out, llo_out, lhi_out, status_out, pieces_out, window_out, thrust_out, hover_out,
@@ -343,13 +449,14 @@ def tension_interval_kernel(
     out = np.empty(7)
     feas = np.empty(samples, dtype=np.bool_)
     gs = np.empty(samples)
+    work = np.empty((4, samples))
     r = np.empty(_NRES)
     p = const.copy()
     ncol = cols.shape[0]
     for b in range(B):
         for c in range(ncol):
             p[cols[c]] = varying[b, c]
-        _interval(p, samples, xtol, out, feas, gs, r)
+        _interval(p, samples, xtol, out, feas, gs, work, r)
         lo_out[b] = r[0]
         hi_out[b] = r[1]
         llo_out[b] = int(r[2])
@@ -363,7 +470,7 @@ def tension_interval_kernel(
         hover_out[b, 1] = r[10]
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def tension_intervals_kernel(consts, cols, offsets, varying, samples, xtol, res_out):
     """Tension intervals of the n single-cable multirotors of B designs in one pass.
 
@@ -379,6 +486,7 @@ def tension_intervals_kernel(consts, cols, offsets, varying, samples, xtol, res_
     out = np.empty(7)
     feas = np.empty(samples, dtype=np.bool_)
     gs = np.empty(samples)
+    work = np.empty((4, samples))
     r = np.empty(_NRES)
     P = consts.copy()
     for b in range(B):
@@ -400,7 +508,7 @@ def tension_intervals_kernel(consts, cols, offsets, varying, samples, xtol, res_
                 for e in range(_NRES):
                     res_out[j, e, b] = res_out[dup, e, b]
             else:
-                _interval(p, samples, xtol, out, feas, gs, r)
+                _interval(p, samples, xtol, out, feas, gs, work, r)
                 for e in range(_NRES):
                     res_out[j, e, b] = r[e]
 

@@ -60,7 +60,12 @@ def _parser() -> argparse.ArgumentParser:
     run.add_argument("--jobs", "-j", type=int, default=1, help="parallel workers (joblib)")
     run.add_argument("--out", help="run directory (default results/<study name>)")
     run.add_argument("--resume", action="store_true", help="skip chunks already finished")
-    run.add_argument("--backend", choices=("loky", "dask"), default="loky")
+    run.add_argument(
+        "--backend",
+        choices=("processes", "loky", "dask"),
+        default="processes",
+        help="local worker processes (forked on Linux; the default), joblib's loky, or Dask",
+    )
     run.add_argument("--scheduler", help="Dask scheduler address (with --backend dask)")
     run.add_argument("--chunk-size", type=int, default=None, help="design points per chunk")
     run.add_argument("-q", "--quiet", action="store_true", help="no progress bar")

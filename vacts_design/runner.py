@@ -30,6 +30,7 @@ import sys
 import time
 from collections.abc import Iterator
 from dataclasses import dataclass
+from functools import partial
 from pathlib import Path
 from typing import Any
 
@@ -37,6 +38,7 @@ import numpy as np
 import pyarrow as pa
 
 from .errors import ConfigError, RunError, StudyError, VactsError
+from .pool import fork_available, map_unordered
 from .storage import (
     ResultsWriter,
     RunDirectory,
@@ -56,6 +58,8 @@ __all__ = ["DEFAULT_CHUNK_SIZE", "chunk_table", "plan_study", "run_study"]
 DEFAULT_CHUNK_SIZE = 50_000
 _DICT = pa.dictionary(pa.int32(), pa.string())
 _STATUSES = ("ok", "infeasible", "error")
+#: Execution backends of :func:`run_study` (``--backend``).
+BACKENDS = ("processes", "loky", "dask")
 
 
 # --------------------------------------------------------------------------------------
@@ -440,10 +444,42 @@ def _execute(
         for k in pending:
             yield _chunk_job(plan, k)
         return
+    if backend == "processes" and fork_available():
+        _warm_up(plan)  # the forked workers inherit the loaded kernels and lazy imports
+        yield from map_unordered(partial(_chunk_job, plan), pending, jobs)
+        return
     from joblib import Parallel, delayed
 
     par = Parallel(n_jobs=jobs, backend="loky", return_as="generator_unordered")
     yield from par(delayed(_chunk_job)(plan, k) for k in pending)
+
+
+def _warm_up(plan: Plan) -> None:
+    """Evaluate the first few designs (not stored): loads the compiled kernels (numba's
+    cache) and the modules the first chunk imports lazily, once, in the parent."""
+    from .analysis import evaluate_batch
+    from .tension import KERNEL_MIN_BATCH
+
+    study = plan.study
+    n = min(study.size, 2 * KERNEL_MIN_BATCH)
+    for arch in study.compare:
+        with contextlib.suppress(Exception):  # the workers will report whatever fails
+            evaluate_batch(
+                study.system,
+                study.overrides(0, n),
+                size=n,
+                architecture=arch,
+                metrics=study.metrics,
+                source=study.source,
+            )
+
+
+def resolved_backend(backend: str, jobs: int) -> str:
+    """What ``backend`` means on this machine: ``processes`` runs forked workers where
+    :func:`vacts_design.pool.fork_available`, else loky's fresh interpreters."""
+    if backend == "processes" and jobs > 1 and not fork_available():
+        return "loky"
+    return backend
 
 
 def _execute_dask(
@@ -606,8 +642,8 @@ def _check_args(jobs: Any, backend: Any, scheduler: Any, chunk_size: Any) -> int
         raise ConfigError("--jobs", "", "a positive number of workers (or -1: all CPUs)", jobs)
     if jobs == -1:
         jobs = os.cpu_count() or 1
-    if backend not in ("loky", "dask"):
-        raise ConfigError("--backend", "", "loky or dask", backend)
+    if backend not in BACKENDS:
+        raise ConfigError("--backend", "", " or ".join(BACKENDS), backend)
     if backend == "dask":
         try:
             import distributed  # noqa: F401
@@ -695,7 +731,7 @@ def run_study(
     jobs: int = 1,
     out: str | os.PathLike | None = None,
     resume: bool = False,
-    backend: str = "loky",
+    backend: str = "processes",
     scheduler: str | None = None,
     chunk_size: int | None = None,
     progress: bool = False,
@@ -714,7 +750,10 @@ def run_study(
     resume : bool
         Keep the verified finished chunks of a previous (interrupted) run of the same study
         and chunk size, recompute the others; take over a stale lock of a dead run.
-    backend : {'loky', 'dask'}
+    backend : {'processes', 'loky', 'dask'}
+        ``processes`` (default): local worker processes, forked from this one on Linux
+        (:mod:`vacts_design.pool`: no second start-up of the interpreter and the compiled
+        kernels), loky's fresh interpreters elsewhere; ``loky``: joblib's loky always;
         ``dask`` sends the chunks to a Dask cluster through joblib's dask backend (the
         workers must see the run directory).
     scheduler : str, optional
@@ -851,7 +890,7 @@ def run_study(
             rows=rows,
             points_computed=n_computed,
             jobs=jobs,
-            backend=backend,
+            backend=resolved_backend(backend, jobs),
             extra=extra,
         )
         write_json_atomic(run.root / "provenance.json", prov)

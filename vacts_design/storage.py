@@ -529,7 +529,7 @@ class ResultsWriter:
                 f"{path}: changed while the results were assembled (sha256 differs); "
                 "rerun with --resume"
             )
-        table = pq.read_table(pa.BufferReader(data))
+        table = pq.read_table(pa.BufferReader(data), use_threads=False)
         if not table.schema.equals(self.schema):
             table = table.cast(self.schema)
         self._writer.write_table(table)

@@ -206,3 +206,29 @@ def test_propeller_thrusts_at_the_upper_bound_saturate_one_propeller():
         f = np.array(q["propeller_thrusts_at_max_tension_N"])
         assert f.sum() == pytest.approx(q["thrust_at_max_tension_N"], abs=1e-9)
         assert f.max() == pytest.approx(4.5, abs=1e-9) and f.min() >= -1e-9
+
+
+def test_coded_columns_hold_the_same_text_as_plain_columns():
+    """columns(coded=True) (what the runner stores) = columns() element by element, and the
+    runner's Arrow conversion keeps only the labels in use."""
+    import pyarrow as pa
+
+    from vacts_design.coded import Coded
+    from vacts_design.runner import _to_arrow
+
+    system = load_system(ROOT / "configs" / "vacts_table2.yaml")
+    incl = np.linspace(5.0, 89.0, 80)
+    res = evaluate_batch(system, {"cables[*].inclination": incl}, metrics=["limits"])
+    plain = res.columns(["limits"])
+    coded = res.columns(["limits"], coded=True)
+    assert plain.keys() == coded.keys()
+    texts = 0
+    for name, col in coded.items():
+        if isinstance(col, Coded):
+            texts += 1
+            assert list(np.asarray(col)) == list(plain[name]), name
+            arr = _to_arrow(col, pa.dictionary(pa.int32(), pa.string()))
+            assert arr.to_pylist() == list(plain[name])
+            assert sorted(arr.dictionary.to_pylist()) == sorted(set(plain[name]))
+    assert texts == 3 + 2 * len(system["cables"])
+    assert len(set(plain["status"])) >= 2 and len(set(plain["reason"])) >= 2

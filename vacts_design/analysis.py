@@ -14,6 +14,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from .coded import Coded
 from .errors import ConfigError
 from .geometry import cable_direction
 from .kinematics import manipulability as _manipulability
@@ -31,9 +32,11 @@ from .tension import (
 from .wrench import required_wrench_set, wrench_matrix, zonotope_volume
 
 __all__ = [
+    "DESIGN_STATUSES",
     "METRICS",
     "REASONS",
     "BatchResult",
+    "Coded",
     "evaluate_batch",
     "evaluate_point",
 ]
@@ -60,6 +63,10 @@ REASONS = (
     "infeasible: the available wrench set is flat (rank-deficient W, no interior)",
     "error: capacity margin could not be computed",
 )
+
+
+#: Design statuses (``BatchResult.status``), in code order.
+DESIGN_STATUSES = ("ok", "infeasible", "error")
 
 
 @dataclass(frozen=True)
@@ -103,35 +110,57 @@ class BatchResult:
 
     def reasons(self) -> NDArray[np.object_]:
         """The one-line reason of every design ('' when ok)."""
+        return np.asarray(self._reasons_coded())
+
+    def _reasons_coded(self) -> Coded:
         key = self.reason_code.astype(np.int64) * 100000 + self.reason_index
-        uniq, inv = np.unique(key, return_inverse=True)
-        texts = np.array(
-            [REASONS[int(u) // 100000].format(k=int(u) % 100000) for u in uniq], dtype=object
-        )
-        out = texts[inv.ravel()]
+        if key.size and np.all(key == key[0]):  # one reason for the whole batch
+            uniq, inv = key[:1], np.zeros(key.shape, dtype=np.intp)
+        else:
+            uniq, inv = np.unique(key, return_inverse=True)
+        texts = [REASONS[int(u) // 100000].format(k=int(u) % 100000) for u in uniq]
+        codes = inv.ravel().astype(np.intp)
         split = self.tension.status == STATUSES.index("split")
         if np.any(split):
+            extra: dict[str, int] = {}
             for b in np.flatnonzero(split.any(axis=1)):
                 cab = ", ".join(str(i + 1) for i in np.flatnonzero(split[b]))
                 note = (
                     f"warning: tension set of cable {cab} is not one interval; "
                     "γ uses its first piece"
                 )
-                out[b] = f"{out[b]}; {note}" if out[b] else note
-        return out
+                base = texts[codes[b]]
+                text = f"{base}; {note}" if base else note
+                if text not in extra:
+                    extra[text] = len(texts)
+                    texts.append(text)
+                codes[b] = extra[text]
+        return Coded(codes, np.array(texts, dtype=object))
 
     def limit_names(self, which: str = "hi") -> NDArray[np.object_]:
         """Names (:data:`LIMITS`) of the binding limit per cable, shape (B, m)."""
         codes = self.tension.limit_hi if which == "hi" else self.tension.limit_lo
         return np.asarray(LIMITS, dtype=object)[codes]
 
-    def columns(self, metrics: Iterable[str] = METRICS) -> dict[str, NDArray]:
-        """Tidy columns (one entry per design) for the chosen metrics, with units in names."""
+    def columns(
+        self, metrics: Iterable[str] = METRICS, *, coded: bool = False
+    ) -> dict[str, NDArray | Coded]:
+        """Tidy columns (one entry per design) for the chosen metrics, with units in names.
+
+        Text columns are object arrays of str, or :class:`Coded` with ``coded=True``.
+        """
         metrics = set(metrics)
-        cols: dict[str, NDArray] = {
-            "architecture": np.full(self.size, self.architecture, dtype=object),
-            "status": self.status.astype(object),
-            "reason": self.reasons(),
+        n = self.size
+
+        def text(codes, labels):
+            c = Coded(np.asarray(codes, dtype=np.intp), np.asarray(labels, dtype=object))
+            return c if coded else np.asarray(c)
+
+        status_code = np.searchsorted(np.array(DESIGN_STATUSES[::-1]), self.status)
+        cols: dict[str, NDArray | Coded] = {
+            "architecture": text(np.zeros(n, np.intp), [self.architecture]),
+            "status": text(status_code, DESIGN_STATUSES[::-1]),
+            "reason": self._reasons_coded() if coded else self.reasons(),
             "feasible": self.feasible,
         }
         if "capacity_margin" in metrics:
@@ -143,11 +172,9 @@ class BatchResult:
                 cols[f"tension_min_N[{i}]"] = self.tension.lo[:, i]
                 cols[f"tension_max_N[{i}]"] = self.tension.hi[:, i]
         if "limits" in metrics:
-            names = self.limit_names("hi")
-            lows = self.limit_names("lo")
             for i in range(m):
-                cols[f"limit_hi[{i}]"] = names[:, i]
-                cols[f"limit_lo[{i}]"] = lows[:, i]
+                cols[f"limit_hi[{i}]"] = text(self.tension.limit_hi[:, i], LIMITS)
+                cols[f"limit_lo[{i}]"] = text(self.tension.limit_lo[:, i], LIMITS)
         if "thrust_windows" in metrics:
             for j in range(self.system.n_multirotors):
                 cols[f"thrust_window_min_N[{j}]"] = self.tension.thrust_window[:, j, 0]

@@ -880,12 +880,13 @@ def capacity_margin(
     if len(run) == 0:
         return MarginResult(gamma, gamma >= 0, facet, vertex, flat, status, reason)
 
-    Ws = W[run]
-    Ps = P[run]
+    everything = len(run) == B  # the common case: no copies
+    Ws = W if everything else W[run]
+    Ps = P if everything else P[run]
     if d == 6:
         Ws = scale_moments(Ws, ms[run], axis=-2)
         Ps = scale_moments(Ps, ms[run], axis=-1)
-    los, his = lo[run], hi[run]
+    los, his = (lo, hi) if everything else (lo[run], hi[run])
     n = len(run)
     nF = len(facet_subsets(d, m))
     gv = np.empty((n, V))
@@ -918,8 +919,9 @@ def capacity_margin(
     vertex[run] = vbind
     facet[run] = fb
     flat[run] = ~full
-    st = np.where(g >= 0, "ok", "infeasible").astype(object)
-    rs = np.where(g >= 0, "", REASON_OUTSIDE).astype(object)
+    inside_run = (g >= 0).astype(np.intp)
+    st = np.array(["infeasible", "ok"], dtype=object)[inside_run]
+    rs = np.array([REASON_OUTSIDE, ""], dtype=object)[inside_run]
     for k in np.flatnonzero((err > 0) & ~failed):
         rs[k] = f"{rs[k]} (distance certified only to ±{err[k]:.1e} N: ill-conditioned W)"
     st[failed] = "error"

@@ -37,6 +37,7 @@ from typing import Any
 import numpy as np
 import pyarrow as pa
 
+from .coded import Coded
 from .errors import ConfigError, RunError, StudyError, VactsError
 from .pool import fork_available, map_unordered
 from .storage import (
@@ -246,7 +247,11 @@ def _fill(kind: str, n: int) -> np.ndarray:
     return np.full(n, None, dtype=object)
 
 
-def _as_kind(arr: Any, kind: str, n: int) -> np.ndarray:
+def _as_kind(arr: Any, kind: str, n: int, keep_coded: bool = False) -> np.ndarray | Coded:
+    if isinstance(arr, Coded):
+        if keep_coded and kind == "s" and len(arr) == n:
+            return arr
+        arr = np.asarray(arr)
     a = np.asarray(arr)
     if a.shape != (n,):
         a = np.broadcast_to(a, (n,))
@@ -329,7 +334,7 @@ def chunk_table(plan: Plan, k: int) -> tuple[pa.Table, dict]:
                     metrics=study.metrics,
                     source=study.source,
                 )
-                cols = res.columns(study.metrics)
+                cols = res.columns(study.metrics, coded=True)
                 g = np.asarray(res.capacity_margin, dtype=np.float64)
             except ConfigError as err:
                 raise _RemoteConfigError(
@@ -354,7 +359,11 @@ def chunk_table(plan: Plan, k: int) -> tuple[pa.Table, dict]:
             core_cpu += time.process_time() - cc
             if whole:
                 for name, kind in plan.metric_fields:
-                    out[name] = _as_kind(cols[name], kind, m) if name in cols else _fill(kind, m)
+                    out[name] = (
+                        _as_kind(cols[name], kind, m, keep_coded=A == 1)
+                        if name in cols
+                        else _fill(kind, m)
+                    )
                 gamma = g
             else:
                 for name, kind in plan.metric_fields:
@@ -368,7 +377,11 @@ def chunk_table(plan: Plan, k: int) -> tuple[pa.Table, dict]:
         else:
             best[arch] = None
         status = out["status"]
-        counts[arch] = {s: int(np.count_nonzero(status == s)) for s in _STATUSES}
+        if isinstance(status, Coded):
+            per_code = np.bincount(status.codes, minlength=len(status.labels))
+            counts[arch] = {s: int(per_code[status.labels == s].sum()) for s in _STATUSES}
+        else:
+            counts[arch] = {s: int(np.count_nonzero(status == s)) for s in _STATUSES}
         per_arch.append(out)
 
     arrays: list[pa.Array] = [pa.array(np.repeat(np.arange(start, stop, dtype=np.int64), A))]
@@ -401,7 +414,13 @@ def chunk_table(plan: Plan, k: int) -> tuple[pa.Table, dict]:
     return table, meta
 
 
-def _to_arrow(values: np.ndarray, typ: pa.DataType) -> pa.Array:
+def _to_arrow(values: np.ndarray | Coded, typ: pa.DataType) -> pa.Array:
+    if isinstance(values, Coded):  # a dictionary column of the labels in use, in order
+        used = np.bincount(values.codes, minlength=len(values.labels)) > 0
+        remap = np.cumsum(used) - 1
+        dictionary = pa.array(list(values.labels[used]), type=pa.string())
+        indices = pa.array(remap[values.codes].astype(np.int32))
+        return pa.DictionaryArray.from_arrays(indices, dictionary).cast(typ)
     if pa.types.is_dictionary(typ):
         arr = pa.array(values, type=pa.string(), from_pandas=False)
         return arr.dictionary_encode()

@@ -384,7 +384,8 @@ def chunk_table(plan: Plan, k: int) -> tuple[pa.Table, dict]:
             counts[arch] = {s: int(np.count_nonzero(status == s)) for s in _STATUSES}
         per_arch.append(out)
 
-    arrays: list[pa.Array] = [pa.array(np.repeat(np.arange(start, stop, dtype=np.int64), A))]
+    points = np.repeat(np.arange(start, stop, dtype=np.int64), A)
+    arrays: list[pa.Array] = [_to_arrow(points, pa.int64())]
     for name, col in study.sweep_columns(start, stop).items():
         field = plan.schema.field(name)
         rep = np.repeat(col, A) if A > 1 else col
@@ -414,13 +415,36 @@ def chunk_table(plan: Plan, k: int) -> tuple[pa.Table, dict]:
     return table, meta
 
 
+def _strings(labels: list[str]) -> pa.Array:
+    """A string array from its UTF-8 buffers (``pa.array`` would import pandas)."""
+    data = [x.encode("utf-8") for x in labels]
+    offsets = np.zeros(len(data) + 1, dtype=np.int32)
+    np.cumsum([len(x) for x in data], out=offsets[1:])
+    return pa.Array.from_buffers(
+        pa.string(), len(data), [None, pa.py_buffer(offsets), pa.py_buffer(b"".join(data))]
+    )
+
+
+#: Arrow types built from numpy buffers without a copy (and without importing pandas,
+#: which ``pa.array`` does on first use: a quarter of a second in every process).
+_BUFFERED = {"f": (pa.float64(), np.float64), "i": (pa.int64(), np.int64)}
+
+
 def _to_arrow(values: np.ndarray | Coded, typ: pa.DataType) -> pa.Array:
     if isinstance(values, Coded):  # a dictionary column of the labels in use, in order
         used = np.bincount(values.codes, minlength=len(values.labels)) > 0
-        remap = np.cumsum(used) - 1
-        dictionary = pa.array(list(values.labels[used]), type=pa.string())
-        indices = pa.array(remap[values.codes].astype(np.int32))
-        return pa.DictionaryArray.from_arrays(indices, dictionary).cast(typ)
+        remap = (np.cumsum(used) - 1).astype(np.int32)
+        dictionary = _strings([str(x) for x in values.labels[used]])
+        idx = np.ascontiguousarray(remap[values.codes])
+        indices = pa.Array.from_buffers(pa.int32(), len(idx), [None, pa.py_buffer(idx)])
+        return pa.DictionaryArray.from_arrays(indices, dictionary)
+    kind = next((k for k, (t, _) in _BUFFERED.items() if t == typ), None)
+    if kind is not None:
+        arr = np.ascontiguousarray(values, dtype=_BUFFERED[kind][1])
+        return pa.Array.from_buffers(typ, len(arr), [None, pa.py_buffer(arr)])
+    if typ == pa.bool_():
+        bits = np.packbits(np.asarray(values, dtype=bool), bitorder="little")
+        return pa.Array.from_buffers(typ, len(values), [None, pa.py_buffer(bits)])
     if pa.types.is_dictionary(typ):
         arr = pa.array(values, type=pa.string(), from_pandas=False)
         return arr.dictionary_encode()

@@ -55,9 +55,9 @@ def attitude(thrust: ArrayLike, heading: ArrayLike) -> NDArray[np.float64]:
     f = np.asarray(thrust, dtype=float)
     psi = np.asarray(heading, dtype=float)
     norm = np.linalg.norm(f, axis=-1, keepdims=True)
-    with np.errstate(invalid="ignore", divide="ignore"):
+    with np.errstate(invalid="ignore", divide="ignore"):  # non-finite: reported by callers
         z = f / norm
-    c, s = np.cos(psi), np.sin(psi)
+        c, s = np.cos(psi), np.sin(psi)
     # y = z × x_C with x_C = [c, s, 0]
     y = np.stack([-z[..., 2] * s, z[..., 2] * c, z[..., 0] * s - z[..., 1] * c], axis=-1)
     ny = np.linalg.norm(y, axis=-1, keepdims=True)

@@ -529,7 +529,9 @@ class ResultsWriter:
                 f"{path}: changed while the results were assembled (sha256 differs); "
                 "rerun with --resume"
             )
-        table = pq.read_table(pa.BufferReader(data), use_threads=False)
+        # ParquetFile.read, not read_table: the latter imports pyarrow.dataset and pandas
+        # (0.2 s in the parent process of every run)
+        table = pq.ParquetFile(pa.BufferReader(data)).read(use_threads=False)
         if not table.schema.equals(self.schema):
             table = table.cast(self.schema)
         self._writer.write_table(table)

@@ -98,6 +98,12 @@ def _compact(x: NDArray) -> NDArray:
     return x[:1] if np.all(x == x[:1]) else x
 
 
+def _lean(x: NDArray) -> NDArray:
+    """``x[:1]`` when ``x`` is a broadcast view (one value for every design), else ``x``:
+    arithmetic on it then costs one element, and the result broadcasts like ``x``."""
+    return x[:1] if x.ndim and x.shape[0] > 1 and x.strides[0] == 0 else x
+
+
 def _is_number(x: Any) -> bool:
     return isinstance(x, int | float | np.integer | np.floating) and not isinstance(
         x, bool | np.bool_
@@ -200,7 +206,12 @@ class _Leaves:
     def get(self, path: str, shape: tuple[int, ...] = (), degrees: bool = False) -> NDArray:
         base = get_path(self.data, path)
         base = np.inf if base is None else base
-        out = np.array(np.broadcast_to(np.asarray(base, dtype=float), (self.size, *shape)))
+        base = np.asarray(base, dtype=float)
+        touched = any(k == path or k.startswith(path + "[") for k in self.numeric)
+        if not touched:  # one value for every design: a read-only broadcast view
+            base = np.deg2rad(base) if degrees else base
+            return np.broadcast_to(base, (self.size, *shape))
+        out = np.array(np.broadcast_to(base, (self.size, *shape)))
         for key, arr in self.numeric.items():
             if key == path:
                 out[...] = np.broadcast_to(arr.reshape(arr.shape[0], *shape), out.shape)
@@ -307,14 +318,14 @@ def build_system(
             mass = mq
             x_G = com_q
         else:
-            winch_mass = np.zeros(B)
+            mass = _lean(mq)
             moment = mq[:, None] * com_q
             for i in mine:
                 w = cw[i] or 0
                 wm = leaves.get(f"{pre}.winches[{w}].mass")
-                winch_mass = winch_mass + wm
+                mass = mass + _lean(wm)
                 moment = moment + wm[:, None] * leaves.get(f"{pre}.winches[{w}].offset", (3,))
-            mass = mq + winch_mass
+            mass = np.broadcast_to(mass, (B,))
             x_G = moment / mass[:, None]
         for i in mine:
             if arch == "acts":

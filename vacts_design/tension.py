@@ -402,7 +402,10 @@ def _pack_one(ms, u, cos, sin):
     cab = ms.exits[0]
     bvec, amat = ms.thrust.factors
     with np.errstate(divide="ignore"):
-        inv_b = 1.0 / bvec
+        if bvec.ndim == 2 and bvec.strides[0] == 0:  # one allocation for every design
+            inv_b = np.broadcast_to(1.0 / bvec[:1], bvec.shape)
+        else:
+            inv_b = 1.0 / bvec
     return pack(
         B,
         u=u,

@@ -283,7 +283,7 @@ def test_joint_kernel_equals_one_multirotor_at_a_time_and_solves_symmetric_probl
             np.stack([p[0] for p in packs]),
             np.concatenate([p[1] for p in packs]).astype(np.int64),
             np.cumsum([0] + [len(p[1]) for p in packs]).astype(np.int64),
-            np.ascontiguousarray(np.concatenate([p[2][:20] for p in packs], axis=1)),
+            np.ascontiguousarray(np.concatenate([p[2][:, :20] for p in packs], axis=0)),
             9, 1e-12, res,
         )  # fmt: skip
     finally:

@@ -55,7 +55,7 @@ def pack(B: int, **columns) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Pack named per-design arrays (see :data:`LAYOUT`) into kernel parameters.
 
     A sweep varies few parameters, so the columns that are equal for every design go into
-    one constant row and only the others into a (B, k) matrix: the kernel starts each
+    one constant row and only the others into a (k, B) matrix: the kernel starts each
     design from the constant row and overwrites the k varying columns.
 
     Returns
@@ -63,7 +63,7 @@ def pack(B: int, **columns) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     const : ndarray, shape (width,)
     cols : ndarray of int64, shape (k,)
         Column index of each varying parameter.
-    varying : ndarray, shape (B, k)
+    varying : ndarray, shape (k, B)
     """
     const = np.empty(_WIDTH)
     cols: list[int] = []
@@ -85,9 +85,9 @@ def pack(B: int, **columns) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         for c in np.flatnonzero(varies):
             cols.append(start + int(c))
             blocks.append(val[:, c])
-    varying = np.empty((B, len(blocks)))
+    varying = np.empty((len(blocks), B))  # one row per varying column: contiguous writes
     for k, col in enumerate(blocks):
-        varying[:, k] = col
+        varying[k] = col
     return const, np.asarray(cols, dtype=np.int64), varying
 
 
@@ -445,7 +445,7 @@ def tension_interval_kernel(
     lo_out, hi_out, llo_out, lhi_out, status_out, pieces_out, window_out, thrust_out, hover_out,
 ):  # fmt: skip
     """Tension interval of one cable per design for B designs (see module docstring)."""
-    B = varying.shape[0]
+    B = lo_out.shape[0]
     out = np.empty(7)
     feas = np.empty(samples, dtype=np.bool_)
     gs = np.empty(samples)
@@ -455,7 +455,7 @@ def tension_interval_kernel(
     ncol = cols.shape[0]
     for b in range(B):
         for c in range(ncol):
-            p[cols[c]] = varying[b, c]
+            p[cols[c]] = varying[c, b]
         _interval(p, samples, xtol, out, feas, gs, work, r)
         lo_out[b] = r[0]
         hi_out[b] = r[1]
@@ -475,13 +475,13 @@ def tension_intervals_kernel(consts, cols, offsets, varying, samples, xtol, res_
     """Tension intervals of the n single-cable multirotors of B designs in one pass.
 
     ``consts`` (n, width) are the constant rows of the multirotors; the varying entries of
-    multirotor j for design b are ``varying[b, offsets[j]:offsets[j+1]]`` at the columns
+    multirotor j for design b are ``varying[offsets[j]:offsets[j+1], b]`` at the columns
     ``cols[offsets[j]:offsets[j+1]]``.  A multirotor whose complete parameter row equals
     that of an earlier multirotor of the same design (a symmetric system, rows put in the
     heading frame by the caller) copies its result instead of searching again; rows with a
     NaN never compare equal, so they are always searched.  ``res_out`` (n, len(RESULT), B).
     """
-    B = varying.shape[0]
+    B = res_out.shape[2]
     n, width = consts.shape
     out = np.empty(7)
     feas = np.empty(samples, dtype=np.bool_)
@@ -493,7 +493,7 @@ def tension_intervals_kernel(consts, cols, offsets, varying, samples, xtol, res_
         for j in range(n):
             p = P[j]
             for c in range(offsets[j], offsets[j + 1]):
-                p[cols[c]] = varying[b, c]
+                p[cols[c]] = varying[c, b]
             dup = -1
             for jj in range(j):
                 same = True

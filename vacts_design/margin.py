@@ -466,8 +466,8 @@ def _active_set(W, lo, hi, p, t0, max_iter=None):
 
 def _scale(W, lo, hi, p):
     big = np.maximum(np.abs(lo), np.abs(hi))
-    s = np.sum(np.linalg.norm(W, axis=-2) * big, axis=-1)
-    return np.maximum(np.maximum(1.0, np.linalg.norm(p, axis=-1)), s)
+    s = np.einsum("bk,bk->b", np.sqrt(np.einsum("bik,bik->bk", W, W)), big)
+    return np.maximum(np.maximum(1.0, np.sqrt(np.einsum("bi,bi->b", p, p))), s)
 
 
 class _Best:
@@ -490,7 +490,14 @@ class _Best:
         self.record(idx, t, U, L)
 
     def record(self, idx, t, U, L):
-        """Keep the candidates ``t`` with their certified bounds ``U, L``."""
+        """Keep the candidates ``t`` with their certified bounds ``U, L`` (``idx``: indices,
+        or ``slice(None)`` for every design)."""
+        if isinstance(idx, slice):
+            better = U <= self.U + self.tie
+            self.U[better] = U[better]
+            self.t[better] = t[better]
+            np.maximum(self.L, L, out=self.L)
+            return
         better = U <= self.U[idx] + self.tie[idx]
         self.U[idx[better]] = U[better]
         self.t[idx[better]] = t[better]
@@ -649,10 +656,17 @@ def distance_to_zonotope(
 
         k = len(todo)
         t_as, U_as, L_as = np.empty((k, m)), np.empty(k), np.empty(k)
-        box_ls_active_set(W[todo], lo[todo], hi[todo], p[todo], t_as, U_as, L_as)
+        if k == B:  # every design (the common case): no copies
+            box_ls_active_set(W, lo, hi, p, t_as, U_as, L_as)
+        else:
+            box_ls_active_set(W[todo], lo[todo], hi[todo], p[todo], t_as, U_as, L_as)
         ok = np.isfinite(U_as)
-        best.record(todo[ok], t_as[ok], U_as[ok], L_as[ok])
-        cert = (best.U[todo] - best.L[todo] <= atol[todo]) | (best.U[todo] <= atol[todo])
+        if ok.all() and k == B:
+            best.record(slice(None), t_as, U_as, L_as)
+        else:
+            best.record(todo[ok], t_as[ok], U_as[ok], L_as[ok])
+        Ut, Lt = best.U[todo], best.L[todo]
+        cert = (Ut - Lt <= atol[todo]) | (Ut <= atol[todo])
         how[todo[cert]] = "bvls"
         todo = todo[~cert]
     if method == "auto" and len(todo) and m <= ENUMERATE_MAX_CABLES:

@@ -445,14 +445,14 @@ def _packed_finite(const, cols, varying) -> NDArray[np.bool_]:
     fixed = np.ones(len(const), dtype=bool)
     fixed[cols] = False
     if not c_ok[fixed].all():
-        return np.zeros(varying.shape[0], dtype=bool)
+        return np.zeros(varying.shape[1], dtype=bool)
     if not len(cols):
-        return np.ones(varying.shape[0], dtype=bool)
+        return np.ones(varying.shape[1], dtype=bool)
     ok = np.isfinite(varying)
-    allowed = _MAY_BE_INF[cols]
+    allowed = _MAY_BE_INF[cols][:, None]
     if allowed.any():
         ok |= allowed & ~np.isnan(varying)
-    return ok.all(axis=1)
+    return ok.all(axis=0)
 
 
 def heading_frame(u: NDArray, heading: NDArray) -> NDArray[np.float64]:
@@ -506,7 +506,7 @@ def tension_intervals(
     consts = np.stack([p[0] for p in packs])
     cols = np.concatenate([p[1] for p in packs]).astype(np.int64)
     offsets = np.cumsum([0] + [len(p[1]) for p in packs]).astype(np.int64)
-    varying = np.ascontiguousarray(np.concatenate([p[2] for p in packs], axis=1))
+    varying = np.concatenate([p[2] for p in packs], axis=0)
     res = np.empty((n, len(RESULT), B))
     tension_intervals_kernel(consts, cols, offsets, varying, int(samples), float(xtol), res)
     out = []

@@ -29,7 +29,7 @@ from .tension import (
     pair_tension_polygon,
     tension_intervals,
 )
-from .wrench import required_wrench_set, wrench_matrix, zonotope_volume
+from .wrench import _is_identity, required_wrench_set, wrench_matrix, zonotope_volume
 
 __all__ = [
     "DESIGN_STATUSES",
@@ -444,7 +444,8 @@ def evaluate_batch(
         sysb = build_system(system, overrides, size=size, architecture=architecture, source=source)
     B = sysb.size
     u_payload = cable_direction(sysb.azimuth, sysb.inclination)  # (B, m, 3)
-    u_world = np.einsum("bij,bmj->bmi", sysb.payload_rotation, u_payload)
+    R_p = sysb.payload_rotation
+    u_world = u_payload if _is_identity(R_p) else np.einsum("bij,bmj->bmi", R_p, u_payload)
     tension = tension_space(sysb, u_world, samples=samples, source=source)
     if sysb.dim == 3:
         W = wrench_matrix(u_payload, None, sysb.payload_rotation)

@@ -265,14 +265,15 @@ def build_system(
     if ptype == "rigid_body":
         com = leaves.get("payload.com", (3,))
         inertia = leaves.get("payload.inertia", (3, 3))
-        R_p = rpy_matrix(leaves.get("payload.orientation", (3,), degrees=True))
+        rpy = leaves.get("payload.orientation", (3,), degrees=True)
+        R_p = np.broadcast_to(rpy_matrix(_lean(rpy)), (B, 3, 3))
         n_att = len(payload["attachments"])
         att = leaves.get("payload.attachments", (n_att, 3))
     else:
-        com = np.zeros((B, 3))
-        inertia = np.zeros((B, 3, 3))
-        R_p = np.broadcast_to(np.eye(3), (B, 3, 3)).copy()
-        att = np.zeros((B, 1, 3))
+        com = np.broadcast_to(np.zeros(3), (B, 3))
+        inertia = np.broadcast_to(np.zeros((3, 3)), (B, 3, 3))
+        R_p = np.broadcast_to(np.eye(3), (B, 3, 3))
+        att = np.broadcast_to(np.zeros((1, 3)), (B, 1, 3))
     cables = data["cables"]
     m = len(cables)
     az = np.stack([leaves.get(f"cables[{i}].azimuth", degrees=True) for i in range(m)], -1)

@@ -39,6 +39,12 @@ __all__ = [
 MAX_CORNER_CABLES = 20
 
 
+def _is_identity(R: NDArray) -> bool:
+    """``R`` is the identity for every design and stored once (a broadcast view)."""
+    one = R.ndim == 2 or (R.shape[0] == 1 or R.strides[0] == 0)
+    return bool(one and np.array_equal(R.reshape(-1, 3, 3)[0], np.eye(3)))
+
+
 # --------------------------------------------------------------------------------------
 # eq. (16): the wrench matrix
 # --------------------------------------------------------------------------------------
@@ -69,13 +75,21 @@ def wrench_matrix(
     R = np.eye(3) if R_p is None else np.asarray(R_p, dtype=float)
     if R.shape[-2:] != (3, 3):
         raise ValueError(f"R_p must have shape (B, 3, 3) or (3, 3), got {R.shape}")
-    forces = np.einsum("...ij,...kj->...ik", R, u)  # (B, 3, m): columns R_p u_k
+    if _is_identity(R):
+        forces = np.swapaxes(u, -1, -2)  # (B, 3, m): columns u_k
+    else:
+        forces = np.einsum("...ij,...kj->...ik", R, u)  # (B, 3, m): columns R_p u_k
     if attachments is None:
         return np.ascontiguousarray(forces)
     x = np.asarray(attachments, dtype=float)
     if x.shape[-1] != 3:
         raise ValueError(f"attachments must have shape (B, m, 3), got {x.shape}")
-    moments = np.einsum("...ij,...kj->...ik", R, np.cross(x, u))
+    moments = np.cross(x, u)
+    moments = (
+        np.swapaxes(moments, -1, -2)
+        if _is_identity(R)
+        else np.einsum("...ij,...kj->...ik", R, moments)
+    )
     forces, moments = np.broadcast_arrays(forces, moments)
     return np.concatenate([forces, moments], axis=-2)
 

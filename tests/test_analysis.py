@@ -232,3 +232,34 @@ def test_coded_columns_hold_the_same_text_as_plain_columns():
             assert sorted(arr.dictionary.to_pylist()) == sorted(set(plain[name]))
     assert texts == 3 + 2 * len(system["cables"])
     assert len(set(plain["status"])) >= 2 and len(set(plain["reason"])) >= 2
+
+
+def test_identical_multirotors_share_their_statics_and_results_match_a_perturbed_twin():
+    """build_system shares the arrays of twin multirotors (a quadrotors[*] sweep), never
+    of multirotors that differ (one swept alone, another config entry); the results are
+    those of the same system with the twin broken by a negligible difference."""
+    from vacts_design.system import build_system
+
+    system = load_system(ROOT / "configs" / "vacts_table2.yaml")
+    r = np.linspace(0.005, 0.05, 40)
+    both = {"quadrotors[*].winches[0].drum_radius": r, "cables[*].inclination": np.full(40, 45)}
+    sysb = build_system(system, both)
+    ms = sysb.multirotors
+    assert ms[1] is ms[0] and ms[2] is ms[0]
+    one = build_system(system, {"quadrotors[0].winches[0].drum_radius": r})
+    assert one.multirotors[1] is not one.multirotors[0]
+    assert one.multirotors[2] is one.multirotors[1]  # still twins of each other
+    other = set_path(system, "quadrotors[2].com", [0.0, 0.001, -0.02])
+    assert build_system(other, both).multirotors[2] is not build_system(other, both).multirotors[0]
+    # the shared path = the same system with multirotor 2's sweep as a separate (equal) array
+    split = {
+        "quadrotors[0].winches[0].drum_radius": r,
+        "quadrotors[1].winches[0].drum_radius": r,
+        "quadrotors[2].winches[0].drum_radius": r.copy(),
+        "cables[*].inclination": np.full(40, 45),
+    }
+    assert build_system(system, split).multirotors[2] is not ms[0]
+    a = evaluate_batch(system, both)
+    b = evaluate_batch(system, split)
+    np.testing.assert_array_equal(a.tension.hi, b.tension.hi)
+    np.testing.assert_array_equal(a.capacity_margin, b.capacity_margin)

@@ -81,7 +81,11 @@ def pack(B: int, **columns) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         val = val.reshape(B, width)
         first = val[0]
         const[start : start + width] = first
-        varies = (val != first).any(axis=0) | np.isnan(first)
+        # a few designs tell most varying columns apart; the full comparison only for the rest
+        varies = (val[[B // 2, B - 1, B // 3]] != first).any(axis=0) | np.isnan(first)
+        unsure = np.flatnonzero(~varies)
+        if len(unsure):
+            varies[unsure] = (val[:, unsure] != first[unsure]).any(axis=0)
         for c in np.flatnonzero(varies):
             cols.append(start + int(c))
             blocks.append(val[:, c])

@@ -18,7 +18,7 @@ from .coded import Coded
 from .errors import ConfigError
 from .geometry import cable_direction
 from .kinematics import manipulability as _manipulability
-from .margin import MarginResult, capacity_margin, facet_cables
+from .margin import MarginResult, _each, capacity_margin, facet_cables
 from .system import SystemBatch, build_system
 from .tension import (
     DEFAULT_SAMPLES,
@@ -462,8 +462,8 @@ def evaluate_batch(
         )
     lo = np.where(np.isnan(tension.lo), 0.0, tension.lo)
     hi = np.where(np.isnan(tension.hi), 0.0, tension.hi)
-    tension_error = (tension.status == STATUSES.index("error")).any(axis=1)
-    tension_ok = ~np.isnan(tension.lo).any(axis=1) & ~tension_error
+    tension_error = ~_each(tension.status != STATUSES.index("error"))
+    tension_ok = _each(~np.isnan(tension.lo)) & ~tension_error
     if tension.polygons:
         margin = _polytope_margin(sysb, W, tension, required)
     else:
@@ -475,11 +475,13 @@ def evaluate_batch(
 
     def mark(mask, c, k=0):
         nonlocal code, index
+        if not mask.any():
+            return
         new = mask & (code == 0)
         code = np.where(new, np.int8(c), code)
         index = np.where(new, np.int16(k), index)
 
-    mark(~np.isfinite(W).all(axis=(1, 2)), 1)
+    mark(~_each(np.isfinite(W)), 1)
     mark(tension_error, 1)
     for j in range(sysb.n_multirotors):
         i = sysb.cables_of(j)[0]
@@ -497,15 +499,15 @@ def evaluate_batch(
         mark((st == STATUSES.index("empty")) & moment_bad, 3, j + 1)
     for i in range(sysb.n_cables):
         mark(tension.status[:, i] == STATUSES.index("empty"), 4, i + 1)
-    margin_status = np.asarray(margin.status)
-    mark(tension_ok & (margin_status == "error"), 7)
-    mark(tension_ok & margin.flat & (margin_status != "error"), 6)
+    margin_error = np.asarray(margin.status) == "error"
+    mark(tension_ok & margin_error, 7)
+    mark(tension_ok & margin.flat & ~margin_error, 6)
     mark(tension_ok & (gamma < 0), 5)
-    cannot_hover = (tension.status == STATUSES.index("cannot_hover")).any(axis=1)
+    cannot_hover = ~_each(tension.status != STATUSES.index("cannot_hover"))
     gamma = np.where(cannot_hover | tension_error, np.nan, gamma)
     feasible = (code == 0) & np.isfinite(gamma) & (gamma >= 0)
     status = np.where(feasible, "ok", "infeasible").astype("<U10")
-    status = np.where(np.isin(code, (1, 7)), "error", status)
+    status = np.where((code == 1) | (code == 7), "error", status)
 
     manip = None
     if "manipulability" in metrics or "reciprocal_manipulability" in metrics:

@@ -251,5 +251,20 @@ def main(argv: Sequence[str] | None = None) -> int:
         return 1
 
 
+def entry() -> None:  # pragma: no cover - the installed ``vacts`` command
+    """``vacts``: :func:`main`, then exit without tearing the interpreter down.
+
+    Everything the commands write is closed and fsynced by then; unloading numba, LLVM and
+    pyarrow at exit would only add 0.1-0.2 s to every command.
+    """
+    try:
+        code = main()
+    except SystemExit as exc:  # argparse --help / errors
+        code = exc.code if isinstance(exc.code, int) else (0 if exc.code is None else 2)
+    sys.stdout.flush()
+    sys.stderr.flush()
+    os._exit(code)
+
+
 if __name__ == "__main__":  # pragma: no cover
-    sys.exit(main())
+    entry()

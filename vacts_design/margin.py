@@ -464,10 +464,30 @@ def _active_set(W, lo, hi, p, t0, max_iter=None):
     return t
 
 
+def _each(mask: NDArray[np.bool_]) -> NDArray[np.bool_]:
+    """Per design (first axis): are all entries true?  One pass when they all are."""
+    if mask.all():
+        return np.ones(mask.shape[0], dtype=bool)
+    return mask.reshape(mask.shape[0], -1).all(axis=1)
+
+
+def _objects(n: int, value: str) -> NDArray[np.object_]:
+    """An object array of ``n`` references to ``value`` (np.full is 20x slower for objects)."""
+    out = np.empty(n, dtype=object)
+    out[:] = value
+    return out
+
+
 def _scale(W, lo, hi, p):
     big = np.maximum(np.abs(lo), np.abs(hi))
-    s = np.einsum("bk,bk->b", np.sqrt(np.einsum("bik,bik->bk", W, W)), big)
-    return np.maximum(np.maximum(1.0, np.sqrt(np.einsum("bi,bi->b", p, p))), s)
+    colsq = W[:, 0] * W[:, 0]  # sums over the few rows: faster than a reduction over them
+    for r in range(1, W.shape[1]):
+        colsq += W[:, r] * W[:, r]
+    s = (np.sqrt(colsq) * big).sum(axis=-1)
+    psq = p[:, 0] * p[:, 0]
+    for r in range(1, p.shape[1]):
+        psq += p[:, r] * p[:, r]
+    return np.maximum(np.maximum(1.0, np.sqrt(psq)), s)
 
 
 class _Best:
@@ -643,7 +663,7 @@ def distance_to_zonotope(
     best = _Best(B, m, atol)
     if lower_bound is not None:
         best.L[:] = np.broadcast_to(np.asarray(lower_bound, dtype=float), (B,))
-    how = np.full(B, "failed", dtype=object)
+    how = _objects(B, "failed")
     closed = np.all(hi <= lo, axis=-1)  # no free cable: W_a is one point
     if np.any(closed):
         idx = np.flatnonzero(closed)
@@ -873,13 +893,14 @@ def capacity_margin(
     facet = np.full(B, -1, dtype=np.intp)
     vertex = np.full(B, -1, dtype=np.intp)
     flat = np.zeros(B, dtype=bool)
-    status = np.full(B, "error", dtype=object)
-    reason = np.full(B, "", dtype=object)
+    status = _objects(B, "error")
+    reason = _objects(B, "")
 
-    finite = np.all(np.isfinite(W), axis=(1, 2)) & np.all(np.isfinite(lo) & np.isfinite(hi), 1)
-    finite_p = np.all(np.isfinite(P), axis=(1, 2))
+    finite = _each(np.isfinite(W)) & _each(np.isfinite(lo) & np.isfinite(hi))
+    finite_p = _each(np.isfinite(P))
     good_scale = (np.isfinite(ms) & (ms > 0)) | (d != 6)
-    empty = np.any(lo > hi, axis=-1)
+    gt = lo > hi
+    empty = gt.any(axis=-1) if gt.any() else np.zeros(B, dtype=bool)
     reason[~good_scale] = REASON_SCALE
     reason[~finite_p] = REASON_NONFINITE_WRENCH
     reason[~finite] = REASON_NONFINITE

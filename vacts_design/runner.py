@@ -98,19 +98,35 @@ _ARROW = {"f": pa.float64(), "b": pa.bool_(), "i": pa.int64(), "s": _DICT}
 
 
 def _probe_fields(study: Study) -> tuple[tuple[str, str], ...]:
-    """Metric column names and kinds, from a size-1 evaluation at point 0 (or, if that
-    point cannot be computed, at the system without sweep values)."""
-    from .analysis import evaluate_batch
+    """Metric column names and kinds, from an evaluation of the first few points (or, if
+    they cannot be computed, of the system without sweep values).
 
+    The probe evaluates enough points for the compiled path, so it also loads the kernels
+    (numba's cache) and the lazily imported modules in this process: workers forked later
+    inherit them, and ``--jobs 1`` finds them loaded."""
+    from .analysis import evaluate_batch
+    from .tension import KERNEL_MIN_BATCH
+
+    n = min(study.size, 2 * KERNEL_MIN_BATCH)
     fields: dict[str, str] = {}
     for arch in study.compare:
         res = None
-        for ov in (study.overrides(0, 1), {}):
+        if n > 1:  # (text axes may make the first points a mixed batch: then point 0 alone)
+            with contextlib.suppress(Exception):
+                res = evaluate_batch(
+                    study.system,
+                    study.overrides(0, n),
+                    size=n,
+                    architecture=arch,
+                    metrics=study.metrics,
+                    source=study.source,
+                )
+        for ov, size in () if res is not None else ((study.overrides(0, 1), 1), ({}, 1)):
             try:
                 res = evaluate_batch(
                     study.system,
                     ov,
-                    size=1,
+                    size=size,
                     architecture=arch,
                     metrics=study.metrics,
                     source=study.source,
@@ -451,8 +467,10 @@ def _to_arrow(values: np.ndarray | Coded, typ: pa.DataType) -> pa.Array:
     return pa.array(values, type=typ)
 
 
-def _chunk_job(plan: Plan, k: int) -> dict:
-    """Worker entry point: compute chunk ``k``, write it, return its manifest."""
+def _chunk_job(plan: Plan, k: int, with_table: bool = False) -> dict:
+    """Worker entry point: compute chunk ``k``, write it, return its manifest (with the
+    table itself under ``"_table"`` if asked: the runner then need not read the file back
+    to assemble ``results.parquet``)."""
     ti = time.process_time()
     import vacts_design.analysis  # noqa: F401  (a fresh worker's imports are not chunk time)
 
@@ -469,6 +487,8 @@ def _chunk_job(plan: Plan, k: int) -> dict:
     timings["total_s"] = time.perf_counter() - t0
     timings["total_cpu_s"] = time.process_time() - c0
     timings["import_cpu_s"] = import_cpu
+    if with_table:
+        return {**manifest, "_table": table}
     return manifest
 
 
@@ -485,36 +505,16 @@ def _execute(
         return
     if jobs == 1 or len(pending) == 1:
         for k in pending:
-            yield _chunk_job(plan, k)
+            yield _chunk_job(plan, k, with_table=True)
         return
     if backend == "processes" and fork_available():
-        _warm_up(plan)  # the forked workers inherit the loaded kernels and lazy imports
-        yield from map_unordered(partial(_chunk_job, plan), pending, jobs)
+        # the workers inherit the kernels and modules the plan's probe loaded
+        yield from map_unordered(partial(_chunk_job, plan, with_table=True), pending, jobs)
         return
     from joblib import Parallel, delayed
 
     par = Parallel(n_jobs=jobs, backend="loky", return_as="generator_unordered")
-    yield from par(delayed(_chunk_job)(plan, k) for k in pending)
-
-
-def _warm_up(plan: Plan) -> None:
-    """Evaluate the first few designs (not stored): loads the compiled kernels (numba's
-    cache) and the modules the first chunk imports lazily, once, in the parent."""
-    from .analysis import evaluate_batch
-    from .tension import KERNEL_MIN_BATCH
-
-    study = plan.study
-    n = min(study.size, 2 * KERNEL_MIN_BATCH)
-    for arch in study.compare:
-        with contextlib.suppress(Exception):  # the workers will report whatever fails
-            evaluate_batch(
-                study.system,
-                study.overrides(0, n),
-                size=n,
-                architecture=arch,
-                metrics=study.metrics,
-                source=study.source,
-            )
+    yield from par(delayed(_chunk_job)(plan, k, with_table=True) for k in pending)
 
 
 def resolved_backend(backend: str, jobs: int) -> str:
@@ -850,15 +850,20 @@ def run_study(
         writer = ResultsWriter(run.chunks, plan.schema, run.results)
         next_k = 0
 
+        tables: dict[int, pa.Table] = {}  # computed here or by local workers: no re-read
+
         def assemble() -> None:  # append every finished chunk whose predecessors are done
             nonlocal next_k
             while next_k < plan.n_chunks and next_k in manifests:
-                writer.append(manifests[next_k])
+                writer.append(manifests[next_k], table=tables.pop(next_k, None))
                 next_k += 1
 
         try:
             assemble()
             for m in _execute(plan, pending, jobs, backend, scheduler):
+                if "_table" in m:
+                    m = dict(m)
+                    tables[m["chunk"]] = m.pop("_table")
                 manifests[m["chunk"]] = m
                 if bar is not None:
                     bar.update(m["stop"] - m["start"])

@@ -520,8 +520,16 @@ class ResultsWriter:
         self._fh = open(self.tmp, "wb")  # closed by commit() or abort()
         self._writer = pq.ParquetWriter(self._fh, schema, **parquet_options(schema))
 
-    def append(self, manifest: Mapping[str, Any]) -> None:
+    def append(self, manifest: Mapping[str, Any], table: pa.Table | None = None) -> None:
+        """Append a chunk: read from its file (and checked), or ``table`` when the caller
+        holds the table that was just written to that file."""
         t0 = time.perf_counter()
+        if table is not None:
+            if table.num_rows != manifest["rows"]:
+                raise RunError(f"chunk {manifest['chunk']}: table and manifest disagree")
+            self._write(table)
+            self.seconds += time.perf_counter() - t0
+            return
         path = self.chunks_dir / manifest["file"]
         data = path.read_bytes()
         if hashlib.sha256(data).hexdigest() != manifest["sha256"]:
@@ -532,11 +540,14 @@ class ResultsWriter:
         # ParquetFile.read, not read_table: the latter imports pyarrow.dataset and pandas
         # (0.2 s in the parent process of every run)
         table = pq.ParquetFile(pa.BufferReader(data)).read(use_threads=False)
+        self._write(table)
+        self.seconds += time.perf_counter() - t0
+
+    def _write(self, table: pa.Table) -> None:
         if not table.schema.equals(self.schema):
             table = table.cast(self.schema)
         self._writer.write_table(table)
         self.rows += table.num_rows
-        self.seconds += time.perf_counter() - t0
 
     def commit(self) -> int:
         t0 = time.perf_counter()

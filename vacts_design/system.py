@@ -126,11 +126,14 @@ def _split_overrides(
         arr = np.asarray(values)
         if arr.ndim == 0:
             arr = arr[None]
+        as_float: dict[tuple, NDArray] = {}  # one array per shape: wildcard paths share it
         for concrete in expand_path(data, key, source=source):
             base = get_path(data, concrete)
             if arr.dtype.kind in "fiu" and not isinstance(base, str | bool):
-                val = arr.astype(float)
                 shape = np.shape(base) if isinstance(base, list) else ()
+                if shape not in as_float:
+                    as_float[shape] = arr.astype(float)
+                val = as_float[shape]
                 if shape and val.shape == shape:  # one vector value, not a batch of scalars
                     val = val[None]
                 if val.shape[1:] != shape and val.size != val.shape[0] * int(np.prod(shape)):
@@ -221,6 +224,43 @@ class _Leaves:
         return np.deg2rad(out) if degrees else out
 
 
+def _yaw(q, pre, j, numeric, leaves, modes, angles) -> None:
+    """Yaw policy of multirotor j: ``radial``/``optimal``, or a fixed (possibly swept) angle."""
+    yaw = q["yaw"]
+    if isinstance(yaw, str):
+        modes.append(yaw)
+        if f"{pre}.yaw" in numeric:
+            modes[-1] = "fixed"
+            angles[:, j] = leaves.get(f"{pre}.yaw", degrees=True)
+    else:
+        modes.append("fixed")
+        angles[:, j] = leaves.get(f"{pre}.yaw", degrees=True)
+
+
+def _twin(data: dict, numeric: dict[str, NDArray], cq, cw, j: int) -> int | None:
+    """An earlier multirotor whose statics are the same as multirotor j's, or None.
+
+    Twins have equal config entries (yaw aside, which does not enter the statics), carry
+    cables on the same winches, and every swept value of one is the *same array* as the
+    other's (a ``quadrotors[*]`` sweep): then their arrays are equal element by element.
+    """
+    quads = data["quadrotors"]
+    strip = {k: v for k, v in quads[j].items() if k != "yaw"}
+    winches_j = [cw[i] for i, c in enumerate(cq) if c == j]
+    pre = f"quadrotors[{j}]"
+    mine = {k[len(pre) :]: v for k, v in numeric.items() if k.startswith(pre + ".")}
+    for jj in range(j):
+        if {k: v for k, v in quads[jj].items() if k != "yaw"} != strip:
+            continue
+        if [cw[i] for i, c in enumerate(cq) if c == jj] != winches_j:
+            continue
+        pj = f"quadrotors[{jj}]"
+        theirs = {k[len(pj) :]: v for k, v in numeric.items() if k.startswith(pj + ".")}
+        if theirs.keys() == mine.keys() and all(theirs[k] is mine[k] for k in mine):
+            return jj
+    return None
+
+
 def build_system(
     system: dict,
     overrides: Mapping[str, ArrayLike] | None = None,
@@ -290,6 +330,13 @@ def build_system(
     mj_all = np.zeros((B, len(data["quadrotors"])))
     for j, q in enumerate(data["quadrotors"]):
         pre = f"quadrotors[{j}]"
+        twin = _twin(data, numeric, cq, cw, j)
+        if twin is not None:  # the same multirotor as an earlier one: share its arrays
+            multirotors.append(multirotors[twin])
+            _yaw(q, pre, j, numeric, leaves, yaw_modes, yaw_angles)
+            mq_all[:, j] = mq_all[:, twin]
+            mj_all[:, j] = mj_all[:, twin]
+            continue
         mq = leaves.get(f"{pre}.mass")
         com_q = leaves.get(f"{pre}.com", (3,))
         if q["layout"] == "custom":
@@ -366,15 +413,7 @@ def build_system(
                 mass=mass, x_G=x_G, gravity=g, thrust=thrust, exits=exits, tension_min=tmin
             )
         )
-        yaw = q["yaw"]
-        if isinstance(yaw, str):
-            yaw_modes.append(yaw)
-            if f"{pre}.yaw" in numeric:
-                yaw_modes[-1] = "fixed"
-                yaw_angles[:, j] = leaves.get(f"{pre}.yaw", degrees=True)
-        else:
-            yaw_modes.append("fixed")
-            yaw_angles[:, j] = leaves.get(f"{pre}.yaw", degrees=True)
+        _yaw(q, pre, j, numeric, leaves, yaw_modes, yaw_angles)
         mq_all[:, j] = mq
         mj_all[:, j] = mass
 

@@ -500,9 +500,16 @@ def tension_intervals(
         ]
     framed = framed or [None] * n
     packs = []
+    done: list[tuple[MultirotorStatics, NDArray]] = []
     for ms, u, h, uf in zip(statics, us, heads, framed, strict=True):
         uf = heading_frame(u, h) if uf is None else uf
-        packs.append(_pack_one(ms, uf, 1.0, 0.0))
+        # a twin multirotor (the same statics object, equal cable direction in the heading
+        # frame) has the same packed rows: the kernel then shares the search as well
+        twin = next(
+            (k for k, (m2, u2) in enumerate(done) if m2 is ms and np.array_equal(u2, uf)), None
+        )
+        packs.append(packs[twin] if twin is not None else _pack_one(ms, uf, 1.0, 0.0))
+        done.append((ms, uf))
     consts = np.stack([p[0] for p in packs])
     cols = np.concatenate([p[1] for p in packs]).astype(np.int64)
     offsets = np.cumsum([0] + [len(p[1]) for p in packs]).astype(np.int64)

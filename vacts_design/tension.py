@@ -499,26 +499,34 @@ def tension_intervals(
             for ms, u, h in zip(statics, us, heads, strict=True)
         ]
     framed = framed or [None] * n
-    packs = []
-    done: list[tuple[MultirotorStatics, NDArray]] = []
-    for ms, u, h, uf in zip(statics, us, heads, framed, strict=True):
+    # a twin multirotor (the same statics object, an equal cable direction in the heading
+    # frame) is the same problem for every design: it is packed and searched once
+    packs: list[tuple] = []
+    first: list[int] = []  # the multirotor each distinct problem was first seen in
+    slot: list[int] = []
+    seen: list[tuple[MultirotorStatics, NDArray]] = []
+    for j, (ms, u, h, uf) in enumerate(zip(statics, us, heads, framed, strict=True)):
         uf = heading_frame(u, h) if uf is None else uf
-        # a twin multirotor (the same statics object, equal cable direction in the heading
-        # frame) has the same packed rows: the kernel then shares the search as well
         twin = next(
-            (k for k, (m2, u2) in enumerate(done) if m2 is ms and np.array_equal(u2, uf)), None
+            (k for k, (m2, u2) in enumerate(seen) if m2 is ms and np.array_equal(u2, uf)), None
         )
-        packs.append(packs[twin] if twin is not None else _pack_one(ms, uf, 1.0, 0.0))
-        done.append((ms, uf))
+        if twin is None:
+            slot.append(len(packs))
+            packs.append(_pack_one(ms, uf, 1.0, 0.0))
+            first.append(j)
+            seen.append((ms, uf))
+        else:
+            slot.append(twin)
     consts = np.stack([p[0] for p in packs])
     cols = np.concatenate([p[1] for p in packs]).astype(np.int64)
     offsets = np.cumsum([0] + [len(p[1]) for p in packs]).astype(np.int64)
     varying = np.concatenate([p[2] for p in packs], axis=0)
-    res = np.empty((n, len(RESULT), B))
+    res = np.empty((len(packs), len(RESULT), B))
+    # problems of different multirotors that coincide at some designs are still shared there
     tension_intervals_kernel(consts, cols, offsets, varying, int(samples), float(xtol), res)
-    out = []
-    for j, (ms, u, h) in enumerate(zip(statics, us, heads, strict=True)):
-        r = res[j]
+    distinct = []
+    for k, j in enumerate(first):
+        r = res[k]
         single = _SingleInterval(
             lo=r[0],
             hi=r[1],
@@ -530,10 +538,10 @@ def tension_intervals(
             thrust=r[8],
             hover_window=r[9:11].T,
         )
-        const, c, v = packs[j]
-        ok = _packed_finite(const, c, v) & np.isfinite(h)
-        out.append(_finish(ms, u, h, single, samples, xtol, engine, finite=ok))
-    return out
+        const, c, v = packs[k]
+        ok = _packed_finite(const, c, v) & np.isfinite(heads[j])
+        distinct.append(_finish(statics[j], us[j], heads[j], single, samples, xtol, engine, ok))
+    return [distinct[k] for k in slot]
 
 
 @dataclass(frozen=True)

@@ -507,14 +507,17 @@ def _execute(
         for k in pending:
             yield _chunk_job(plan, k, with_table=True)
         return
+    # Workers return manifests only: sending a table back through the pipe blocks the
+    # worker until this process has read it (a third of a second of a 10^6-point run); the
+    # chunk file just written is read back from the page cache instead.
     if backend == "processes" and fork_available():
         # the workers inherit the kernels and modules the plan's probe loaded
-        yield from map_unordered(partial(_chunk_job, plan, with_table=True), pending, jobs)
+        yield from map_unordered(partial(_chunk_job, plan), pending, jobs)
         return
     from joblib import Parallel, delayed
 
     par = Parallel(n_jobs=jobs, backend="loky", return_as="generator_unordered")
-    yield from par(delayed(_chunk_job)(plan, k, with_table=True) for k in pending)
+    yield from par(delayed(_chunk_job)(plan, k) for k in pending)
 
 
 def resolved_backend(backend: str, jobs: int) -> str:

@@ -288,6 +288,24 @@ def _linear_ok(r: float) -> bool:
     return abs(r - 1.0) <= TARGET_LINEAR
 
 
+def _linearity_row(jobs, s, m, info, sweep, fixed, n) -> Row:
+    """One linearity row: sweep rate (points / chunk phase) against the e2e size's."""
+    ref = sweep.get(n)
+    ratio = sweep[s] / ref if ref else None
+    extra = dict(info, maxrss_bytes=m.maxrss_bytes, wall_s=m.wall_s, fixed_s=fixed[s])
+    return Row(
+        f"linearity --jobs {jobs} (sweep)",
+        s,
+        m.wall_s - fixed[s],
+        sweep[s],
+        f"{ratio:.2f} of {_fmt_size(n)}; +{fixed[s]:.2f} s fixed" if ratio else "",
+        _rss(m),
+        f"±{TARGET_LINEAR:.0%} of {_fmt_size(n)}",
+        _linear_ok(ratio) if ratio else None,
+        extra,
+    )
+
+
 def benchmark(mode: str, args, log) -> dict[str, Any]:
     cfg = dict(MODES[mode])
     if args.skip_1e7:
@@ -310,6 +328,7 @@ def benchmark(mode: str, args, log) -> dict[str, Any]:
     n = cfg["e2e"]
     ref_rate = None
     e2e_rate = None
+    e2e_info = None
     if want("e2e") or want("linearity") or want("baseline"):
         study = write_study(studies / f"vacts-{n}.yaml", n, name=f"bench-{n}")
         log(f"end to end: vacts run of {n:,} points ({' x '.join(map(str, grid_counts(n)))}) ...")
@@ -322,6 +341,7 @@ def benchmark(mode: str, args, log) -> dict[str, Any]:
             log(f"  --jobs {jobs}: {m.wall_s:.1f} s, {n / m.wall_s:,.0f} points/s")
         m1, i1 = res[1]
         mj, ij = res[args.jobs]
+        e2e_info = (mj, ij)
         r1, rj = n / m1.wall_s, n / mj.wall_s
         e2e_rate = ref_rate = rj
         if args.jobs > 1:
@@ -499,47 +519,51 @@ def benchmark(mode: str, args, log) -> dict[str, Any]:
         )
 
     # 5. linearity ---------------------------------------------------------------------
+    # The sweep rate: points / the runner's chunk phase (computing, storing and assembling
+    # every chunk; from provenance.json), i.e. the cost that grows with the study.  The
+    # fixed start-up of a `vacts run` (interpreter, study validation, loading the compiled
+    # kernels, ~0.7 s) is reported separately: it alone is 20x the sweep time of 10^4 points.
     if want("linearity"):
         sizes = sorted(set(cfg["linearity"]) | ({n} if ref_rate else set()))
         lin: dict[int, float] = {}
+        sweep: dict[int, float] = {}
+        fixed: dict[int, float] = {}
+        runs: dict[int, tuple[Measured, dict[str, Any]]] = {}
         for s in sizes:
-            if s == n and ref_rate is not None:
-                lin[s] = ref_rate
-                continue
-            study = write_study(studies / f"vacts-{s}.yaml", s, name=f"bench-{s}")
-            log(f"linearity: vacts run of {s:,} points --jobs {args.jobs} ...")
-            m, info = run_e2e(study, args.jobs, args.keep)
+            if s == n and e2e_info is not None:
+                m, info = e2e_info
+            else:
+                study = write_study(studies / f"vacts-{s}.yaml", s, name=f"bench-{s}")
+                log(f"linearity: vacts run of {s:,} points --jobs {args.jobs} ...")
+                m, info = run_e2e(study, args.jobs, args.keep)
             lin[s] = s / m.wall_s
-            target = f"±{TARGET_LINEAR:.0%} of {_fmt_size(n)}"
-            met = _linear_ok(lin[s] / ref_rate) if ref_rate else None
-            ratio = f"{lin[s] / ref_rate:.2f} of {_fmt_size(n)}" if ref_rate else ""
-            rows.append(
-                Row(
-                    f"linearity --jobs {args.jobs}",
-                    s,
-                    m.wall_s,
-                    lin[s],
-                    ratio,
-                    _rss(m),
-                    target,
-                    met,
-                    info,
-                )
-            )
+            t = info.get("timings") or {}
+            phase = t.get("chunks_s", 0.0) + t.get("concat_s", 0.0)
+            sweep[s] = s / phase if phase > 0 else float("nan")
+            fixed[s] = m.wall_s - phase
+            runs[s] = (m, info)
+        doc["linearity"] = {str(k): v for k, v in lin.items()}
+        doc["linearity_sweep_rate"] = {str(k): v for k, v in sweep.items()}
+        doc["linearity_fixed_s"] = {str(k): v for k, v in fixed.items()}
+        for s in sizes:
+            rows.append(_linearity_row(args.jobs, s, *runs[s], sweep, fixed, n))
+        for s in sizes:
+            m = None
             if s >= 10_000_000:
+                m = next((r for r in rows if r.name.startswith("linearity") and r.size == s), None)
+            if m is not None:
                 rows.append(
                     Row(
                         f"peak memory of the {_fmt_size(s)} run",
                         s,
                         None,
                         None,
-                        f"{m.maxrss_bytes / GiB:.2f} GiB",
-                        _rss(m),
+                        f"{m.extra['maxrss_bytes'] / GiB:.2f} GiB",
+                        m.rss,
                         "max RSS < 1.5 GiB",
-                        m.maxrss_bytes < TARGET_RSS_1E7,
+                        m.extra["maxrss_bytes"] < TARGET_RSS_1E7,
                     )
                 )
-        doc["linearity"] = {str(k): v for k, v in lin.items()}
 
     # 6. cross-validation --------------------------------------------------------------
     if want("crossval"):

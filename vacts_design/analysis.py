@@ -339,10 +339,15 @@ def tension_space(
         for j, i in zip(singles, cab, strict=True)
     ]
     framed: list[NDArray | None] = []
+    made: list[tuple[NDArray, NDArray]] = []  # (inclinations, direction): equal cables share
     for j, i in zip(singles, cab, strict=True):
         if sysb.yaw_mode[j] == "radial" and z_only:
             th = sysb.inclination[:, i]  # the radial heading frame, exactly
-            framed.append(np.stack([np.abs(np.sin(th)), np.zeros(B), np.cos(th)], axis=-1))
+            same = next((f for t, f in made if np.array_equal(t, th)), None)
+            if same is None:
+                same = np.stack([np.abs(np.sin(th)), np.zeros(B), np.cos(th)], axis=-1)
+                made.append((th, same))
+            framed.append(same)
         else:
             framed.append(None)
     results = tension_intervals(

@@ -508,7 +508,12 @@ def tension_intervals(
     for j, (ms, u, h, uf) in enumerate(zip(statics, us, heads, framed, strict=True)):
         uf = heading_frame(u, h) if uf is None else uf
         twin = next(
-            (k for k, (m2, u2) in enumerate(seen) if m2 is ms and np.array_equal(u2, uf)), None
+            (
+                k
+                for k, (m2, u2) in enumerate(seen)
+                if m2 is ms and (u2 is uf or np.array_equal(u2, uf))
+            ),
+            None,
         )
         if twin is None:
             slot.append(len(packs))

@@ -73,8 +73,9 @@ def grid_counts(n: int) -> tuple[int, int, int, int]:
 
 def default_chunk_size(n: int) -> int:
     """The runner's default chunk (50 000 points), smaller for small studies so that even a
-    10^4-point run has 4 chunks for 2 workers (the chunk size never depends on --jobs)."""
-    return int(min(50_000, max(500, -(-n // 4))))
+    10^4-point run gives each of 2 workers a chunk (the chunk size never depends on
+    --jobs)."""
+    return int(min(50_000, max(500, -(-n // 2))))
 
 
 def write_study(

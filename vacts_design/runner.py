@@ -446,6 +446,16 @@ def _strings(labels: list[str]) -> pa.Array:
 _BUFFERED = {"f": (pa.float64(), np.float64), "i": (pa.int64(), np.int64)}
 
 
+def _read_handoff(path: Path) -> pa.Table:
+    """A worker's Arrow IPC copy of its chunk table, memory-mapped (no copy, no decoding)."""
+    return pa.ipc.open_file(pa.memory_map(str(path), "r")).read_all()
+
+
+def _unlink_quietly(path: Path) -> None:
+    with contextlib.suppress(OSError):
+        path.unlink()
+
+
 def _to_arrow(values: np.ndarray | Coded, typ: pa.DataType) -> pa.Array:
     if isinstance(values, Coded):  # a dictionary column of the labels in use, in order
         used = np.bincount(values.codes, minlength=len(values.labels)) > 0
@@ -467,10 +477,14 @@ def _to_arrow(values: np.ndarray | Coded, typ: pa.DataType) -> pa.Array:
     return pa.array(values, type=typ)
 
 
-def _chunk_job(plan: Plan, k: int, with_table: bool = False) -> dict:
-    """Worker entry point: compute chunk ``k``, write it, return its manifest (with the
-    table itself under ``"_table"`` if asked: the runner then need not read the file back
-    to assemble ``results.parquet``)."""
+def _chunk_job(plan: Plan, k: int, with_table: bool = False, handoff: bool = False) -> dict:
+    """Worker entry point: compute chunk ``k``, write it, return its manifest.
+
+    So that the runner need not read the Parquet file back (and decode it) to assemble
+    ``results.parquet``, the manifest can carry the table itself (``with_table``: in the
+    same process) or the path of an uncompressed Arrow IPC copy next to the chunk
+    (``handoff``: a worker process; the runner memory-maps it, appends it and deletes it).
+    """
     ti = time.process_time()
     import vacts_design.analysis  # noqa: F401  (a fresh worker's imports are not chunk time)
 
@@ -489,6 +503,11 @@ def _chunk_job(plan: Plan, k: int, with_table: bool = False) -> dict:
     timings["import_cpu_s"] = import_cpu
     if with_table:
         return {**manifest, "_table": table}
+    if handoff:
+        path = Path(plan.chunks_dir) / f".{chunk_name(k, plan.n_chunks)}.arrow.tmp-{os.getpid()}"
+        with pa.OSFile(str(path), "wb") as sink, pa.ipc.new_file(sink, table.schema) as out:
+            out.write_table(table)
+        return {**manifest, "_arrow": str(path)}
     return manifest
 
 
@@ -507,17 +526,17 @@ def _execute(
         for k in pending:
             yield _chunk_job(plan, k, with_table=True)
         return
-    # Workers return manifests only: sending a table back through the pipe blocks the
-    # worker until this process has read it (a third of a second of a 10^6-point run); the
-    # chunk file just written is read back from the page cache instead.
+    # Workers hand their tables over as Arrow IPC files (memory-mapped here, no decoding):
+    # a table sent back through the pipe would block the worker until this process has
+    # read it, and re-reading the Parquet chunk costs this process a decode per chunk.
     if backend == "processes" and fork_available():
         # the workers inherit the kernels and modules the plan's probe loaded
-        yield from map_unordered(partial(_chunk_job, plan), pending, jobs)
+        yield from map_unordered(partial(_chunk_job, plan, handoff=True), pending, jobs)
         return
     from joblib import Parallel, delayed
 
     par = Parallel(n_jobs=jobs, backend="loky", return_as="generator_unordered")
-    yield from par(delayed(_chunk_job)(plan, k) for k in pending)
+    yield from par(delayed(_chunk_job)(plan, k, handoff=True) for k in pending)
 
 
 def resolved_backend(backend: str, jobs: int) -> str:
@@ -854,19 +873,26 @@ def run_study(
         next_k = 0
 
         tables: dict[int, pa.Table] = {}  # computed here or by local workers: no re-read
+        handed: dict[int, Path] = {}  # their Arrow IPC files, deleted once appended
 
         def assemble() -> None:  # append every finished chunk whose predecessors are done
             nonlocal next_k
             while next_k < plan.n_chunks and next_k in manifests:
                 writer.append(manifests[next_k], table=tables.pop(next_k, None))
+                if next_k in handed:
+                    _unlink_quietly(handed.pop(next_k))
                 next_k += 1
 
         try:
             assemble()
             for m in _execute(plan, pending, jobs, backend, scheduler):
-                if "_table" in m:
+                if "_table" in m or "_arrow" in m:
                     m = dict(m)
-                    tables[m["chunk"]] = m.pop("_table")
+                    if "_table" in m:
+                        tables[m["chunk"]] = m.pop("_table")
+                    else:
+                        handed[m["chunk"]] = path = Path(m.pop("_arrow"))
+                        tables[m["chunk"]] = _read_handoff(path)
                 manifests[m["chunk"]] = m
                 if bar is not None:
                     bar.update(m["stop"] - m["start"])
@@ -883,6 +909,9 @@ def run_study(
             writer.abort()
             raise
         finally:
+            tables.clear()
+            for path in handed.values():
+                _unlink_quietly(path)
             if bar is not None:
                 bar.close()
         ordered = [manifests[k] for k in range(plan.n_chunks)]

@@ -142,6 +142,12 @@ def test_same_table_with_jobs_2_dask_and_reruns(small_run, tmp_path):
     # same chunk size: bit-identical files whatever the backend and the number of jobs
     one = run_study(SMALL, out=tmp_path / "j1", jobs=1, chunk_size=2, report=False)
     assert sha(one / "results.parquet") == sha(two / "results.parquet")
+    # forked workers and loky hand their tables over in temporary files: none is left
+    loky = run_study(SMALL, out=tmp_path / "lk", jobs=2, chunk_size=2, backend="loky", report=False)
+    assert sha(loky / "results.parquet") == sha(two / "results.parquet")
+    for run in (two, loky):
+        assert not [p.name for p in (run / "chunks").iterdir() if ".tmp-" in p.name]
+    assert json.loads((two / "provenance.json").read_text())["backend"] == "processes"
     with distributed.LocalCluster(
         n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None
     ) as cluster:

@@ -319,9 +319,14 @@ def _binding(out):
 
 @njit(cache=True, error_model="numpy")
 def _brent(xa, fa, xb, fb, p, out, xtol):
-    """Brent's root bracketing (scipy brentq); returns (feasible end, infeasible end)."""
+    """Brent's root bracketing (scipy brentq).
+
+    Returns (feasible end, infeasible end, fresh): ``fresh`` when the feasible end is the
+    point evaluated last, so that ``out`` holds its slacks.
+    """
     xpre, fpre, xcur, fcur = xa, fa, xb, fb
     xblk, fblk, spre, scur = 0.0, 0.0, 0.0, 0.0
+    x_last = math.nan  # the point ``out`` holds the slacks of
     for _ in range(200):
         if fpre != 0.0 and fcur != 0.0 and (fpre < 0.0) != (fcur < 0.0):
             xblk, fblk = xpre, fpre
@@ -355,10 +360,11 @@ def _brent(xa, fa, xb, fb, p, out, xtol):
         else:
             xcur += delta if sbis > 0.0 else -delta
         fcur = _g(xcur, p, out)
+        x_last = xcur
     # xcur and xblk bracket the boundary (or fcur == 0, xcur feasible)
     if fcur >= 0.0:
-        return xcur, xblk
-    return xblk, xcur
+        return xcur, xblk, xcur == x_last
+    return xblk, xcur, xblk == x_last
 
 
 #: Entries of one interval result row (see :func:`_interval`).
@@ -423,24 +429,30 @@ def _interval(p, samples, xtol, out, feas, gs, work, r):
     else:
         a = start + step * k0
         c = start + step * (k0 - 1)
-        x_in, _ = _brent(a, gs[k0], c, gs[k0 - 1], p, out, xtol)
+        x_in, _, _ = _brent(a, gs[k0], c, gs[k0 - 1], p, out, xtol)
         _eval(x_in - CLASSIFY_STEP, p, out)
         r[0] = x_in
         r[2] = _binding(out)
+    fresh = False
     if k1 == samples - 1:
         r[1] = stop
         r[3] = 0
     else:
         a = start + step * k1
         c = start + step * (k1 + 1)
-        x_in, _ = _brent(a, gs[k1], c, gs[k1 + 1], p, out, xtol)
+        x_in, _, fresh = _brent(a, gs[k1], c, gs[k1 + 1], p, out, xtol)
+        if fresh:  # the window and thrust at the upper end: Brent's last evaluation
+            r[6] = out[3]
+            r[7] = out[4]
+            r[8] = out[5]
         _eval(x_in + CLASSIFY_STEP, p, out)
         r[1] = x_in
         r[3] = _binding(out)
-    _eval(r[1], p, out)
-    r[6] = out[3]
-    r[7] = out[4]
-    r[8] = out[5]
+    if not fresh:
+        _eval(r[1], p, out)
+        r[6] = out[3]
+        r[7] = out[4]
+        r[8] = out[5]
 
 
 @njit(cache=True, error_model="numpy")

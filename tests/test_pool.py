@@ -1,6 +1,7 @@
 """Forked worker pool (vacts_design.pool): results, errors, no re-entry."""
 
 import os
+import time
 
 import pytest
 
@@ -39,3 +40,37 @@ def test_not_reentrant():
         next(map_unordered(_square_and_pid, range(2), 2))
     gen.close()
     assert sorted(v for v, _ in map_unordered(_square_and_pid, range(3), 2)) == [0, 1, 4]
+
+
+def _pid_of(x):
+    time.sleep(0.01)  # long enough for the forked worker to take items too
+    return x, os.getpid()
+
+
+def _worker_fails(x):
+    raise ValueError(f"worker side {x}")
+
+
+def _parent_fails_on(x):
+    if x == 2:
+        raise KeyError("parent side")
+    return _pid_of(x)
+
+
+def test_shared_map_uses_this_process_and_the_workers():
+    from vacts_design.pool import map_shared
+
+    out = list(map_shared(_pid_of, _pid_of, range(40), 2))
+    assert sorted(v for v, _ in out) == list(range(40))
+    pids = {p for _, p in out}
+    assert os.getpid() in pids and len(pids) == 2  # both took items
+    assert sorted(map_shared(_pid_of, _pid_of, [7], 2)) == [(7, os.getpid())]  # one item: here
+
+
+def test_shared_map_errors_from_either_side():
+    from vacts_design.pool import map_shared
+
+    with pytest.raises(ValueError, match="worker side"):
+        list(map_shared(_worker_fails, _pid_of, range(40), 2))
+    with pytest.raises(KeyError, match="parent side"):
+        list(map_shared(_pid_of, _parent_fails_on, range(8), 2))

@@ -1,5 +1,9 @@
 """Local worker processes forked from the parent: the default parallel backend on Linux.
 
+:func:`map_shared` (what ``vacts run --jobs N`` uses) computes in this process and N - 1
+forked workers, all taking items from one shared counter: no process only waits, and a
+third process assembling results never competes with two computing ones on two cores.
+
 A worker forked from a parent that has already imported everything and loaded the compiled
 kernels from numba's cache starts in milliseconds with all of it in place; a fresh
 interpreter (joblib's loky) spends about a second per worker importing numpy, pyarrow and
@@ -20,9 +24,10 @@ import os
 import signal
 import sys
 from collections.abc import Callable, Iterable, Iterator
+from multiprocessing.connection import wait
 from typing import Any
 
-__all__ = ["fork_available", "map_unordered"]
+__all__ = ["fork_available", "map_shared", "map_unordered"]
 
 #: The function of the current pool, inherited by the forked workers.
 _TASK: Callable[[Any], Any] | None = None
@@ -48,6 +53,94 @@ def _init(parent: int) -> None:
 def _call(item: Any) -> Any:
     assert _TASK is not None
     return _TASK(item)
+
+
+def _shared_worker(fn, items, counter, conn, parent: int) -> None:
+    """A forked worker of :func:`map_shared`: take the next item until none is left."""
+    _init(parent)
+    try:
+        while True:
+            with counter.get_lock():
+                i = counter.value
+                counter.value += 1
+            if i >= len(items):
+                break
+            try:
+                conn.send((True, fn(items[i])))
+            except Exception as exc:  # raised again in the parent
+                conn.send((False, exc))
+                break
+    finally:
+        conn.close()
+
+
+def map_shared(
+    fn: Callable[[Any], Any],
+    here: Callable[[Any], Any],
+    items: Iterable[Any],
+    jobs: int,
+) -> Iterator[Any]:
+    """``fn(item)`` in ``jobs - 1`` forked workers and ``here(item)`` in this process: all
+    ``jobs`` processes take the next item from one shared counter, so none waits while
+    items are left and none has items queued when the others run out.
+
+    Results are yielded as they complete (this process's own as soon as computed); an
+    exception raised by ``fn`` in a worker is raised here, a worker that dies is a
+    ``RuntimeError``; leaving the iteration early terminates the workers.
+    """
+    items = list(items)
+    if jobs < 2 or len(items) < 2:
+        yield from (here(item) for item in items)
+        return
+    ctx = multiprocessing.get_context("fork")
+    counter = ctx.Value("q", 0)
+    conns, procs = [], []
+    try:
+        for _ in range(min(jobs - 1, len(items) - 1)):
+            recv, send = ctx.Pipe(duplex=False)
+            p = ctx.Process(
+                target=_shared_worker, args=(fn, items, counter, send, os.getpid()), daemon=True
+            )
+            p.start()
+            send.close()
+            conns.append(recv)
+            procs.append(p)
+        done = 0
+
+        def received(block: bool) -> Iterator[Any]:
+            nonlocal done
+            for c in wait(conns, timeout=None if block else 0):
+                try:
+                    ok, value = c.recv()
+                except EOFError:  # the worker finished (or died: checked below)
+                    conns.remove(c)
+                    continue
+                if not ok:
+                    raise value
+                done += 1
+                yield value
+
+        while True:
+            yield from received(block=False)
+            with counter.get_lock():
+                i = counter.value
+                counter.value += 1
+            if i >= len(items):
+                break
+            yield here(items[i])
+            done += 1
+        while done < len(items):
+            if not conns:
+                raise RuntimeError(f"{len(items) - done} items lost: a worker process died")
+            yield from received(block=True)
+        for p in procs:
+            p.join()
+    finally:
+        for p in procs:
+            if p.is_alive():
+                p.terminate()
+        for p in procs:
+            p.join()
 
 
 def map_unordered(fn: Callable[[Any], Any], items: Iterable[Any], jobs: int) -> Iterator[Any]:

@@ -39,7 +39,7 @@ import pyarrow as pa
 
 from .coded import Coded
 from .errors import ConfigError, RunError, StudyError, VactsError
-from .pool import fork_available, map_unordered
+from .pool import fork_available, map_shared
 from .storage import (
     ResultsWriter,
     RunDirectory,
@@ -530,8 +530,14 @@ def _execute(
     # a table sent back through the pipe would block the worker until this process has
     # read it, and re-reading the Parquet chunk costs this process a decode per chunk.
     if backend == "processes" and fork_available():
-        # the workers inherit the kernels and modules the plan's probe loaded
-        yield from map_unordered(partial(_chunk_job, plan, handoff=True), pending, jobs)
+        # this process computes chunks too (its tables need no handoff) beside jobs - 1
+        # forked workers, which inherit the kernels and modules the plan's probe loaded
+        yield from map_shared(
+            partial(_chunk_job, plan, handoff=True),
+            partial(_chunk_job, plan, with_table=True),
+            pending,
+            jobs,
+        )
         return
     from joblib import Parallel, delayed
 
@@ -816,9 +822,10 @@ def run_study(
         Keep the verified finished chunks of a previous (interrupted) run of the same study
         and chunk size, recompute the others; take over a stale lock of a dead run.
     backend : {'processes', 'loky', 'dask'}
-        ``processes`` (default): local worker processes, forked from this one on Linux
-        (:mod:`vacts_design.pool`: no second start-up of the interpreter and the compiled
-        kernels), loky's fresh interpreters elsewhere; ``loky``: joblib's loky always;
+        ``processes`` (default): on Linux this process and ``jobs - 1`` workers forked
+        from it, all taking chunks from one shared counter (:mod:`vacts_design.pool`: no
+        second start-up of the interpreter and the compiled kernels), loky's fresh
+        interpreters elsewhere; ``loky``: joblib's loky always;
         ``dask`` sends the chunks to a Dask cluster through joblib's dask backend (the
         workers must see the run directory).
     scheduler : str, optional

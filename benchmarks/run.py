@@ -305,6 +305,13 @@ def _linear_ok(r: float) -> bool:
     return abs(r - 1.0) <= TARGET_LINEAR
 
 
+def _speedup_row(jobs: int, size: int, sp: float) -> Row:
+    return Row(
+        f"speed-up jobs{jobs}/jobs1", size, None, None, f"{sp:.2f}x", "",
+        f">= {TARGET_JOBS}x", sp >= TARGET_JOBS,
+    )  # fmt: skip
+
+
 def _linearity_row(jobs, s, m, info, sweep, fixed, n) -> Row:
     """One linearity row: sweep rate (points / chunk phase) against the e2e size's."""
     ref = sweep.get(n)
@@ -377,19 +384,7 @@ def benchmark(mode: str, args, log) -> dict[str, Any]:
             )
         )
         if args.jobs > 1:
-            sp = rj / r1
-            rows.append(
-                Row(
-                    f"speed-up jobs{args.jobs}/jobs1",
-                    n,
-                    None,
-                    None,
-                    f"{sp:.2f}x",
-                    "",
-                    f">= {TARGET_JOBS}x",
-                    sp >= TARGET_JOBS,
-                )
-            )
+            rows.append(_speedup_row(args.jobs, n, rj / r1))
         doc["e2e"] = {
             str(k): {"measured": asdict(v[0]) | {"stdout": "", "stderr": ""}, **v[1]}
             for k, v in res.items()
@@ -570,7 +565,6 @@ def benchmark(mode: str, args, log) -> dict[str, Any]:
             log(f"speed-up at {big:,} points: vacts run --jobs 1 ...")
             m1, i1 = run_e2e(study, 1, args.keep)
             mj = runs[big][0]
-            sp = m1.wall_s / mj.wall_s
             rows.append(
                 Row(
                     "e2e vacts run --jobs 1",
@@ -584,18 +578,7 @@ def benchmark(mode: str, args, log) -> dict[str, Any]:
                     i1,
                 )
             )
-            rows.append(
-                Row(
-                    f"speed-up jobs{args.jobs}/jobs1",
-                    big,
-                    None,
-                    None,
-                    f"{sp:.2f}x",
-                    "",
-                    f">= {TARGET_JOBS}x",
-                    sp >= TARGET_JOBS,
-                )
-            )
+            rows.append(_speedup_row(args.jobs, big, m1.wall_s / mj.wall_s))
             doc["e2e_1e7_jobs1"] = {"measured": asdict(m1) | {"stdout": "", "stderr": ""}, **i1}
         for s in sizes:
             m = None

@@ -27,41 +27,35 @@ __all__ = ["box_ls_active_set", "box_ls_enumerate"]
 
 
 @njit(cache=True, error_model="numpy")
-def _solve_free(W, b, t, p, state, free, nf, Q, rhs, z, ridge):
-    """Least squares of the free cables with the others fixed: z[:nf]; False if singular.
-
-    A 1e-13 relative ridge keeps a face with more free cables than its rank solvable (a
-    point inside W_a of a system with m > d); the certificate judges the result.
-    """
-    d, m = W.shape[1], W.shape[2]
+def _gram(W, b, free, nf, Q):
+    """``Q = W_Fᵀ W_F`` of the free cables ``free[:nf]``."""
+    d = W.shape[1]
     for a in range(nf):
         ka = free[a]
-        acc = 0.0
-        for r in range(d):
-            r0 = p[b, r]
-            for k in range(m):
-                if state[k] != 0:
-                    r0 -= W[b, r, k] * t[k]
-            acc += W[b, r, ka] * r0
-        rhs[a] = acc
         for c in range(nf):
             kc = free[c]
             q = 0.0
             for r in range(d):
                 q += W[b, r, ka] * W[b, r, kc]
             Q[a, c] = q
+
+
+@njit(cache=True, error_model="numpy")
+def _gauss(Q, rhs, nf, z, ridge, pivot_tol):
+    """Solve ``(Q + ridge·max diag) z = rhs`` (size nf) by Gaussian elimination with partial
+    pivoting, in place; False when a pivot is below ``pivot_tol`` · the largest diagonal."""
     scale = 0.0
     for a in range(nf):
         scale = max(scale, abs(Q[a, a]))
-    if ridge:
+    if ridge > 0.0:
         for a in range(nf):
-            Q[a, a] += 1e-13 * scale
+            Q[a, a] += ridge * scale
     for col in range(nf):
         piv = col
         for r in range(col + 1, nf):
             if abs(Q[r, col]) > abs(Q[piv, col]):
                 piv = r
-        if abs(Q[piv, col]) <= 1e-12 * max(scale, 1e-300) * (1e-3 if ridge else 1.0):
+        if abs(Q[piv, col]) <= pivot_tol * max(scale, 1e-300):
             return False
         if piv != col:
             for c in range(nf):
@@ -78,6 +72,30 @@ def _solve_free(W, b, t, p, state, free, nf, Q, rhs, z, ridge):
             acc -= Q[a, c] * z[c]
         z[a] = acc / Q[a, a]
     return True
+
+
+@njit(cache=True, error_model="numpy")
+def _solve_free(W, b, t, p, state, free, nf, Q, rhs, z, ridge):
+    """Least squares of the free cables with the others fixed: z[:nf]; False if singular.
+
+    With ``ridge`` a 1e-13 relative ridge keeps a face with more free cables than its rank
+    solvable (a point inside W_a of a system with m > d); the certificate judges the result.
+    """
+    d, m = W.shape[1], W.shape[2]
+    for a in range(nf):
+        ka = free[a]
+        acc = 0.0
+        for r in range(d):
+            r0 = p[b, r]
+            for k in range(m):
+                if state[k] != 0:
+                    r0 -= W[b, r, k] * t[k]
+            acc += W[b, r, ka] * r0
+        rhs[a] = acc
+    _gram(W, b, free, nf, Q)
+    if ridge:
+        return _gauss(Q, rhs, nf, z, 1e-13, 1e-15)
+    return _gauss(Q, rhs, nf, z, 0.0, 1e-12)
 
 
 @njit(cache=True, error_model="numpy")
@@ -132,39 +150,8 @@ def _certify(W, b, lo, hi, p, t, Q, rhs, z, free, n, n2):
             for r in range(d):
                 acc += W[b, r, ka] * n[r]
             rhs[a] = acc
-            for c in range(nf):
-                kc = free[c]
-                q = 0.0
-                for r in range(d):
-                    q += W[b, r, ka] * W[b, r, kc]
-                Q[a, c] = q
-        ok = True
-        scale = 0.0
-        for a in range(nf):
-            scale = max(scale, abs(Q[a, a]))
-        for col in range(nf):
-            piv = col
-            for r in range(col + 1, nf):
-                if abs(Q[r, col]) > abs(Q[piv, col]):
-                    piv = r
-            if abs(Q[piv, col]) <= 1e-14 * max(scale, 1e-300):
-                ok = False
-                break
-            if piv != col:
-                for c in range(nf):
-                    Q[col, c], Q[piv, c] = Q[piv, c], Q[col, c]
-                rhs[col], rhs[piv] = rhs[piv], rhs[col]
-            for r in range(col + 1, nf):
-                f = Q[r, col] / Q[col, col]
-                for c in range(col, nf):
-                    Q[r, c] -= f * Q[col, c]
-                rhs[r] -= f * rhs[col]
-        if ok:
-            for a in range(nf - 1, -1, -1):
-                acc = rhs[a]
-                for c in range(a + 1, nf):
-                    acc -= Q[a, c] * z[c]
-                z[a] = acc / Q[a, a]
+        _gram(W, b, free, nf, Q)
+        if _gauss(Q, rhs, nf, z, 0.0, 1e-14):
             for r in range(d):
                 acc = n[r]
                 for a in range(nf):

@@ -65,7 +65,7 @@ REASONS = (
 )
 
 
-#: Design statuses (``BatchResult.status``), in code order.
+#: Design statuses (``BatchResult.status``).
 DESIGN_STATUSES = ("ok", "infeasible", "error")
 
 
@@ -156,10 +156,10 @@ class BatchResult:
             c = Coded(np.asarray(codes, dtype=np.intp), np.asarray(labels, dtype=object))
             return c if coded else np.asarray(c)
 
-        status_code = np.searchsorted(np.array(DESIGN_STATUSES[::-1]), self.status)
+        statuses = np.array(sorted(DESIGN_STATUSES))  # searchsorted needs them sorted
         cols: dict[str, NDArray | Coded] = {
             "architecture": text(np.zeros(n, np.intp), [self.architecture]),
-            "status": text(status_code, DESIGN_STATUSES[::-1]),
+            "status": text(np.searchsorted(statuses, self.status), statuses),
             "reason": self._reasons_coded() if coded else self.reasons(),
             "feasible": self.feasible,
         }

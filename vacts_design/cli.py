@@ -57,7 +57,7 @@ def _parser() -> argparse.ArgumentParser:
 
     run = sub.add_parser("run", help="run a study (parameter sweep)")
     run.add_argument("study", help="study file (YAML)")
-    run.add_argument("--jobs", "-j", type=int, default=1, help="parallel workers (joblib)")
+    run.add_argument("--jobs", "-j", type=int, default=1, help="processes computing chunks")
     run.add_argument("--out", help="run directory (default results/<study name>)")
     run.add_argument("--resume", action="store_true", help="skip chunks already finished")
     run.add_argument(

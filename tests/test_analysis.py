@@ -263,3 +263,35 @@ def test_identical_multirotors_share_their_statics_and_results_match_a_perturbed
     b = evaluate_batch(system, split)
     np.testing.assert_array_equal(a.tension.hi, b.tension.hi)
     np.testing.assert_array_equal(a.capacity_margin, b.capacity_margin)
+
+
+@pytest.mark.parametrize("heading", ["radial", "fixed"])
+def test_yaw_of_the_whole_system_on_the_compiled_path(heading):
+    """The batched path (compiled kernel, heading frame, twin sharing) is invariant under a
+    common yaw of every cable and heading, for radial and for fixed headings."""
+    rng = np.random.default_rng(7 if heading == "radial" else 8)
+    B = 96  # above KERNEL_MIN_BATCH: the compiled path
+    yaw = rng.uniform(-180.0, 180.0, B)
+    base = {
+        "cables[*].inclination": rng.uniform(10.0, 70.0, B),
+        "quadrotors[*].winches[0].drum_radius": rng.uniform(0.0, 0.04, B),
+        "quadrotors[*].winches[0].offset": rng.uniform(-0.03, 0.03, (B, 3)),
+    }
+    az = np.array([0.0, 120.0, -120.0])
+    if heading == "fixed":
+        psi = rng.uniform(-180.0, 180.0, (B, 3))  # each multirotor its own heading
+        base.update({f"quadrotors[{j}].yaw": psi[:, j] for j in range(3)})
+    rotated = dict(base, **{f"cables[{i}].azimuth": az[i] + yaw for i in range(3)})
+    if heading == "fixed":
+        rotated.update({f"quadrotors[{j}].yaw": psi[:, j] + yaw for j in range(3)})
+    system = VACTS
+    if heading == "fixed":
+        for j in range(3):
+            system = set_path(system, f"quadrotors[{j}].yaw", 0.0)
+    a = evaluate_batch(system, base, metrics=["capacity_margin"])
+    b = evaluate_batch(system, rotated, metrics=["capacity_margin"])
+    assert set(a.system.yaw_mode) == {heading}
+    np.testing.assert_allclose(a.tension.hi, b.tension.hi, atol=1e-9, rtol=0)
+    np.testing.assert_allclose(a.capacity_margin, b.capacity_margin, atol=1e-9, rtol=0)
+    np.testing.assert_array_equal(a.tension.limit_hi, b.tension.limit_hi)
+    assert (a.status == "ok").any() and (a.status != "ok").any()

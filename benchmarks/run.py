@@ -312,6 +312,18 @@ def _speedup_row(jobs: int, size: int, sp: float) -> Row:
     )  # fmt: skip
 
 
+def _sweep_phase(info: dict[str, Any]) -> float:
+    t = info.get("timings") or {}
+    return t.get("chunks_s", 0.0) + t.get("concat_s", 0.0)
+
+
+def _sweep_speedup_row(jobs: int, size: int, info1, infoj) -> Row:
+    """The speed-up of the sweep phase alone (for context: the start-up is not parallel)."""
+    a, b = _sweep_phase(info1), _sweep_phase(infoj)
+    sp = a / b if b > 0 else float("nan")
+    return Row(f"  sweep phase only jobs{jobs}/jobs1", size, None, None, f"{sp:.2f}x", "", "", None)
+
+
 def _linearity_row(jobs, s, m, info, sweep, fixed, n) -> Row:
     """One linearity row: sweep rate (points / chunk phase) against the e2e size's."""
     ref = sweep.get(n)
@@ -385,6 +397,7 @@ def benchmark(mode: str, args, log) -> dict[str, Any]:
         )
         if args.jobs > 1:
             rows.append(_speedup_row(args.jobs, n, rj / r1))
+            rows.append(_sweep_speedup_row(args.jobs, n, i1, ij))
         doc["e2e"] = {
             str(k): {"measured": asdict(v[0]) | {"stdout": "", "stderr": ""}, **v[1]}
             for k, v in res.items()
@@ -579,6 +592,7 @@ def benchmark(mode: str, args, log) -> dict[str, Any]:
                 )
             )
             rows.append(_speedup_row(args.jobs, big, m1.wall_s / mj.wall_s))
+            rows.append(_sweep_speedup_row(args.jobs, big, i1, runs[big][1]))
             doc["e2e_1e7_jobs1"] = {"measured": asdict(m1) | {"stdout": "", "stderr": ""}, **i1}
         for s in sizes:
             m = None

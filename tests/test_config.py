@@ -968,3 +968,22 @@ def test_fuzz_binary_files(blob):
         p = pathlib.Path(d) / "blob.yaml"
         p.write_bytes(blob)
         check_outcome(load_system, p)
+
+
+def test_validated_configs_are_remembered_as_independent_copies():
+    """validate_system remembers valid configs (a sweep validates the same one per chunk):
+    the same result, a fresh copy every time, and invalid input is still rejected."""
+    from vacts_design.config import validate_system
+
+    raw = yaml.safe_load((ROOT / "configs" / "vacts_table2.yaml").read_text())
+    a = validate_system(raw)
+    a["quadrotors"][0]["mass"] = -1.0  # the caller's copy: never the remembered one
+    b = validate_system(raw)
+    assert b["quadrotors"][0]["mass"] == raw["quadrotors"][0]["mass"] and b is not a
+    bad = copy.deepcopy(raw)
+    bad["quadrotors"][0]["mass"] = -1.0
+    with pytest.raises(ConfigError, match=r"quadrotors\[0\]\.mass"):
+        validate_system(bad, source="bad.yaml")
+    as_int = copy.deepcopy(raw)
+    as_int["gravity"] = 10  # another type: another entry, normalized to a float
+    assert isinstance(validate_system(as_int)["gravity"], float)

@@ -32,6 +32,7 @@ sub-trees (no anchor sharing survives). Angles stay in degrees. See :func:`valid
 
 from __future__ import annotations
 
+import copy
 import math
 import numbers
 import os
@@ -746,7 +747,17 @@ def validate_system(data: Any, source: str = "<dict>") -> dict:
         moment_scale: 1.0
 
     ``yaw`` is 'radial', 'optimal' or a float (deg). The result validates again unchanged.
+
+    A config that validated before (same ``repr``: same keys, values and types) is not
+    validated again: the normalized result is remembered (a few dozen configs), and a copy
+    is returned.  Every chunk of a sweep builds its batch from the same config.
     """
+    try:
+        key = repr(data)
+    except Exception:  # an object whose repr fails: validated (and rejected) below
+        key = None
+    if key is not None and key in _VALIDATED:
+        return copy.deepcopy(_VALIDATED[key])
     source = one_line(source)
     _check_plain(data, source)
     err = _schema_error(data, source)
@@ -754,7 +765,16 @@ def validate_system(data: Any, source: str = "<dict>") -> dict:
         raise err
     system = _conv(data, SYSTEM_SCHEMA)
     _check_cross(system, data, source)
+    if key is not None:
+        if len(_VALIDATED) >= _VALIDATED_MAX:
+            _VALIDATED.pop(next(iter(_VALIDATED)))
+        _VALIDATED[key] = copy.deepcopy(system)
     return system
+
+
+#: Normalized results of :func:`validate_system`, by the ``repr`` of their input.
+_VALIDATED: dict[str, dict] = {}
+_VALIDATED_MAX = 64
 
 
 def _reraise(err: ConfigError, source: str) -> ConfigError:

@@ -74,3 +74,16 @@ def test_shared_map_errors_from_either_side():
         list(map_shared(_worker_fails, _pid_of, range(40), 2))
     with pytest.raises(KeyError, match="parent side"):
         list(map_shared(_pid_of, _parent_fails_on, range(8), 2))
+
+
+def _dies(x):
+    os._exit(3)  # as if killed: no exception, no result
+
+
+def test_a_worker_that_dies_is_a_run_error_naming_resume():
+    from vacts_design.errors import RunError
+    from vacts_design.pool import map_shared
+
+    with pytest.raises(RunError, match=r"worker process died.*1 chunk\(s\) not computed.*--resume"):
+        # this process sleeps on each item, so the worker takes one (and dies with it)
+        list(map_shared(_dies, lambda x: (time.sleep(0.02), x)[1], range(12), 2))

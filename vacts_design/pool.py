@@ -27,6 +27,8 @@ from collections.abc import Callable, Iterable, Iterator
 from multiprocessing.connection import wait
 from typing import Any
 
+from .errors import RunError
+
 __all__ = ["fork_available", "map_shared", "map_unordered"]
 
 #: The function of the current pool, inherited by the forked workers.
@@ -86,7 +88,8 @@ def map_shared(
 
     Results are yielded as they complete (this process's own as soon as computed); an
     exception raised by ``fn`` in a worker is raised here, a worker that dies is a
-    ``RuntimeError``; leaving the iteration early terminates the workers.
+    :class:`~vacts_design.errors.RunError`; leaving the iteration early terminates the
+    workers.
     """
     items = list(items)
     if jobs < 2 or len(items) < 2:
@@ -131,7 +134,10 @@ def map_shared(
             done += 1
         while done < len(items):
             if not conns:
-                raise RuntimeError(f"{len(items) - done} items lost: a worker process died")
+                raise RunError(
+                    f"a worker process died (killed? out of memory?): {len(items) - done} "
+                    "chunk(s) not computed; the finished chunks are kept, rerun with --resume"
+                )
             yield from received(block=True)
         for p in procs:
             p.join()

@@ -99,6 +99,20 @@ def _solve_free(W, b, t, p, state, free, nf, Q, rhs, z, ridge):
 
 
 @njit(cache=True, error_model="numpy")
+def _residual(W, b, t, p, r_out):
+    """``r = W t − p`` of design b into ``r_out``; returns ``‖r‖²``."""
+    d, m = W.shape[1], W.shape[2]
+    sq = 0.0
+    for r in range(d):
+        acc = -p[b, r]
+        for k in range(m):
+            acc += W[b, r, k] * t[k]
+        r_out[r] = acc
+        sq += acc * acc
+    return sq
+
+
+@njit(cache=True, error_model="numpy")
 def _lower(W, b, lo, hi, p, n):
     """``n·p − h(n)`` for the direction n normalised (−inf when ‖n‖ ≤ 0.5)."""
     d, m = W.shape[1], W.shape[2]
@@ -124,14 +138,7 @@ def _lower(W, b, lo, hi, p, n):
 def _certify(W, b, lo, hi, p, t, Q, rhs, z, free, n, n2):
     """Certified ``(U, L)`` of a feasible t (see ``margin._bounds``)."""
     d, m = W.shape[1], W.shape[2]
-    U = 0.0
-    for r in range(d):
-        acc = -p[b, r]
-        for k in range(m):
-            acc += W[b, r, k] * t[k]
-        n[r] = acc
-        U += acc * acc
-    U = math.sqrt(U)
+    U = math.sqrt(_residual(W, b, t, p, n))
     if not U > 0.0:
         return U, -math.inf
     for r in range(d):
@@ -196,14 +203,7 @@ def box_ls_active_set(W, lo, hi, p, t_out, U_out, L_out):
         failed = False
         for _outer in range(10 * m + 20):
             # multipliers at the current point
-            rn = 0.0
-            for r in range(d):
-                acc = -p[b, r]
-                for k in range(m):
-                    acc += W[b, r, k] * t[k]
-                n[r] = acc
-                rn += acc * acc
-            rn = math.sqrt(rn)
+            rn = math.sqrt(_residual(W, b, t, p, n))
             if rn <= 1e-15 * pscale:  # the point is in W_a
                 break
             for k in range(m):
@@ -301,6 +301,7 @@ def box_ls_enumerate(W, lo, hi, p, t_out):
     rhs = np.empty(m)
     z = np.empty(m)
     t = np.empty(m)
+    res = np.empty(d)
     state = np.empty(m, dtype=np.int64)
     free = np.empty(m, dtype=np.int64)
     for b in range(B):
@@ -336,12 +337,7 @@ def box_ls_enumerate(W, lo, hi, p, t_out):
                     continue
                 for a in range(nf):
                     t[free[a]] = z[a]
-            obj = 0.0
-            for r in range(d):
-                res = -p[b, r]
-                for k in range(m):
-                    res += W[b, r, k] * t[k]
-                obj += res * res
+            obj = _residual(W, b, t, p, res)
             if obj < best:
                 best = obj
                 for k in range(m):

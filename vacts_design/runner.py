@@ -108,20 +108,15 @@ def _probe_fields(study: Study) -> tuple[tuple[str, str], ...]:
     from .tension import KERNEL_MIN_BATCH
 
     n = min(study.size, 2 * KERNEL_MIN_BATCH)
+    # (overrides, size, config errors count): the first points (text axes may make them a
+    # mixed batch: any failure just moves on), then point 0 alone, then no sweep values
+    attempts = [(study.overrides(0, 1), 1, True), ({}, 1, True)]
+    if n > 1:
+        attempts.insert(0, (study.overrides(0, n), n, False))
     fields: dict[str, str] = {}
     for arch in study.compare:
         res = None
-        if n > 1:  # (text axes may make the first points a mixed batch: then point 0 alone)
-            with contextlib.suppress(Exception):
-                res = evaluate_batch(
-                    study.system,
-                    study.overrides(0, n),
-                    size=n,
-                    architecture=arch,
-                    metrics=study.metrics,
-                    source=study.source,
-                )
-        for ov, size in () if res is not None else ((study.overrides(0, 1), 1), ({}, 1)):
+        for ov, size, strict in attempts:
             try:
                 res = evaluate_batch(
                     study.system,
@@ -133,7 +128,8 @@ def _probe_fields(study: Study) -> tuple[tuple[str, str], ...]:
                 )
                 break
             except ConfigError:
-                raise
+                if strict:
+                    raise
             except Exception:
                 continue
         if res is None:

@@ -363,13 +363,15 @@ def _lower(W, lo, hi, p, n):
     return np.where(ok, np.einsum("bi,bi->b", n, p) - h, -np.inf)
 
 
-def _bounds(W, lo, hi, p, t, Q=None):
+def _bounds(W, lo, hi, p, t, Q=None, exact=False):
     """Certified ``U ≥ dist ≥ L`` from a feasible ``t`` (see the module docstring).
 
     Two directions give lower bounds: ``n = -r/‖r‖`` and ``n`` projected onto the orthogonal
     complement of the span of the free generators (``lo < t_k < hi``).  At the optimum
     both equal the distance; the projection removes the rounding of ``r`` within the face,
     which otherwise costs ``(facet size) · eps · scale / ‖r‖`` for points very close to W_a.
+    The projection solves the masked normal equations, or with ``exact`` uses an SVD of the
+    free generators (a loop over designs; ill-conditioned faces).
     """
     r = np.einsum("bij,bj->bi", W, t) - p
     U = np.linalg.norm(r, axis=-1)
@@ -377,7 +379,14 @@ def _bounds(W, lo, hi, p, t, Q=None):
     n = -r / np.where(pos, U, 1.0)[:, None]
     L = _lower(W, lo, hi, p, n)
     free = (t > lo) & (t < hi)
-    if np.any(free):
+    if exact:
+        n2 = n.copy()
+        for i in np.flatnonzero(np.any(free, axis=1) & pos):
+            u, sv, _ = np.linalg.svd(W[i][:, free[i]], full_matrices=False)
+            basis = u[:, sv > 1e-13 * sv[0]] if sv.size and sv[0] > 0 else u[:, :0]
+            n2[i] = n[i] - basis @ (basis.T @ n[i])
+        L = np.maximum(L, _lower(W, lo, hi, p, n2))
+    elif np.any(free):
         if Q is None:
             Q = np.swapaxes(W, 1, 2) @ W
         s = _masked_solve(Q, free, np.einsum("bij,bi->bj", W, n))
@@ -394,23 +403,6 @@ def _face_newton(W, Q, lo, hi, p, t, steps=3):
         fixed = ((t <= lo) & (g > 0)) | ((t >= hi) & (g < 0)) | (hi <= lo)
         t = np.clip(t - _masked_solve(Q, ~fixed, g), lo, hi)
     return t
-
-
-def _bounds_exact(W, lo, hi, p, t, Q=None):
-    """:func:`_bounds` with the face projection from an SVD (a loop; ill-conditioned faces)."""
-    r = np.einsum("bij,bj->bi", W, t) - p
-    U = np.linalg.norm(r, axis=-1)
-    pos = U > 0
-    n = -r / np.where(pos, U, 1.0)[:, None]
-    L = _lower(W, lo, hi, p, n)
-    free = (t > lo) & (t < hi)
-    n2 = n.copy()
-    for i in np.flatnonzero(np.any(free, axis=1) & pos):
-        u, sv, _ = np.linalg.svd(W[i][:, free[i]], full_matrices=False)
-        basis = u[:, sv > 1e-13 * sv[0]] if sv.size and sv[0] > 0 else u[:, :0]
-        n2[i] = n[i] - basis @ (basis.T @ n[i])
-    L = np.maximum(L, _lower(W, lo, hi, p, n2))
-    return U, np.where(pos, L, -np.inf)
 
 
 def _active_set(W, lo, hi, p, t0, max_iter=None):
@@ -506,7 +498,7 @@ class _Best:
         self.tie = 1e-3 * atol
 
     def update(self, idx, W, lo, hi, p, t, Q=None, exact=False):
-        U, L = (_bounds_exact if exact else _bounds)(W, lo, hi, p, t, Q)
+        U, L = _bounds(W, lo, hi, p, t, Q, exact=exact)
         self.record(idx, t, U, L)
 
     def record(self, idx, t, U, L):

@@ -20,7 +20,7 @@ from numba import njit
 
 from .tension import CLASSIFY_STEP
 
-__all__ = ["LAYOUT", "RESULT", "pack", "tension_interval_kernel", "tension_intervals_kernel"]
+__all__ = ["LAYOUT", "RESULT", "pack", "tension_intervals_kernel"]
 
 #: Column layout of the packed parameter rows.
 LAYOUT = {
@@ -453,37 +453,6 @@ def _interval(p, samples, xtol, out, feas, gs, work, r):
         r[6] = out[3]
         r[7] = out[4]
         r[8] = out[5]
-
-
-@njit(cache=True, error_model="numpy")
-def tension_interval_kernel(
-    const, cols, varying, samples, xtol,
-    lo_out, hi_out, llo_out, lhi_out, status_out, pieces_out, window_out, thrust_out, hover_out,
-):  # fmt: skip
-    """Tension interval of one cable per design for B designs (see module docstring)."""
-    B = lo_out.shape[0]
-    out = np.empty(7)
-    feas = np.empty(samples, dtype=np.bool_)
-    gs = np.empty(samples)
-    work = np.empty((4, samples))
-    r = np.empty(_NRES)
-    p = const.copy()
-    ncol = cols.shape[0]
-    for b in range(B):
-        for c in range(ncol):
-            p[cols[c]] = varying[c, b]
-        _interval(p, samples, xtol, out, feas, gs, work, r)
-        lo_out[b] = r[0]
-        hi_out[b] = r[1]
-        llo_out[b] = int(r[2])
-        lhi_out[b] = int(r[3])
-        status_out[b] = int(r[4])
-        pieces_out[b] = int(r[5])
-        window_out[b, 0] = r[6]
-        window_out[b, 1] = r[7]
-        thrust_out[b] = r[8]
-        hover_out[b, 0] = r[9]
-        hover_out[b, 1] = r[10]
 
 
 @njit(cache=True, error_model="numpy")

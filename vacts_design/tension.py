@@ -374,24 +374,29 @@ _EXIT_KINDS = {"com": 0, "guide": 1, "drum": 2}
 
 
 def _kernel_interval(ms, u, heading, samples, xtol) -> _SingleInterval:
-    from ._kernels import tension_interval_kernel
+    """One multirotor on the compiled kernel, in the world frame (heading as given)."""
+    from ._kernels import RESULT, tension_intervals_kernel
 
-    B = ms.size
-    lo = np.empty(B)
-    hi = np.empty(B)
-    llo = np.empty(B, np.int8)
-    lhi = np.empty(B, np.int8)
-    status = np.empty(B, np.int8)
-    pieces = np.empty(B, np.int64)
-    window = np.empty((B, 2))
-    thrust = np.empty(B)
-    hover = np.empty((B, 2))
     const, cols, varying = _pack_one(ms, u, np.cos(heading), np.sin(heading))
-    tension_interval_kernel(
-        const, cols, varying, int(samples), float(xtol),
-        lo, hi, llo, lhi, status, pieces, window, thrust, hover,
-    )  # fmt: skip
-    return _SingleInterval(lo, hi, llo, lhi, status, pieces, window, thrust, hover)
+    res = np.empty((1, len(RESULT), ms.size))
+    offsets = np.array([0, len(cols)], dtype=np.int64)
+    tension_intervals_kernel(const[None], cols, offsets, varying, int(samples), float(xtol), res)
+    return _unpack(res[0])
+
+
+def _unpack(r: NDArray) -> _SingleInterval:
+    """A kernel result block (len(RESULT), B) as a :class:`_SingleInterval` (views)."""
+    return _SingleInterval(
+        lo=r[0],
+        hi=r[1],
+        limit_lo=r[2].astype(np.int8),
+        limit_hi=r[3].astype(np.int8),
+        status=r[4].astype(np.int8),
+        pieces=r[5].astype(np.int64),
+        window=r[6:8].T,
+        thrust=r[8],
+        hover_window=r[9:11].T,
+    )
 
 
 def _pack_one(ms, u, cos, sin):
@@ -531,18 +536,7 @@ def tension_intervals(
     tension_intervals_kernel(consts, cols, offsets, varying, int(samples), float(xtol), res)
     distinct = []
     for k, j in enumerate(first):
-        r = res[k]
-        single = _SingleInterval(
-            lo=r[0],
-            hi=r[1],
-            limit_lo=r[2].astype(np.int8),
-            limit_hi=r[3].astype(np.int8),
-            status=r[4].astype(np.int8),
-            pieces=r[5].astype(np.int64),
-            window=r[6:8].T,
-            thrust=r[8],
-            hover_window=r[9:11].T,
-        )
+        single = _unpack(res[k])
         const, c, v = packs[k]
         ok = _packed_finite(const, c, v) & np.isfinite(heads[j])
         distinct.append(_finish(statics[j], us[j], heads[j], single, samples, xtol, engine, ok))

@@ -8,8 +8,8 @@ A worker forked from a parent that has already imported everything and loaded th
 kernels from numba's cache starts in milliseconds with all of it in place; a fresh
 interpreter (joblib's loky) spends about a second per worker importing numpy, pyarrow and
 numba and loading the kernels again, which on a two-core machine is a large part of a
-million-design sweep.  The function the workers run is inherited through the fork (never
-pickled); only the task items and results cross the pipes.
+million-design sweep.  The function and the items are inherited through the fork (never
+pickled); only results cross the pipes.
 
 Workers ignore SIGINT (the parent handles Ctrl-C and terminates them) and are killed when
 the parent dies (``PR_SET_PDEATHSIG``), so a killed run leaves no orphans behind: every chunk
@@ -29,10 +29,8 @@ from typing import Any
 
 from .errors import RunError
 
-__all__ = ["fork_available", "map_shared", "map_unordered"]
+__all__ = ["fork_available", "map_shared"]
 
-#: The function of the current pool, inherited by the forked workers.
-_TASK: Callable[[Any], Any] | None = None
 _PR_SET_PDEATHSIG = 1
 
 
@@ -50,11 +48,6 @@ def _init(parent: int) -> None:
         pass
     if os.getppid() != parent:  # pragma: no cover - the parent died before prctl
         os._exit(1)
-
-
-def _call(item: Any) -> Any:
-    assert _TASK is not None
-    return _TASK(item)
 
 
 def _shared_worker(fn, items, counter, conn, parent: int) -> None:
@@ -147,29 +140,3 @@ def map_shared(
                 p.terminate()
         for p in procs:
             p.join()
-
-
-def map_unordered(fn: Callable[[Any], Any], items: Iterable[Any], jobs: int) -> Iterator[Any]:
-    """``fn(item)`` for every item in ``jobs`` forked worker processes, in completion order.
-
-    An exception raised by ``fn`` in a worker is raised here; leaving the iteration early
-    (an exception, Ctrl-C, ``close()``) terminates the workers.
-    """
-    global _TASK
-    if _TASK is not None:
-        raise RuntimeError("map_unordered is not re-entrant")
-    _TASK = fn
-    try:
-        pool = multiprocessing.get_context("fork").Pool(
-            jobs, initializer=_init, initargs=(os.getpid(),)
-        )
-    except BaseException:
-        _TASK = None
-        raise
-    try:
-        yield from pool.imap_unordered(_call, items)
-        pool.close()
-        pool.join()
-    finally:
-        pool.terminate()
-        _TASK = None

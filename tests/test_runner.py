@@ -312,6 +312,57 @@ def test_truncated_or_corrupted_chunks_are_recomputed(kill_ref, tmp_path):
     assert sha(out / "results.parquet") == sha(kill_ref / "results.parquet")
 
 
+def test_power_cut_chunk_whose_bytes_never_reached_the_disk_is_recomputed(kill_ref, tmp_path):
+    # chunks are not fsync-ed: after a power cut a chunk may be all zeros (or empty) while
+    # its manifest survived; resume must see that from the sha256 and recompute it
+    out = tmp_path / "copy"
+    shutil.copytree(kill_ref, out)
+    chunks = out / "chunks"
+    a = chunks / "chunk-000002.parquet"
+    a.write_bytes(bytes(a.stat().st_size))
+    (chunks / "chunk-000004.parquet").write_bytes(b"")
+    run_study(KILL, out=out, resume=True, report=False)
+    prov = json.loads((out / "provenance.json").read_text())
+    assert prov["chunks_computed"] == 2
+    assert sorted(prov["chunks_rejected"]) == ["2", "4"]
+    assert "sha256" in prov["chunks_rejected"]["2"]
+    assert "bytes" in prov["chunks_rejected"]["4"]
+    assert sha(out / "results.parquet") == sha(kill_ref / "results.parquet")
+
+
+def test_run_files_are_fsynced_and_chunks_are_not(tmp_path, monkeypatch):
+    synced = []
+    real = os.fsync
+
+    def fsync(fd):
+        synced.append(os.readlink(f"/proc/self/fd/{fd}"))
+        real(fd)
+
+    monkeypatch.setattr(os, "fsync", fsync)
+    out = tmp_path / "run"
+    run_study(SMALL, out=out, jobs=1, report=False)
+    names = {Path(p).name for p in synced}
+    for what in ("results.parquet", "provenance.json", "study.yaml", "system.yaml"):
+        assert f".{what}.tmp-{os.getpid()}" in names, what
+    assert str(out.resolve()) in synced  # the run directory, after the moves
+    assert not [p for p in synced if "chunk-" in p or p.endswith("chunks")]
+    assert sorted(p.name for p in (out / "chunks").iterdir())[:2] == [
+        "chunk-000000.json",
+        "chunk-000000.parquet",
+    ]
+
+
+def test_parquet_statistics_only_for_point_and_numeric_axes(small_run):
+    import pyarrow.parquet as pq
+
+    md = pq.ParquetFile(small_run / "results.parquet").metadata
+    rg = md.row_group(0)
+    has = {rg.column(i).path_in_schema: rg.column(i).is_stats_set for i in range(rg.num_columns)}
+    assert has["point"] and has[R] and has[I]
+    assert not has["status"] and not has["architecture"]
+    assert not any(v for k, v in has.items() if k.startswith(("limit", "capacity_margin")))
+
+
 def test_lock_refusal_via_cli_and_stale_lock_takeover(tmp_path):
     out = tmp_path / "locked"
     out.mkdir()

@@ -8,9 +8,14 @@ Layout (``docs/STUDIES.md``)::
 
 Guarantees
 ----------
-- Every file is written to a temporary file in its final directory, flushed, ``fsync``-ed and
-  moved into place with :func:`os.replace` (then the directory is ``fsync``-ed): a reader, or a
-  run killed at any instant, sees either the old file or the complete new one.
+- Every file is written to a temporary file in its final directory and moved into place with
+  :func:`os.replace`: a reader, or a run killed at any instant, sees either the old file or
+  the complete new one.  The run's own files (results, provenance, resolved configs, the lock)
+  are also ``fsync``-ed, and so is their directory, before they count as written.  Chunks and
+  their manifests are not (two ``fsync`` pairs per chunk were a third of a small chunk's
+  storing time): they survive a killed process all the same (the page cache outlives it),
+  and after a power cut or kernel crash a chunk whose bytes did not reach the disk fails its
+  sha256 check on ``--resume`` and is recomputed.
 - A chunk is *finished* when its manifest ``chunk-NNNNNN.json`` exists, names the run's
   fingerprint and matches its Parquet file (byte count, row count, sha256).  Resume
   re-verifies every finished chunk and recomputes any that is missing, truncated, corrupted
@@ -83,8 +88,9 @@ def _fsync_dir(directory: Path) -> None:
         os.close(fd)
 
 
-def write_atomic(path: str | os.PathLike, data: bytes) -> None:
-    """Write ``data`` to ``path`` atomically (temporary file, fsync, :func:`os.replace`)."""
+def write_atomic(path: str | os.PathLike, data: bytes, *, durable: bool = True) -> None:
+    """Write ``data`` to ``path`` atomically (temporary file, :func:`os.replace`); with
+    ``durable`` (default) the file is ``fsync``-ed before and its directory after the move."""
     path = Path(path)
     tmp = path.with_name(f".{path.name}.tmp-{os.getpid()}")
     fd = os.open(tmp, os.O_WRONLY | os.O_CREAT | os.O_TRUNC, 0o644)
@@ -93,7 +99,8 @@ def write_atomic(path: str | os.PathLike, data: bytes) -> None:
         while view:
             n = os.write(fd, view)
             view = view[n:]
-        os.fsync(fd)
+        if durable:
+            os.fsync(fd)
     except BaseException:
         os.close(fd)
         with contextlib.suppress(OSError):
@@ -101,7 +108,8 @@ def write_atomic(path: str | os.PathLike, data: bytes) -> None:
         raise
     os.close(fd)
     os.replace(tmp, path)
-    _fsync_dir(path.parent)
+    if durable:
+        _fsync_dir(path.parent)
 
 
 def _json_default(x: Any) -> Any:
@@ -146,9 +154,9 @@ def json_bytes(data: Any) -> bytes:
     return (text + "\n").encode("utf-8")
 
 
-def write_json_atomic(path: str | os.PathLike, data: Any) -> None:
-    """Write ``data`` as strict JSON, atomically."""
-    write_atomic(path, json_bytes(data))
+def write_json_atomic(path: str | os.PathLike, data: Any, *, durable: bool = True) -> None:
+    """Write ``data`` as strict JSON, atomically (see :func:`write_atomic`)."""
+    write_atomic(path, json_bytes(data), durable=durable)
 
 
 # --------------------------------------------------------------------------------------
@@ -397,13 +405,17 @@ def chunk_name(index: int, n_chunks: int) -> str:
 
 
 def parquet_options(schema: pa.Schema) -> dict[str, Any]:
-    """Writer options for a results schema: Parquet dictionary encoding (and statistics) only
-    for the columns with few distinct values (dictionary-typed strings, and the columns the
-    schema metadata ``vacts.dictionary`` lists, i.e. the sweep axes) plus statistics for
-    ``point``; dictionary-encoding every float metric column would triple the writing time."""
+    """Writer options for a results schema: Parquet dictionary encoding only for the columns
+    with few distinct values (dictionary-typed strings, and the columns the schema metadata
+    ``vacts.dictionary`` lists, i.e. the sweep axes), and min/max statistics only for
+    ``point`` and the numeric ones of those (what a reader filters row groups by).
+    Dictionary-encoding every float metric column would triple the writing time; statistics
+    of the dictionary-typed text columns (status, reason, limits) were a quarter of it."""
     listed = set(json.loads((schema.metadata or {}).get(b"vacts.dictionary", b"[]")))
     names = [f.name for f in schema if pa.types.is_dictionary(f.type) or f.name in listed]
-    stats = [n for n in ("point", *names) if n in schema.names]
+    is_number = (pa.types.is_integer, pa.types.is_floating)
+    numeric = {f.name for f in schema if any(t(f.type) for t in is_number)}
+    stats = [n for n in ("point", *names) if n in numeric]
     return {
         "compression": COMPRESSION,
         "use_dictionary": names or False,
@@ -425,12 +437,13 @@ def write_chunk(
     table: pa.Table,
     meta: Mapping[str, Any],
 ) -> dict:
-    """Write chunk ``index`` (Parquet, then its manifest, both atomically); return the
-    manifest: ``meta`` plus format, chunk, file, rows, bytes and sha256."""
+    """Write chunk ``index`` (Parquet, then its manifest, both atomically, neither
+    ``fsync``-ed: the sha256 in the manifest is what resume trusts); return the manifest:
+    ``meta`` plus format, chunk, file, rows, bytes and sha256."""
     chunks_dir = Path(chunks_dir)
     name = chunk_name(index, n_chunks)
     data = table_bytes(table)
-    write_atomic(chunks_dir / f"{name}.parquet", data)
+    write_atomic(chunks_dir / f"{name}.parquet", data, durable=False)
     manifest = {
         "format": CHUNK_FORMAT,
         "chunk": int(index),
@@ -441,7 +454,7 @@ def write_chunk(
         **meta,
     }
     manifest["manifest_sha256"] = manifest_digest(manifest)
-    write_json_atomic(chunks_dir / f"{name}.json", manifest)
+    write_json_atomic(chunks_dir / f"{name}.json", manifest, durable=False)
     return manifest
 
 

@@ -5,24 +5,32 @@ STAMP := $(VENV)/.installed-stamp
 
 .PHONY: venv demo test lint format bench clean
 
+# the kernels ahead of time (vacts_design/_aot_*.so; built again when their sources change)
+KERNELS := $(VENV)/.kernels-stamp
+KERNEL_SOURCES := $(addprefix vacts_design/,_kernels.py _box_ls.py _packing.py _aot.py compiled.py tension.py)
+
 $(STAMP): pyproject.toml
 	@test -x $(PY) || python3 -m venv $(VENV)
 	$(PY) -m pip install -q --upgrade pip
 	$(PY) -m pip install -q -e '.[test]'
-	$(PY) -c "from vacts_design._kernels import warmup; warmup()"
+	VACTS_KERNELS=jit $(PY) -c "from vacts_design.compiled import warmup; warmup()"
 	@touch $(STAMP)
 
-venv: $(STAMP)
+$(KERNELS): $(STAMP) $(KERNEL_SOURCES)
+	$(PY) -m vacts_design._aot
+	@touch $(KERNELS)
 
-demo: $(STAMP)
+venv: $(KERNELS)
+
+demo: $(KERNELS)
 	@echo "== vacts point configs/vacts_table2.yaml"; $(VENV)/bin/vacts point configs/vacts_table2.yaml
 	@for s in studies/*.yaml; do echo "== vacts run $$s"; $(VENV)/bin/vacts run $$s --jobs 2 -q || exit 1; done
 	@echo; echo "Reports (open in a browser):"; ls -1 $(CURDIR)/results/*/report.html
 
-bench: $(STAMP)
+bench: $(KERNELS)
 	$(PY) benchmarks/run.py $(BENCH_ARGS)
 
-test: $(STAMP)
+test: $(KERNELS)
 	$(PY) -m ruff check .
 	$(PY) -m ruff format --check .
 	$(PY) -m pytest -q

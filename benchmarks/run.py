@@ -204,6 +204,12 @@ def machine() -> dict[str, Any]:
         except PackageNotFoundError:
             libs[name] = None
     info["libraries"] = libs
+    how = subprocess.run(
+        [PY, "-c", "from vacts_design import compiled as c; print(c.backend(), c.module_name())"],
+        capture_output=True,
+        text=True,
+    )
+    info["kernels"] = how.stdout.strip() or f"? ({how.stderr.strip()[-200:]})"
     try:
         rev = subprocess.run(
             ["git", "rev-parse", "--short", "HEAD"], cwd=ROOT, capture_output=True, text=True
@@ -357,7 +363,7 @@ def benchmark(mode: str, args, log) -> dict[str, Any]:
         return only is None or name in only
 
     if cfg["warmup"] and any(want(x) for x in ("e2e", "baseline", "rigid", "linearity")):
-        log("warm-up: a small run (numba cache, imports) ...")
+        log("warm-up: a small run (kernels, imports, page cache) ...")
         run_e2e(write_study(studies / "warmup.yaml", 2_000, name="warmup"), 1, False)
 
     # 1. end to end, --jobs 1 and --jobs 2 ---------------------------------------------
@@ -800,6 +806,7 @@ def main(argv: list[str] | None = None) -> int:
         f"machine: {info.get('Model name', '?')}, {info.get('CPU(s)', '?')} CPUs, "
         f"{info.get('ram_gib', '?')} GiB RAM, Python {info['python']}; {libs}"
     )
+    print(f"kernels: {info['kernels']} (aot: built ahead of time by make; jit: numba)")
     la0, la1 = doc["load_start"], doc["load_end"]
     print(
         f"load average at start {la0[0]:.2f}, at end {la1[0]:.2f} "

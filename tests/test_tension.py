@@ -248,6 +248,7 @@ def test_joint_kernel_equals_one_multirotor_at_a_time_and_solves_symmetric_probl
     """tension_intervals (one compiled pass, heading frame, symmetric problems shared) gives
     what multirotor_tension_interval gives for each multirotor on the numpy reference."""
     from vacts_design import _kernels
+    from vacts_design._packing import RESULT
     from vacts_design.tension import tension_intervals
 
     rng = np.random.default_rng(11)
@@ -278,7 +279,7 @@ def test_joint_kernel_equals_one_multirotor_at_a_time_and_solves_symmetric_probl
         from vacts_design.tension import _pack_one
 
         packs = [_pack_one(ms, f, 1.0, 0.0) for ms, f in zip(mss, framed, strict=True)]
-        res = np.empty((3, len(_kernels.RESULT), 20))
+        res = np.empty((3, len(RESULT), 20))
         joint(
             np.stack([p[0] for p in packs]),
             np.concatenate([p[1] for p in packs]).astype(np.int64),

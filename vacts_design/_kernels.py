@@ -8,7 +8,10 @@ bisection.  Brent keeps a bracket and stops when it is narrower than ``xtol``; t
 returned is the feasible side of that bracket, as on the numpy path, so the two agree to
 ~2·xtol.  The numpy implementation stays the reference; the tests compare the two.
 
-Per-design parameters are packed into one row of a float array (see :data:`LAYOUT`).
+Per-design parameters are packed into one row of a float array
+(:data:`vacts_design._packing.LAYOUT`); results are rows of :data:`~vacts_design._packing.RESULT`.
+Import the kernel through :mod:`vacts_design.compiled`, which uses the ahead-of-time build
+of this module when there is a current one.
 """
 
 from __future__ import annotations
@@ -18,81 +21,13 @@ import math
 import numpy as np
 from numba import njit
 
+from ._packing import RESULT
 from .tension import CLASSIFY_STEP
 
-__all__ = ["LAYOUT", "RESULT", "pack", "tension_intervals_kernel"]
+__all__ = ["tension_intervals_kernel"]
 
-#: Column layout of the packed parameter rows.
-LAYOUT = {
-    "u": slice(0, 3),
-    "cos": 3,
-    "sin": 4,
-    "w": 5,
-    "g": 6,
-    "mass": 7,
-    "x_G": slice(8, 11),
-    "b": slice(11, 15),  # reciprocals 1 / b_k
-    "A": slice(15, 27),
-    "fmin": 27,
-    "fmax": 28,
-    "kind": 29,
-    "point": slice(30, 33),
-    "offset": slice(33, 36),
-    "R_w": slice(36, 45),
-    "r_d": 45,
-    "x_off": 46,
-    "wind": 47,
-    "tau_max": 48,
-    "tmin": 49,
-    "tup": 50,
-}
-_WIDTH = 51
 _INF = math.inf
 _BIG = 1e300
-
-
-def pack(B: int, **columns) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Pack named per-design arrays (see :data:`LAYOUT`) into kernel parameters.
-
-    A sweep varies few parameters, so the columns that are equal for every design go into
-    one constant row and only the others into a (k, B) matrix: the kernel starts each
-    design from the constant row and overwrites the k varying columns.
-
-    Returns
-    -------
-    const : ndarray, shape (width,)
-    cols : ndarray of int64, shape (k,)
-        Column index of each varying parameter.
-    varying : ndarray, shape (k, B)
-    """
-    const = np.empty(_WIDTH)
-    cols: list[int] = []
-    blocks: list[np.ndarray] = []
-    for name, sl in LAYOUT.items():
-        val = np.asarray(columns[name], dtype=float)
-        width = sl.stop - sl.start if isinstance(sl, slice) else 1
-        start = sl.start if isinstance(sl, slice) else sl
-        if val.ndim == 0 or (val.ndim == 1 and width > 1):  # one value for every design
-            const[start : start + width] = np.broadcast_to(val, (width,))
-            continue
-        if val.shape[0] == 1 or val.strides[0] == 0:  # a broadcast constant
-            const[start : start + width] = val[0].reshape(width)
-            continue
-        val = val.reshape(B, width)
-        first = val[0]
-        const[start : start + width] = first
-        # a few designs tell most varying columns apart; the full comparison only for the rest
-        varies = (val[[B // 2, B - 1, B // 3]] != first).any(axis=0) | np.isnan(first)
-        unsure = np.flatnonzero(~varies)
-        if len(unsure):
-            varies[unsure] = (val[:, unsure] != first[unsure]).any(axis=0)
-        for c in np.flatnonzero(varies):
-            cols.append(start + int(c))
-            blocks.append(val[:, c])
-    varying = np.empty((len(blocks), B))  # one row per varying column: contiguous writes
-    for k, col in enumerate(blocks):
-        varying[k] = col
-    return const, np.asarray(cols, dtype=np.int64), varying
 
 
 @njit(cache=True, error_model="numpy")
@@ -367,9 +302,6 @@ def _brent(xa, fa, xb, fb, p, out, xtol):
     return xblk, xcur, xblk == x_last
 
 
-#: Entries of one interval result row (see :func:`_interval`).
-RESULT = ("lo", "hi", "limit_lo", "limit_hi", "status", "pieces", "w_lo", "w_hi", "thrust",
-          "hover_lo", "hover_hi")  # fmt: skip
 _NRES = len(RESULT)
 
 
@@ -496,21 +428,3 @@ def tension_intervals_kernel(consts, cols, offsets, varying, samples, xtol, res_
                 _interval(p, samples, xtol, out, feas, gs, work, r)
                 for e in range(_NRES):
                     res_out[j, e, b] = r[e]
-
-
-def warmup() -> None:
-    """Compile (or load from numba's cache) every kernel on a tiny problem.
-
-    ``make`` runs this once after installing, so the first ``vacts point`` does not pay
-    the compilation.
-    """
-    from .analysis import evaluate_batch
-    from .config import load_system
-
-    root = __import__("pathlib").Path(__file__).resolve().parents[1] / "configs"
-    path = root / "vacts_table2.yaml"
-    if path.exists():
-        system = load_system(path)
-        incl = np.linspace(10.0, 85.0, 64)  # some designs outside W_a: enumeration kernel
-        evaluate_batch(system, {"cables[*].inclination": incl}, metrics=["capacity_margin"])
-        evaluate_batch(system, {"cables[*].inclination": incl[:1]}, metrics=["capacity_margin"])

@@ -664,7 +664,7 @@ def distance_to_zonotope(
     todo = np.flatnonzero(~closed)
     if method == "auto" and len(todo):
         # compiled bounded-variable least squares with its certificate (the common case)
-        from ._box_ls import box_ls_active_set
+        from .compiled import box_ls_active_set
 
         k = len(todo)
         t_as, U_as, L_as = np.empty((k, m)), np.empty(k), np.empty(k)
@@ -683,7 +683,7 @@ def distance_to_zonotope(
         todo = todo[~cert]
     if method == "auto" and len(todo) and m <= ENUMERATE_MAX_CABLES:
         # exact face enumeration (compiled), certified like every other candidate
-        from ._box_ls import box_ls_enumerate
+        from .compiled import box_ls_enumerate
 
         t_enum = np.empty((len(todo), m))
         box_ls_enumerate(W[todo], lo[todo], hi[todo], p[todo], t_enum)

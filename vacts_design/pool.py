@@ -5,11 +5,11 @@ forked workers, all taking items from one shared counter: no process only waits,
 third process assembling results never competes with two computing ones on two cores.
 
 A worker forked from a parent that has already imported everything and loaded the compiled
-kernels from numba's cache starts in milliseconds with all of it in place; a fresh
-interpreter (joblib's loky) spends about a second per worker importing numpy, pyarrow and
-numba and loading the kernels again, which on a two-core machine is a large part of a
-million-design sweep.  The function and the items are inherited through the fork (never
-pickled); only results cross the pipes.
+kernels (:mod:`vacts_design.compiled`) starts in milliseconds with all of it in place; a
+fresh interpreter (joblib's loky) spends 0.3-1 s per worker importing numpy and pyarrow and
+loading the kernels again (the most with numba's JIT), which on a two-core machine is a
+large part of a million-design sweep.  The function and the items are inherited through the
+fork (never pickled); only results cross the pipes.
 
 Workers ignore SIGINT (the parent handles Ctrl-C and terminates them) and are killed when
 the parent dies (``PR_SET_PDEATHSIG``), so a killed run leaves no orphans behind: every chunk

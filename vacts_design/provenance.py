@@ -30,7 +30,7 @@ from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
 
-__all__ = ["DISTRIBUTIONS", "collect", "git_info", "iso_time", "versions"]
+__all__ = ["DISTRIBUTIONS", "collect", "git_info", "iso_time", "kernels_info", "versions"]
 
 #: Distributions whose versions are recorded.
 DISTRIBUTIONS = (
@@ -108,6 +108,15 @@ def _sha256(path: Path) -> str | None:
         return None
 
 
+def kernels_info() -> dict[str, str | None]:
+    """How the compiled kernels ran in this process: ``backend`` ``'aot'`` (the
+    ahead-of-time module, named in ``module``), ``'jit'`` (numba) or None (not loaded)."""
+    from .compiled import loaded_backend, module_name
+
+    how = loaded_backend()
+    return {"backend": how, "module": module_name() if how == "aot" else None}
+
+
 def collect(
     study: Any,
     *,
@@ -163,6 +172,7 @@ def collect(
         "points_per_second": (points_computed / wall) if wall > 0 else None,
         "jobs": int(jobs),
         "backend": backend,
+        "kernels": kernels_info(),
     }
     if extra:
         out.update(extra)

@@ -102,8 +102,8 @@ def _probe_fields(study: Study) -> tuple[tuple[str, str], ...]:
     they cannot be computed, of the system without sweep values).
 
     The probe evaluates enough points for the compiled path, so it also loads the kernels
-    (numba's cache) and the lazily imported modules in this process: workers forked later
-    inherit them, and ``--jobs 1`` finds them loaded."""
+    (:mod:`vacts_design.compiled`) and the lazily imported modules in this process: workers
+    forked later inherit them, and ``--jobs 1`` finds them loaded."""
     from .analysis import evaluate_batch
     from .tension import KERNEL_MIN_BATCH
 

@@ -375,7 +375,8 @@ _EXIT_KINDS = {"com": 0, "guide": 1, "drum": 2}
 
 def _kernel_interval(ms, u, heading, samples, xtol) -> _SingleInterval:
     """One multirotor on the compiled kernel, in the world frame (heading as given)."""
-    from ._kernels import RESULT, tension_intervals_kernel
+    from ._packing import RESULT
+    from .compiled import tension_intervals_kernel
 
     const, cols, varying = _pack_one(ms, u, np.cos(heading), np.sin(heading))
     res = np.empty((1, len(RESULT), ms.size))
@@ -401,7 +402,7 @@ def _unpack(r: NDArray) -> _SingleInterval:
 
 def _pack_one(ms, u, cos, sin):
     """Kernel parameter row (const, varying columns, values) of one single-cable multirotor."""
-    from ._kernels import pack
+    from ._packing import pack
 
     B = ms.size
     cab = ms.exits[0]
@@ -490,7 +491,8 @@ def tension_intervals(
     multirotors go through one kernel call, in which a problem identical to an earlier
     multirotor's of the same design (a symmetric system) is solved once.
     """
-    from ._kernels import RESULT, tension_intervals_kernel
+    from ._packing import RESULT
+    from .compiled import tension_intervals_kernel
 
     n = len(statics)
     heads = [np.asarray(h, dtype=float) for h in headings]

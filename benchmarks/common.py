@@ -86,8 +86,13 @@ def write_study(
     name: str = "bench",
     chunk_size: int | None = None,
     metrics: tuple[str, ...] = METRICS,
+    runner_chunks: bool = False,
 ) -> Path:
-    """Write a study of exactly ``n`` points (product of :data:`AXES`) and return its path."""
+    """Write a study of exactly ``n`` points (product of :data:`AXES`) and return its path.
+
+    ``chunk_size`` defaults to :func:`default_chunk_size`; ``runner_chunks`` leaves it out,
+    so that the runner's own default applies (50 000 points, at most the study).
+    """
     counts = grid_counts(n)
     lines = [
         f"name: {name}",
@@ -105,7 +110,8 @@ def write_study(
         else:
             lines.append(f"  '{key}': {{linspace: [{rng[0]:g}, {rng[1]:g}, {c}]}}")
     lines.append(f"metrics: [{', '.join(metrics)}]")
-    lines.append(f"chunk_size: {chunk_size or default_chunk_size(n)}")
+    if not runner_chunks:
+        lines.append(f"chunk_size: {chunk_size or default_chunk_size(n)}")
     path.parent.mkdir(parents=True, exist_ok=True)
     path.write_text("\n".join(lines) + "\n", encoding="utf-8")
     return path

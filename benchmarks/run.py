@@ -330,8 +330,9 @@ def _sweep_speedup_row(jobs: int, size: int, info1, infoj) -> Row:
     return Row(f"  sweep phase only jobs{jobs}/jobs1", size, None, None, f"{sp:.2f}x", "", "", None)
 
 
-def _linearity_row(jobs, s, m, info, sweep, fixed, n) -> Row:
-    """One linearity row: sweep rate (points / chunk phase) against the e2e size's."""
+def _linearity_row(jobs, s, m, info, sweep, fixed, n, target: bool = True) -> Row:
+    """One linearity row: sweep rate (points / chunk phase) against the e2e size's; with
+    ``target`` False a row for context (no target)."""
     ref = sweep.get(n)
     ratio = sweep[s] / ref if ref else None
     extra = dict(info, maxrss_bytes=m.maxrss_bytes, wall_s=m.wall_s, fixed_s=fixed[s])
@@ -342,8 +343,8 @@ def _linearity_row(jobs, s, m, info, sweep, fixed, n) -> Row:
         sweep[s],
         f"{ratio:.2f} of {_fmt_size(n)}; +{fixed[s]:.2f} s fixed" if ratio else "",
         _rss(m),
-        f"±{TARGET_LINEAR:.0%} of {_fmt_size(n)}",
-        _linear_ok(ratio) if ratio else None,
+        f"±{TARGET_LINEAR:.0%} of {_fmt_size(n)}" if target else "(context)",
+        (_linear_ok(ratio) if ratio else None) if target else None,
         extra,
     )
 
@@ -371,6 +372,7 @@ def benchmark(mode: str, args, log) -> dict[str, Any]:
     ref_rate = None
     e2e_rate = None
     e2e_info = None
+    e2e_jobs1 = None
     if want("e2e") or want("linearity") or want("baseline"):
         study = write_study(studies / f"vacts-{n}.yaml", n, name=f"bench-{n}")
         log(f"end to end: vacts run of {n:,} points ({' x '.join(map(str, grid_counts(n)))}) ...")
@@ -384,6 +386,7 @@ def benchmark(mode: str, args, log) -> dict[str, Any]:
         m1, i1 = res[1]
         mj, ij = res[args.jobs]
         e2e_info = (mj, ij)
+        e2e_jobs1 = (m1, i1)
         r1, rj = n / m1.wall_s, n / mj.wall_s
         e2e_rate = ref_rate = rj
         if args.jobs > 1:
@@ -551,70 +554,72 @@ def benchmark(mode: str, args, log) -> dict[str, Any]:
 
     # 5. linearity ---------------------------------------------------------------------
     # The sweep rate: points / the runner's chunk phase (computing, storing and assembling
-    # every chunk; from provenance.json), i.e. the cost that grows with the study.  The
-    # fixed start-up of a `vacts run` (interpreter, study validation, loading the compiled
-    # kernels, ~0.7 s) is reported separately: it alone is 20x the sweep time of 10^4 points.
+    # every chunk; from provenance.json), i.e. the cost that grows with the study; the fixed
+    # start-up of a `vacts run` (interpreter, imports, study validation, the probe; ~0.35 s)
+    # is reported beside it.  The target is judged on --jobs 1 with the runner's own chunks
+    # (the cost per point); the --jobs N rows show how well small studies parallelise.
     if want("linearity"):
         sizes = sorted(set(cfg["linearity"]) | ({n} if ref_rate else set()))
-        lin: dict[int, float] = {}
-        sweep: dict[int, float] = {}
-        fixed: dict[int, float] = {}
-        runs: dict[int, tuple[Measured, dict[str, Any]]] = {}
-        for s in sizes:
-            if s == n and e2e_info is not None:
-                m, info = e2e_info
-            else:
-                study = write_study(studies / f"vacts-{s}.yaml", s, name=f"bench-{s}")
-                log(f"linearity: vacts run of {s:,} points --jobs {args.jobs} ...")
-                m, info = run_e2e_best(study, args.jobs, args.keep, args.repeat)
-            lin[s] = s / m.wall_s
-            t = info.get("timings") or {}
-            phase = t.get("chunks_s", 0.0) + t.get("concat_s", 0.0)
-            sweep[s] = s / phase if phase > 0 else float("nan")
-            fixed[s] = m.wall_s - phase
-            runs[s] = (m, info)
-        doc["linearity"] = {str(k): v for k, v in lin.items()}
-        doc["linearity_sweep_rate"] = {str(k): v for k, v in sweep.items()}
-        doc["linearity_fixed_s"] = {str(k): v for k, v in fixed.items()}
-        for s in sizes:
-            rows.append(_linearity_row(args.jobs, s, *runs[s], sweep, fixed, n))
+        by_jobs = [1] + ([args.jobs] if args.jobs > 1 else [])
+        runs: dict[tuple[int, int], tuple[Measured, dict[str, Any]]] = {}
+        for jobs in by_jobs:
+            for s in sizes:
+                if s == n and e2e_info is not None and jobs == args.jobs:
+                    runs[jobs, s] = e2e_info
+                elif s == n and e2e_jobs1 is not None and jobs == 1:
+                    runs[jobs, s] = e2e_jobs1  # the runner's chunks are these (50 000)
+                else:
+                    if jobs == 1:
+                        study = write_study(
+                            studies / f"vacts-{s}-runner.yaml", s, name=f"bench-{s}",
+                            runner_chunks=True,
+                        )  # fmt: skip
+                    else:
+                        study = write_study(studies / f"vacts-{s}.yaml", s, name=f"bench-{s}")
+                    log(f"linearity: vacts run of {s:,} points --jobs {jobs} ...")
+                    repeat = 1 if s >= 10_000_000 else args.repeat
+                    runs[jobs, s] = run_e2e_best(study, jobs, args.keep, repeat)
+        lin_doc: dict[str, Any] = {}
+        for jobs in by_jobs:
+            sweep: dict[int, float] = {}
+            fixed: dict[int, float] = {}
+            for s in sizes:
+                m, info = runs[jobs, s]
+                phase = _sweep_phase(info)
+                sweep[s] = s / phase if phase > 0 else float("nan")
+                fixed[s] = m.wall_s - phase
+            lin_doc[str(jobs)] = {
+                "e2e_rate": {str(s): s / runs[jobs, s][0].wall_s for s in sizes},
+                "sweep_rate": {str(s): v for s, v in sweep.items()},
+                "fixed_s": {str(s): v for s, v in fixed.items()},
+            }
+            for s in sizes:
+                rows.append(
+                    _linearity_row(jobs, s, *runs[jobs, s], sweep, fixed, n, target=jobs == 1)
+                )
+        doc["linearity"] = lin_doc
         big = max(sizes)
         if args.jobs > 1 and big >= 10_000_000:
-            study = write_study(studies / f"vacts-{big}.yaml", big, name=f"bench-{big}")
-            log(f"speed-up at {big:,} points: vacts run --jobs 1 ...")
-            m1, i1 = run_e2e(study, 1, args.keep)
-            mj = runs[big][0]
+            (m1, i1), (mj, ij) = runs[1, big], runs[args.jobs, big]
             rows.append(
-                Row(
-                    "e2e vacts run --jobs 1",
-                    big,
-                    m1.wall_s,
-                    big / m1.wall_s,
-                    "",
-                    _rss(m1),
-                    "",
-                    None,
-                    i1,
-                )
-            )
+                Row("e2e vacts run --jobs 1", big, m1.wall_s, big / m1.wall_s, "", _rss(m1),
+                    "", None, i1)
+            )  # fmt: skip
             rows.append(_speedup_row(args.jobs, big, m1.wall_s / mj.wall_s))
-            rows.append(_sweep_speedup_row(args.jobs, big, i1, runs[big][1]))
-            doc["e2e_1e7_jobs1"] = {"measured": asdict(m1) | {"stdout": "", "stderr": ""}, **i1}
+            rows.append(_sweep_speedup_row(args.jobs, big, i1, ij))
         for s in sizes:
-            m = None
             if s >= 10_000_000:
-                m = next((r for r in rows if r.name.startswith("linearity") and r.size == s), None)
-            if m is not None:
+                m, _info = runs[args.jobs, s]
                 rows.append(
                     Row(
                         f"peak memory of the {_fmt_size(s)} run",
                         s,
                         None,
                         None,
-                        f"{m.extra['maxrss_bytes'] / GiB:.2f} GiB",
-                        m.rss,
+                        f"{m.maxrss_bytes / GiB:.2f} GiB",
+                        _rss(m),
                         "max RSS < 1.5 GiB",
-                        m.extra["maxrss_bytes"] < TARGET_RSS_1E7,
+                        m.maxrss_bytes < TARGET_RSS_1E7,
                     )
                 )
 
@@ -698,9 +703,10 @@ def print_phases(rows: list[dict[str, Any]], file=sys.stdout) -> None:
             )
             first = False
         prov = info.get("wall_time_s_provenance") or 0.0
-        startup = r["seconds"] - prov
+        wall = info.get("wall_s", r["seconds"])  # linearity rows: seconds = the sweep only
+        startup = wall - prov
         print(
-            f"  {r['name']} {_fmt_size(r['size'])}: {r['seconds']:.2f} = startup {startup:.2f}"
+            f"  {r['name']} {_fmt_size(r['size'])}: {wall:.2f} = startup {startup:.2f}"
             f" + setup {t['setup_s']:.2f} + chunks {t['chunks_s']:.2f} + concat "
             f"{t['concat_s']:.2f} + rest {prov - t['setup_s'] - t['chunks_s'] - t['concat_s']:.2f}"
             f"; workers: core {t['worker_core_s']:.2f} (cpu {t['worker_core_cpu_s']:.2f}), write "

@@ -180,14 +180,39 @@ def test_rigid_body_payload_six_cables():
     assert res.status.tolist() == ["ok" if g >= 0 else "infeasible" for g in res.capacity_margin]
 
 
-def test_batch_equals_points():
-    r = np.array([0.005, 0.02, 0.04])
-    batch = gamma(VACTS, {"quadrotors[*].winches[0].drum_radius": r})
-    single = [
-        evaluate_point(VACTS, {"quadrotors[*].winches[0].drum_radius": x}).capacity_margin[0]
-        for x in r
-    ]
-    np.testing.assert_allclose(batch, single, atol=1e-9)
+def test_batch_equals_points(monkeypatch):
+    """A design alone takes the compiled path too: the tension intervals, statuses and
+    limits of a sweep's row bit for bit, γ to rounding."""
+    from vacts_design import compiled
+
+    calls = []
+    kernel = compiled.tension_intervals_kernel
+
+    def counted(*args):
+        calls.append(args[-1].shape[-1])
+        return kernel(*args)
+
+    monkeypatch.setattr(compiled, "tension_intervals_kernel", counted)
+    rng = np.random.default_rng(3)
+    B = 30
+    ov = {
+        "cables[*].inclination": rng.uniform(20, 70, B),
+        "quadrotors[*].winches[0].drum_radius": rng.uniform(0.005, 0.05, B),
+        "quadrotors[*].winches[0].rot_z": rng.uniform(0, 90, B),
+    }
+    batch = evaluate_batch(VACTS, ov).columns()
+    assert 0 < np.sum(batch["feasible"]) < B
+    for i in range(B):
+        one = evaluate_point(VACTS, {k: v[i] for k, v in ov.items()}).columns()
+        for k, col in batch.items():
+            a, b = np.asarray(col)[i : i + 1], np.asarray(one[k])
+            if k == "capacity_margin_N":
+                np.testing.assert_allclose(a, b, rtol=0, atol=1e-14)
+            elif a.dtype.kind == "f":
+                assert np.array_equal(a, b, equal_nan=True), (i, k, a, b)
+            else:
+                assert a.astype(str).tolist() == b.astype(str).tolist(), (i, k)
+    assert calls == [B] + [1] * B  # one kernel pass for the batch, one per design
 
 
 def test_optimal_yaw_never_worse_than_radial():

@@ -396,7 +396,7 @@ def tension_crossvalidation(
     rows = np.array([p[0] for p in pairs])
     slots = np.array([p[1] for p in pairs])
     u = _world_directions(sysb)
-    # fast path: the compiled kernel on the whole batch ('auto' takes it for B ≥ 32)
+    # fast path: the compiled kernel on the whole batch
     t0 = time.perf_counter()
     engine = "auto" if B >= KERNEL_MIN_BATCH else "numba"
     keys = ("lo", "hi", "limit_lo", "limit_hi", "status")

@@ -97,6 +97,10 @@ def _kind(arr: np.ndarray) -> str:
 _ARROW = {"f": pa.float64(), "b": pa.bool_(), "i": pa.int64(), "s": _DICT}
 
 
+#: Points the plan's probe evaluates (the first of the grid).
+PROBE_POINTS = 64
+
+
 def _probe_fields(study: Study) -> tuple[tuple[str, str], ...]:
     """Metric column names and kinds, from an evaluation of the first few points (or, if
     they cannot be computed, of the system without sweep values).
@@ -105,9 +109,8 @@ def _probe_fields(study: Study) -> tuple[tuple[str, str], ...]:
     (:mod:`vacts_design.compiled`) and the lazily imported modules in this process: workers
     forked later inherit them, and ``--jobs 1`` finds them loaded."""
     from .analysis import evaluate_batch
-    from .tension import KERNEL_MIN_BATCH
 
-    n = min(study.size, 2 * KERNEL_MIN_BATCH)
+    n = min(study.size, PROBE_POINTS)
     # (overrides, size, config errors count): the first points (text axes may make them a
     # mixed batch: any failure just moves on), then point 0 alone, then no sweep values
     attempts = [(study.overrides(0, 1), 1, True), ({}, 1, True)]

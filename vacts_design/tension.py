@@ -352,9 +352,13 @@ class TensionResult:
     polygons: dict[int, NDArray[np.float64]] = field(default_factory=dict)
 
 
-#: Smallest batch for which ``engine='auto'`` uses the compiled kernel (a single design
-#: stays on the numpy path, so `vacts point` never waits for compilation).
-KERNEL_MIN_BATCH = 32
+#: Smallest batch for which ``engine='auto'`` uses the compiled kernel: every batch, one
+#: design included (3.7 ms per design through :func:`vacts_design.analysis.evaluate_point`
+#: instead of 75 ms on the numpy path), so a design evaluated alone gets the tension
+#: intervals it gets in a sweep bit for bit (and γ to rounding).  It was 32 while the kernels
+#: could only be had from numba's JIT, whose loading costs ~0.5 s per process;
+#: :mod:`vacts_design.compiled` loads the ahead-of-time build in milliseconds.
+KERNEL_MIN_BATCH = 1
 
 
 def _use_kernel(ms: MultirotorStatics, heading: NDArray, engine: str) -> bool:
@@ -378,7 +382,9 @@ def _kernel_interval(ms, u, heading, samples, xtol) -> _SingleInterval:
     from ._packing import RESULT
     from .compiled import tension_intervals_kernel
 
-    const, cols, varying = _pack_one(ms, u, np.cos(heading), np.sin(heading))
+    with np.errstate(invalid="ignore"):  # a NaN heading: reported by _finish, not warned
+        cos, sin = np.cos(heading), np.sin(heading)
+    const, cols, varying = _pack_one(ms, u, cos, sin)
     res = np.empty((1, len(RESULT), ms.size))
     offsets = np.array([0, len(cols)], dtype=np.int64)
     tension_intervals_kernel(const[None], cols, offsets, varying, int(samples), float(xtol), res)

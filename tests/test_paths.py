@@ -94,6 +94,17 @@ def test_parse_path_errors(text, problem):
     one_line(e.value, "--set: ", problem)
 
 
+def test_parse_path_cache_keeps_each_callers_source_in_errors():
+    # parsed paths are remembered; a bad path is never, and its error names its caller
+    for source in ("a.yaml", "b.yaml", "a.yaml"):
+        with pytest.raises(ConfigError) as e:
+            parse_path("quadrotors[0", source=source)
+        one_line(e.value, f"{source}: ", "a closing ]")
+    good = parse_path("quadrotors[*].mass", source="a.yaml")
+    assert parse_path(" quadrotors[*].mass", source="b.yaml") == good
+    assert parse_path("quadrotors[*].mass") is good  # the remembered tuple
+
+
 def test_format_path():
     assert format_path(("quadrotors", 1, "winches", WILDCARD, "x")) == "quadrotors[1].winches[*].x"
     assert format_path(()) == ""

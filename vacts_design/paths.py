@@ -18,6 +18,7 @@ path is always copied before it is changed, so siblings that the YAML shared thr
 from __future__ import annotations
 
 import ast
+import functools
 import re
 import warnings
 from collections.abc import Iterable, Iterator, Mapping
@@ -76,6 +77,20 @@ def parse_path(text: str, *, source: str = "<path>") -> tuple[Token, ...]:
     >>> parse_path("quadrotors[1].winches[*].drum_radius")
     ('quadrotors', 1, 'winches', WILDCARD, 'drum_radius')
     """
+    if isinstance(text, str):
+        try:
+            return _parse_valid(text)  # the same paths are parsed for every chunk
+        except ConfigError:
+            pass  # parsed again below, for the error naming ``source``
+    return _parse(text, source)
+
+
+@functools.lru_cache(maxsize=4096)
+def _parse_valid(text: str) -> tuple[Token, ...]:
+    return _parse(text, "<path>")
+
+
+def _parse(text: Any, source: str) -> tuple[Token, ...]:
     source = one_line(source)
     if not isinstance(text, str):
         raise ConfigError(source, "<path>", f"a key path like {_EXAMPLE}", text)
@@ -219,25 +234,32 @@ def _what(node: object) -> object:
 def _walk(
     data: Any, tokens: tuple[Token, ...], source: str, missing_ok: bool
 ) -> list[tuple[tuple, Any]]:
-    """Concrete (tokens, value) pairs matched by ``tokens``, in document order."""
+    """Concrete (tokens, value) pairs matched by ``tokens``, in document order (the text of a
+    prefix is only formatted for an error message: this is on every chunk's hot path)."""
     frontier: list[tuple[tuple, Any]] = [((), data)]
     last = len(tokens) - 1
     for k, tok in enumerate(tokens):
         nxt: list[tuple[tuple, Any]] = []
         for prefix, node in frontier:
-            where = format_path(prefix)
             if tok is WILDCARD:
                 if not _is_list(node):
-                    raise ConfigError(source, where, "a list to expand [*] over", _what(node))
+                    raise ConfigError(
+                        source, format_path(prefix), "a list to expand [*] over", _what(node)
+                    )
                 if not node:
-                    raise ConfigError(source, where, "a non-empty list to expand [*] over", node)
+                    raise ConfigError(
+                        source, format_path(prefix), "a non-empty list to expand [*] over", node
+                    )
                 nxt.extend(((*prefix, i), child) for i, child in enumerate(node))
             elif isinstance(tok, int):
                 if not _is_list(node):
-                    raise ConfigError(source, where, f"a list to take [{tok}] from", _what(node))
+                    raise ConfigError(
+                        source, format_path(prefix), f"a list to take [{tok}] from", _what(node)
+                    )
                 n = len(node)
                 idx = tok + n if tok < 0 else tok
                 if not 0 <= idx < n:
+                    where = format_path(prefix)
                     if n == 0:
                         expected = f"an index, but {where or 'the list'} is empty"
                     else:
@@ -249,7 +271,10 @@ def _walk(
             else:
                 if not _is_map(node):
                     raise ConfigError(
-                        source, where, f"a mapping to look up key {tok!r} in", _what(node)
+                        source,
+                        format_path(prefix),
+                        f"a mapping to look up key {tok!r} in",
+                        _what(node),
                     )
                 if tok in node:
                     nxt.append(((*prefix, tok), node[tok]))
@@ -260,7 +285,7 @@ def _walk(
                     expected = (
                         f"one of the keys {keys}" if keys else "a key, but the mapping is empty"
                     )
-                    raise ConfigError(source, where, expected, tok)
+                    raise ConfigError(source, format_path(prefix), expected, tok)
         frontier = nxt
     return frontier
 

@@ -117,6 +117,31 @@ def test_aot_box_least_squares_equal_the_jit_bit_for_bit(dm):
         assert np.array_equal(ta, tj, equal_nan=True)
 
 
+def test_the_whole_pipeline_gives_the_same_columns_on_the_jit(fresh_loader):
+    from vacts_design.analysis import evaluate_batch
+    from vacts_design.config import load_system
+
+    _aot_module()
+    system = load_system(ROOT / "configs" / "vacts_table2.yaml")
+    rng = np.random.default_rng(9)
+    ov = {
+        "cables[*].inclination": rng.uniform(10, 80, 200),
+        "quadrotors[*].winches[0].drum_radius": rng.uniform(0.0, 0.06, 200),
+    }
+    aot = evaluate_batch(system, ov).columns()
+    compiled._load.cache_clear()
+    fresh_loader.setenv("VACTS_KERNELS", "jit")
+    jit = evaluate_batch(system, ov).columns()
+    assert compiled.loaded_backend() == "jit"
+    assert aot.keys() == jit.keys()
+    for k in aot:
+        a, j = np.asarray(aot[k]), np.asarray(jit[k])
+        if a.dtype.kind == "f":
+            assert np.array_equal(a, j, equal_nan=True), k
+        else:
+            assert a.astype(str).tolist() == j.astype(str).tolist(), k
+
+
 def test_wrappers_convert_inputs_and_refuse_unusable_outputs():
     rng = np.random.default_rng(5)
     B, d, m = 50, 3, 3

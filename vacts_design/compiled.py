@@ -10,8 +10,9 @@ start-up of a ``vacts run`` and of every ``vacts point``.
 
 ``make`` therefore also compiles them ahead of time (:mod:`vacts_design._aot`, numba's
 ``pycc``) into an extension module of this package, which loads in milliseconds and needs no
-numba at run time; the same LLVM code for the generic x86-64 (or other) CPU of the machine,
-so its results are bit-identical to the JIT's (a test checks it).  The module's name carries
+numba at run time.  It is compiled from the same code for the generic CPU of the
+architecture (the JIT targets the host's); neither uses fast-math, so no floating-point
+operation is reordered, and the tests find the two bit-identical.  The module's name carries
 a digest of the kernels' sources, of the numpy version and of the platform
 (:func:`module_name`): a module built from other sources is never loaded, and after an edit of
 a kernel the JIT is used until ``make`` (or ``python -m vacts_design._aot``) builds it again.

@@ -363,6 +363,30 @@ def test_parquet_statistics_only_for_point_and_numeric_axes(small_run):
     assert not any(v for k, v in has.items() if k.startswith(("limit", "capacity_margin")))
 
 
+def test_runs_allocate_arrow_memory_with_malloc_and_restore_the_pool(tmp_path, monkeypatch):
+    import pyarrow as pa
+
+    import vacts_design.runner as runner
+    from vacts_design.storage import arrow_system_allocator
+
+    before = pa.default_memory_pool().backend_name
+    seen = []
+    real = runner.chunk_table
+
+    def recording(plan, k):
+        seen.append(pa.default_memory_pool().backend_name)
+        return real(plan, k)
+
+    monkeypatch.setattr(runner, "chunk_table", recording)
+    run_study(SMALL, out=tmp_path / "run", jobs=1, report=False)
+    assert seen and set(seen) == {"system"}
+    assert pa.default_memory_pool().backend_name == before
+    with pytest.raises(RuntimeError, match="inside"), arrow_system_allocator():
+        assert pa.default_memory_pool().backend_name == "system"
+        raise RuntimeError("inside")
+    assert pa.default_memory_pool().backend_name == before
+
+
 def test_lock_refusal_via_cli_and_stale_lock_takeover(tmp_path):
     out = tmp_path / "locked"
     out.mkdir()

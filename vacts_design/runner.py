@@ -44,6 +44,7 @@ from .storage import (
     ResultsWriter,
     RunDirectory,
     RunLock,
+    arrow_system_allocator,
     chunk_name,
     resolve_run_dir,
     verify_chunk,
@@ -484,6 +485,11 @@ def _chunk_job(plan: Plan, k: int, with_table: bool = False, handoff: bool = Fal
     same process) or the path of an uncompressed Arrow IPC copy next to the chunk
     (``handoff``: a worker process; the runner memory-maps it, appends it and deletes it).
     """
+    with arrow_system_allocator():  # a loky or Dask worker too
+        return _chunk_job_here(plan, k, with_table, handoff)
+
+
+def _chunk_job_here(plan: Plan, k: int, with_table: bool, handoff: bool) -> dict:
     ti = time.process_time()
     import vacts_design.analysis  # noqa: F401  (a fresh worker's imports are not chunk time)
 
@@ -852,7 +858,7 @@ def run_study(
     study = load_study(study_path)
     run = RunDirectory(resolve_run_dir(out, study.name))
     run.create()
-    with RunLock(run.lock_path, takeover=resume) as lock:
+    with arrow_system_allocator(), RunLock(run.lock_path, takeover=resume) as lock:
         run.make_subdirs()
         run.clean(keep_chunks=resume)
         plan = plan_study(study, chunk_size=chunk_size, chunks_dir=run.chunks)

@@ -39,7 +39,7 @@ import os
 import re
 import socket
 import time
-from collections.abc import Iterable, Mapping
+from collections.abc import Iterable, Iterator, Mapping
 from pathlib import Path
 from typing import Any
 
@@ -53,6 +53,7 @@ __all__ = [
     "ResultsWriter",
     "RunDirectory",
     "RunLock",
+    "arrow_system_allocator",
     "chunk_name",
     "concat_chunks",
     "parquet_options",
@@ -70,6 +71,24 @@ CHUNK_FORMAT = 1
 COMPRESSION = "snappy"
 _SLUG = re.compile(r"^[a-z0-9][a-z0-9_.-]*$")
 _RUN_MARKERS = ("study.yaml", "chunks", "run.lock", "results.parquet", "provenance.json")
+
+
+@contextlib.contextmanager
+def arrow_system_allocator() -> Iterator[None]:
+    """Arrow allocates from the C library's ``malloc`` while the block runs (pyarrow's
+    default pool again afterwards).
+
+    The pool pyarrow's wheels default to (mimalloc) made a one-process ``vacts run`` of 10^6
+    points ~17 % slower on the benchmark machine: the Parquet encoding of chunks ~20 %, and,
+    its allocations interleaved with numpy's, the numpy core of the chunks too
+    (``benchmarks/README.md``).  The runner and its chunk jobs run inside this block.
+    """
+    previous = pa.default_memory_pool()
+    pa.set_memory_pool(pa.system_memory_pool())
+    try:
+        yield
+    finally:
+        pa.set_memory_pool(previous)
 
 
 # --------------------------------------------------------------------------------------

@@ -55,3 +55,14 @@ def test_a_worker_that_dies_is_a_run_error_naming_resume():
     with pytest.raises(RunError, match=r"worker process died.*1 chunk\(s\) not computed.*--resume"):
         # this process sleeps on each item, so the worker takes one (and dies with it)
         list(map_shared(_dies, lambda x: (time.sleep(0.02), x)[1], range(12), 2))
+
+
+def test_tune_malloc_applies_on_linux_only(monkeypatch):
+    import sys
+
+    from vacts_design import pool
+
+    if sys.platform.startswith("linux"):
+        assert pool.tune_malloc() is True  # glibc accepts the three settings
+    monkeypatch.setattr(pool.sys, "platform", "darwin")
+    assert pool.tune_malloc() is False

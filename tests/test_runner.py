@@ -167,6 +167,39 @@ def test_same_table_with_jobs_2_dask_and_reruns(small_run, tmp_path):
     assert sha(again / "results.parquet") == sha(two / "results.parquet")
 
 
+def test_a_one_chunk_study_reuses_its_chunk_file_as_results(small_run, tmp_path):
+    prov = json.loads((small_run / "provenance.json").read_text())
+    assert prov["chunks"] == 1
+    chunk = small_run / "chunks" / "chunk-000000.parquet"
+    assert sha(small_run / "results.parquet") == sha(chunk)
+    # the same table as the streamed (multi-chunk) results; a resume copies the same bytes
+    many = run_study(SMALL, out=tmp_path / "many", jobs=1, chunk_size=5, report=False)
+    pd.testing.assert_frame_equal(read(small_run), read(many))
+    out = tmp_path / "again"
+    shutil.copytree(small_run, out)
+    run_study(SMALL, out=out, resume=True, report=False)
+    assert json.loads((out / "provenance.json").read_text())["chunks_reused"] == 1
+    assert sha(out / "results.parquet") == sha(chunk)
+
+
+def test_one_chunk_results_writer_refuses_a_second_or_missing_chunk(small_run, tmp_path):
+    import pyarrow.parquet as pq
+
+    from vacts_design.storage import ResultsWriter, read_chunk_manifest
+
+    schema = pq.read_schema(small_run / "results.parquet")
+    manifest = read_chunk_manifest(small_run / "chunks", 0, 1)
+    w = ResultsWriter(small_run / "chunks", schema, tmp_path / "r.parquet", n_chunks=1)
+    w.append(manifest)
+    with pytest.raises(RunError, match="a second chunk for a study of one chunk"):
+        w.append(manifest)
+    assert w.commit() == manifest["rows"]
+    empty = ResultsWriter(small_run / "chunks", schema, tmp_path / "e.parquet", n_chunks=1)
+    with pytest.raises(RunError, match="the study's one chunk was never appended"):
+        empty.commit()
+    assert not (tmp_path / "e.parquet").exists()
+
+
 def test_text_axes_are_grouped_and_reassembled(tmp_path):
     # chunks of 4 points mix both exit models: each chunk is evaluated as two batches
     exit_ = "quadrotors[*].winches[0].exit"

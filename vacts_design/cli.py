@@ -257,6 +257,9 @@ def entry() -> None:  # pragma: no cover - the installed ``vacts`` command
     Everything the commands write is closed and fsynced by then; unloading numba, LLVM and
     pyarrow at exit would only add 0.1-0.2 s to every command.
     """
+    from .pool import tune_malloc
+
+    tune_malloc()  # this process is ours: keep freed memory for the next chunk
     try:
         code = main()
     except SystemExit as exc:  # argparse --help / errors

@@ -881,7 +881,7 @@ def run_study(
                 desc=study.name,
                 dynamic_ncols=True,
             )
-        writer = ResultsWriter(run.chunks, plan.schema, run.results)
+        writer = ResultsWriter(run.chunks, plan.schema, run.results, n_chunks=plan.n_chunks)
         next_k = 0
 
         tables: dict[int, pa.Table] = {}  # computed here or by local workers: no re-read

@@ -540,28 +540,32 @@ class ResultsWriter:
     as a row group of a temporary file; :meth:`commit` fsyncs it and moves it to ``out``;
     :meth:`abort` removes it.  The runner appends chunks as soon as they and all their
     predecessors are finished, so assembling the results overlaps the computation.
+
+    A study of one chunk (``n_chunks=1``) needs no second encoding: its results file is the
+    chunk file's bytes (the same table, schema and writer options), checked and copied.
     """
 
-    def __init__(self, chunks_dir: str | os.PathLike, schema: pa.Schema, out: str | os.PathLike):
+    def __init__(
+        self,
+        chunks_dir: str | os.PathLike,
+        schema: pa.Schema,
+        out: str | os.PathLike,
+        *,
+        n_chunks: int | None = None,
+    ):
         self.chunks_dir = Path(chunks_dir)
         self.schema = schema
         self.out = Path(out)
         self.tmp = self.out.with_name(f".{self.out.name}.tmp-{os.getpid()}")
         self.rows = 0
         self.seconds = 0.0
-        self._fh = open(self.tmp, "wb")  # closed by commit() or abort()
-        self._writer = pq.ParquetWriter(self._fh, schema, **parquet_options(schema))
+        self._single = n_chunks == 1
+        self._copy: bytes | None = None  # the one chunk's file, for a one-chunk study
+        if not self._single:
+            self._fh = open(self.tmp, "wb")  # closed by commit() or abort()
+            self._writer = pq.ParquetWriter(self._fh, schema, **parquet_options(schema))
 
-    def append(self, manifest: Mapping[str, Any], table: pa.Table | None = None) -> None:
-        """Append a chunk: read from its file (and checked), or ``table`` when the caller
-        holds the table that was just written to that file."""
-        t0 = time.perf_counter()
-        if table is not None:
-            if table.num_rows != manifest["rows"]:
-                raise RunError(f"chunk {manifest['chunk']}: table and manifest disagree")
-            self._write(table)
-            self.seconds += time.perf_counter() - t0
-            return
+    def _read(self, manifest: Mapping[str, Any]) -> bytes:
         path = self.chunks_dir / manifest["file"]
         data = path.read_bytes()
         if hashlib.sha256(data).hexdigest() != manifest["sha256"]:
@@ -569,10 +573,26 @@ class ResultsWriter:
                 f"{path}: changed while the results were assembled (sha256 differs); "
                 "rerun with --resume"
             )
-        # ParquetFile.read, not read_table: the latter imports pyarrow.dataset and pandas
-        # (0.2 s in the parent process of every run)
-        table = pq.ParquetFile(pa.BufferReader(data)).read(use_threads=False)
-        self._write(table)
+        return data
+
+    def append(self, manifest: Mapping[str, Any], table: pa.Table | None = None) -> None:
+        """Append a chunk: read from its file (and checked), or ``table`` when the caller
+        holds the table that was just written to that file."""
+        t0 = time.perf_counter()
+        if table is not None and table.num_rows != manifest["rows"]:
+            raise RunError(f"chunk {manifest['chunk']}: table and manifest disagree")
+        if self._single:
+            if self._copy is not None:
+                raise RunError(f"{self.out}: a second chunk for a study of one chunk")
+            self._copy = self._read(manifest)
+            self.rows = int(manifest["rows"])
+        elif table is not None:
+            self._write(table)
+        else:
+            # ParquetFile.read, not read_table: the latter imports pyarrow.dataset and pandas
+            # (0.2 s in the parent process of every run)
+            data = self._read(manifest)
+            self._write(pq.ParquetFile(pa.BufferReader(data)).read(use_threads=False))
         self.seconds += time.perf_counter() - t0
 
     def _write(self, table: pa.Table) -> None:
@@ -584,12 +604,17 @@ class ResultsWriter:
     def commit(self) -> int:
         t0 = time.perf_counter()
         try:
-            self._writer.close()
-            self._fh.flush()
-            os.fsync(self._fh.fileno())
-            self._fh.close()
-            os.replace(self.tmp, self.out)
-            _fsync_dir(self.out.parent)
+            if self._single:
+                if self._copy is None:
+                    raise RunError(f"{self.out}: the study's one chunk was never appended")
+                write_atomic(self.out, self._copy)
+            else:
+                self._writer.close()
+                self._fh.flush()
+                os.fsync(self._fh.fileno())
+                self._fh.close()
+                os.replace(self.tmp, self.out)
+                _fsync_dir(self.out.parent)
         except BaseException:
             self.abort()
             raise
@@ -597,6 +622,9 @@ class ResultsWriter:
         return self.rows
 
     def abort(self) -> None:
+        if self._single:
+            self._copy = None
+            return
         with contextlib.suppress(Exception):
             self._writer.close()
         with contextlib.suppress(Exception):

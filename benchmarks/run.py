@@ -285,20 +285,36 @@ def run_e2e(study: Path, jobs: int, keep: bool) -> tuple[Measured, dict[str, Any
 
 
 def run_e2e_best(
-    study: Path, jobs: int, keep: bool, repeat: int
+    study: Path | None,
+    jobs: int,
+    keep: bool,
+    repeat: int,
+    *,
+    by: str = "wall",
+    runs: list | None = None,
 ) -> tuple[Measured, dict[str, Any]]:
     """The fastest of ``repeat`` runs of :func:`run_e2e` (other work on a shared machine
-    only ever slows a run down); every wall time is kept in ``info['walls_s']``."""
-    best: tuple[Measured, dict[str, Any]] | None = None
-    walls = []
-    for _ in range(max(1, repeat)):
-        m, info = run_e2e(study, jobs, keep)
-        walls.append(m.wall_s)
-        if best is None or m.wall_s < best[0].wall_s:
-            best = (m, info)
-    assert best is not None
-    best[1]["walls_s"] = walls
-    return best
+    only ever slows a run down), by wall time or (``by='sweep'``) by the sweep phase, the
+    quantity the linearity rows measure; every wall time and sweep phase is kept in
+    ``info['walls_s']`` and ``info['sweeps_s']``.  ``runs``: reuse these runs (a list of
+    (Measured, info)) instead of running again; the new runs are appended to it."""
+    if runs is None:
+        runs = []
+    if not runs:
+        runs.extend(run_e2e(study, jobs, keep) for _ in range(max(1, repeat)))
+    key = (lambda r: r[0].wall_s) if by == "wall" else (lambda r: _sweep_phase(r[1]))
+    m, info = min(runs, key=key)
+    info = dict(info, walls_s=[r[0].wall_s for r in runs])
+    info["sweeps_s"] = [_sweep_phase(r[1]) for r in runs]
+    return m, info
+
+
+def _repeats(points: int, repeat: int) -> int:
+    """Runs of a linearity measurement: cheap ones (≤ 10^5 points, < 1 s) at least 5, as
+    timeit repeats short timings; 10^7 points once (45 s)."""
+    if points >= 10_000_000:
+        return 1
+    return max(repeat, 5) if points <= 100_000 else repeat
 
 
 def run_task(task: str, *args: str) -> Measured:
@@ -371,8 +387,7 @@ def benchmark(mode: str, args, log) -> dict[str, Any]:
     n = cfg["e2e"]
     ref_rate = None
     e2e_rate = None
-    e2e_info = None
-    e2e_jobs1 = None
+    e2e_runs: dict[int, list] = {}  # every e2e run, by --jobs (the linearity rows reuse them)
     if want("e2e") or want("linearity") or want("baseline"):
         study = write_study(studies / f"vacts-{n}.yaml", n, name=f"bench-{n}")
         log(f"end to end: vacts run of {n:,} points ({' x '.join(map(str, grid_counts(n)))}) ...")
@@ -380,13 +395,12 @@ def benchmark(mode: str, args, log) -> dict[str, Any]:
         for jobs in (1, args.jobs):
             if jobs == args.jobs and jobs == 1 and 1 in res:
                 continue
-            m, info = run_e2e_best(study, jobs, args.keep, args.repeat)
+            e2e_runs[jobs] = []
+            m, info = run_e2e_best(study, jobs, args.keep, args.repeat, runs=e2e_runs[jobs])
             res[jobs] = (m, info)
             log(f"  --jobs {jobs}: {m.wall_s:.1f} s, {n / m.wall_s:,.0f} points/s")
         m1, i1 = res[1]
         mj, ij = res[args.jobs]
-        e2e_info = (mj, ij)
-        e2e_jobs1 = (m1, i1)
         r1, rj = n / m1.wall_s, n / mj.wall_s
         e2e_rate = ref_rate = rj
         if args.jobs > 1:
@@ -564,10 +578,10 @@ def benchmark(mode: str, args, log) -> dict[str, Any]:
         runs: dict[tuple[int, int], tuple[Measured, dict[str, Any]]] = {}
         for jobs in by_jobs:
             for s in sizes:
-                if s == n and e2e_info is not None and jobs == args.jobs:
-                    runs[jobs, s] = e2e_info
-                elif s == n and e2e_jobs1 is not None and jobs == 1:
-                    runs[jobs, s] = e2e_jobs1  # the runner's chunks are these (50 000)
+                if s == n and e2e_runs.get(jobs):  # for --jobs 1 the runner's chunks (50 000)
+                    runs[jobs, s] = run_e2e_best(
+                        None, jobs, args.keep, 0, by="sweep", runs=e2e_runs[jobs]
+                    )  # fmt: skip
                 else:
                     if jobs == 1:
                         study = write_study(
@@ -577,8 +591,8 @@ def benchmark(mode: str, args, log) -> dict[str, Any]:
                     else:
                         study = write_study(studies / f"vacts-{s}.yaml", s, name=f"bench-{s}")
                     log(f"linearity: vacts run of {s:,} points --jobs {jobs} ...")
-                    repeat = 1 if s >= 10_000_000 else args.repeat
-                    runs[jobs, s] = run_e2e_best(study, jobs, args.keep, repeat)
+                    repeat = _repeats(s, args.repeat)
+                    runs[jobs, s] = run_e2e_best(study, jobs, args.keep, repeat, by="sweep")
         lin_doc: dict[str, Any] = {}
         for jobs in by_jobs:
             sweep: dict[int, float] = {}

@@ -285,23 +285,20 @@ def run_e2e(study: Path, jobs: int, keep: bool) -> tuple[Measured, dict[str, Any
 
 
 def run_e2e_best(
-    study: Path | None,
-    jobs: int,
-    keep: bool,
-    repeat: int,
-    *,
-    by: str = "wall",
-    runs: list | None = None,
+    study: Path, jobs: int, keep: bool, repeat: int, *, by: str = "wall", runs: list | None = None
 ) -> tuple[Measured, dict[str, Any]]:
-    """The fastest of ``repeat`` runs of :func:`run_e2e` (other work on a shared machine
-    only ever slows a run down), by wall time or (``by='sweep'``) by the sweep phase, the
-    quantity the linearity rows measure; every wall time and sweep phase is kept in
-    ``info['walls_s']`` and ``info['sweeps_s']``.  ``runs``: reuse these runs (a list of
-    (Measured, info)) instead of running again; the new runs are appended to it."""
-    if runs is None:
-        runs = []
-    if not runs:
-        runs.extend(run_e2e(study, jobs, keep) for _ in range(max(1, repeat)))
+    """The fastest (:func:`fastest`) of ``repeat`` runs of :func:`run_e2e`; ``runs``, if
+    given, receives every (Measured, info) so that another row can pick from them again."""
+    runs = [] if runs is None else runs
+    runs.extend(run_e2e(study, jobs, keep) for _ in range(max(1, repeat)))
+    return fastest(runs, by)
+
+
+def fastest(runs: list, by: str = "wall") -> tuple[Measured, dict[str, Any]]:
+    """The run of ``runs`` with the least wall time, or (``by='sweep'``) the least sweep
+    phase, the quantity the linearity rows measure (other work on a shared machine only
+    ever slows a run down); every wall time and sweep phase is kept in ``info['walls_s']``
+    and ``info['sweeps_s']``."""
     key = (lambda r: r[0].wall_s) if by == "wall" else (lambda r: _sweep_phase(r[1]))
     m, info = min(runs, key=key)
     info = dict(info, walls_s=[r[0].wall_s for r in runs])
@@ -579,9 +576,7 @@ def benchmark(mode: str, args, log) -> dict[str, Any]:
         for jobs in by_jobs:
             for s in sizes:
                 if s == n and e2e_runs.get(jobs):  # for --jobs 1 the runner's chunks (50 000)
-                    runs[jobs, s] = run_e2e_best(
-                        None, jobs, args.keep, 0, by="sweep", runs=e2e_runs[jobs]
-                    )  # fmt: skip
+                    runs[jobs, s] = fastest(e2e_runs[jobs], by="sweep")
                 else:
                     if jobs == 1:
                         study = write_study(

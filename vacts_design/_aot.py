@@ -22,7 +22,7 @@ import time
 import warnings
 from pathlib import Path
 
-from .compiled import SIGNATURES, module_name
+from .compiled import SIGNATURES, jit_functions, module_name
 
 __all__ = ["build", "main"]
 
@@ -42,16 +42,14 @@ def build(directory: str | os.PathLike | None = None, *, force: bool = False) ->
         warnings.simplefilter("ignore")  # pycc's pending-deprecation warning
         from numba.pycc import CC
 
-    from . import _box_ls, _kernels
-
-    mods = {"_kernels": _kernels, "_box_ls": _box_ls}
+    functions = jit_functions()
     target.mkdir(parents=True, exist_ok=True)
     with tempfile.TemporaryDirectory(dir=target, prefix=".aot-build-") as tmp:
         cc = CC(name)
         cc.output_dir = tmp
         cc.verbose = False
-        for fn, (mod, signature) in SIGNATURES.items():
-            cc.export(fn, signature)(getattr(mods[mod], fn).py_func)
+        for fn, (_, signature) in SIGNATURES.items():
+            cc.export(fn, signature)(functions[fn].py_func)
         with warnings.catch_warnings():
             warnings.simplefilter("ignore")
             cc.compile()

@@ -44,6 +44,7 @@ __all__ = [
     "backend",
     "box_ls_active_set",
     "box_ls_enumerate",
+    "jit_functions",
     "loaded_backend",
     "module_name",
     "tension_intervals_kernel",
@@ -112,12 +113,16 @@ def _load() -> tuple[str, Any]:
                     f"VACTS_KERNELS=aot, but there is no ahead-of-time build of these kernel "
                     f"sources ({exc}); build it with `python -m vacts_design._aot`"
                 ) from None
+    return "jit", SimpleNamespace(**jit_functions())
+
+
+def jit_functions() -> dict[str, Any]:
+    """Entry point name → its numba dispatcher (imports numba; the ahead-of-time build
+    compiles their ``py_func``)."""
     from . import _box_ls, _kernels
 
     mods = {"_kernels": _kernels, "_box_ls": _box_ls}
-    return "jit", SimpleNamespace(
-        **{name: getattr(mods[m], name) for name, (m, _) in SIGNATURES.items()}
-    )
+    return {name: getattr(mods[m], name) for name, (m, _) in SIGNATURES.items()}
 
 
 def backend() -> str:

@@ -477,6 +477,7 @@ def _to_arrow(values: np.ndarray | Coded, typ: pa.DataType) -> pa.Array:
     return pa.array(values, type=typ)
 
 
+@arrow_system_allocator()  # in a loky or Dask worker too
 def _chunk_job(plan: Plan, k: int, with_table: bool = False, handoff: bool = False) -> dict:
     """Worker entry point: compute chunk ``k``, write it, return its manifest.
 
@@ -485,11 +486,6 @@ def _chunk_job(plan: Plan, k: int, with_table: bool = False, handoff: bool = Fal
     same process) or the path of an uncompressed Arrow IPC copy next to the chunk
     (``handoff``: a worker process; the runner memory-maps it, appends it and deletes it).
     """
-    with arrow_system_allocator():  # a loky or Dask worker too
-        return _chunk_job_here(plan, k, with_table, handoff)
-
-
-def _chunk_job_here(plan: Plan, k: int, with_table: bool, handoff: bool) -> dict:
     ti = time.process_time()
     import vacts_design.analysis  # noqa: F401  (a fresh worker's imports are not chunk time)
 

@@ -20,17 +20,26 @@ $(KERNELS): $(STAMP) $(KERNEL_SOURCES)
 	$(PY) -m vacts_design._aot
 	@touch $(KERNELS)
 
-venv: $(KERNELS)
+# the package's bytecode, written even where PYTHONDONTWRITEBYTECODE is set (compiling
+# the sources at every start costs a `vacts` command ~70 ms); written again when they change
+BYTECODE := $(VENV)/.bytecode-stamp
+$(BYTECODE): $(STAMP) $(wildcard vacts_design/*.py)
+	$(PY) -m compileall -q vacts_design
+	@touch $(BYTECODE)
 
-demo: $(KERNELS)
+RUNTIME := $(KERNELS) $(BYTECODE)
+
+venv: $(RUNTIME)
+
+demo: $(RUNTIME)
 	@echo "== vacts point configs/vacts_table2.yaml"; $(VENV)/bin/vacts point configs/vacts_table2.yaml
 	@for s in studies/*.yaml; do echo "== vacts run $$s"; $(VENV)/bin/vacts run $$s --jobs 2 -q || exit 1; done
 	@echo; echo "Reports (open in a browser):"; ls -1 $(CURDIR)/results/*/report.html
 
-bench: $(KERNELS)
+bench: $(RUNTIME)
 	$(PY) benchmarks/run.py $(BENCH_ARGS)
 
-test: $(KERNELS)
+test: $(RUNTIME)
 	$(PY) -m ruff check .
 	$(PY) -m ruff format --check .
 	$(PY) -m pytest -q

@@ -139,3 +139,27 @@ def test_usage_errors_are_one_line_exit_2(capsys, argv):
     err = capsys.readouterr().err
     assert exc.value.code == 2
     assert len(err.strip().splitlines()) == 1 and "error:" in err
+
+
+def test_the_package_starts_from_current_bytecode():
+    """`make` writes the package's bytecode even under PYTHONDONTWRITEBYTECODE, and again when
+    a source changes: otherwise every `vacts` command compiles ~15 000 lines (~70 ms)."""
+    import importlib.util
+
+    import vacts_design
+
+    pkg = Path(vacts_design.__file__).parent
+    stale = []
+    for src in sorted(pkg.glob("*.py")):
+        pyc = Path(importlib.util.cache_from_source(str(src)))
+        st = src.stat()
+        head = pyc.read_bytes()[:16] if pyc.exists() else b""
+        current = (
+            head[:4] == importlib.util.MAGIC_NUMBER
+            and int.from_bytes(head[4:8], "little") == 0  # timestamp-checked
+            and int.from_bytes(head[8:12], "little") == int(st.st_mtime) & 0xFFFFFFFF
+            and int.from_bytes(head[12:16], "little") == st.st_size & 0xFFFFFFFF
+        )
+        if not current:
+            stale.append(src.name)
+    assert not stale, f"no current bytecode for {stale}: `make` writes it (compileall)"

@@ -1,7 +1,10 @@
 """Forked worker pool (vacts_design.pool): results from both sides, errors, dead workers."""
 
 import os
+import subprocess
+import sys
 import time
+from pathlib import Path
 
 import pytest
 
@@ -66,3 +69,39 @@ def test_tune_malloc_applies_on_linux_only(monkeypatch):
         assert pool.tune_malloc() is True  # glibc accepts the three settings
     monkeypatch.setattr(pool.sys, "platform", "darwin")
     assert pool.tune_malloc() is False
+
+
+_THP = Path("/sys/kernel/mm/transparent_hugepage/enabled")
+
+
+@pytest.mark.skipif(
+    not _THP.exists() or "[never]" in _THP.read_text(), reason="no transparent huge pages"
+)
+def test_tune_malloc_advises_the_grown_heap_onto_huge_pages():
+    """A fresh process: after tune_malloc the heap spans ≥ 96 MiB (32 MiB grown + 64 MiB top
+    pad), nearly all of it advised MADV_HUGEPAGE ('hg' in smaps), none of it touched."""
+    probe = (
+        "import re\n"
+        "from vacts_design import pool\n"
+        "assert pool.tune_malloc()\n"
+        "text = open('/proc/self/smaps').read()\n"
+        "blocks = re.split(r'\\n(?=[0-9a-f]+-[0-9a-f]+ )', text)\n"
+        "heap = [b for b in blocks if b.split('\\n', 1)[0].endswith('[heap]')]\n"
+        "kb = lambda b, k: int(re.search(k + r':\\s+(\\d+) kB', b).group(1))\n"
+        "hg = [b for b in heap if ' hg' in b.rsplit('VmFlags:', 1)[1]]\n"
+        "print(sum(kb(b, 'Size') for b in heap), sum(kb(b, 'Size') for b in hg),"
+        " sum(kb(b, 'Rss') for b in hg))\n"
+    )
+    out = subprocess.run([sys.executable, "-c", probe], capture_output=True, text=True)
+    assert out.returncode == 0, out.stderr
+    heap_kb, advised_kb, resident_kb = map(int, out.stdout.split())
+    assert heap_kb >= 96 * 1024
+    assert advised_kb >= heap_kb - 4 * 1024  # all but the start, up to a 2 MiB boundary
+    assert resident_kb < 8 * 1024  # advised, not touched
+
+
+def test_huge_heap_without_a_heap_mapping_declines(monkeypatch):
+    from vacts_design import pool
+
+    monkeypatch.setattr(pool, "_heap_range", lambda: None)
+    assert pool._huge_heap(pool.ctypes.CDLL(None), grow=1 << 20) is False

@@ -32,7 +32,6 @@ sub-trees (no anchor sharing survives). Angles stay in degrees. See :func:`valid
 
 from __future__ import annotations
 
-import copy
 import math
 import numbers
 import os
@@ -49,6 +48,7 @@ from .paths import (
     iter_overrides,
     paths_overlap,
     set_path,
+    tree_copy,
 )
 from .yamlio import MAX_DEPTH, Prose, dump_yaml, load_yaml, one_line
 
@@ -757,7 +757,7 @@ def validate_system(data: Any, source: str = "<dict>") -> dict:
     except Exception:  # an object whose repr fails: validated (and rejected) below
         key = None
     if key is not None and key in _VALIDATED:
-        return copy.deepcopy(_VALIDATED[key])
+        return tree_copy(_VALIDATED[key])
     source = one_line(source)
     _check_plain(data, source)
     err = _schema_error(data, source)
@@ -768,7 +768,7 @@ def validate_system(data: Any, source: str = "<dict>") -> dict:
     if key is not None:
         if len(_VALIDATED) >= _VALIDATED_MAX:
             _VALIDATED.pop(next(iter(_VALIDATED)))
-        _VALIDATED[key] = copy.deepcopy(system)
+        _VALIDATED[key] = tree_copy(system)
     return system
 
 

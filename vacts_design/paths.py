@@ -38,6 +38,7 @@ __all__ = [
     "parse_set_argument",
     "paths_overlap",
     "set_path",
+    "tree_copy",
 ]
 
 _EXAMPLE = "quadrotors[0].winches[0].drum_radius"
@@ -309,19 +310,32 @@ def get_path(data: Any, path: str | Iterable[Any], *, source: str = "<dict>") ->
     """The value at ``path`` (not a copy); with a ``[*]`` a list of the values, in order."""
     source = one_line(source)
     tokens = _tokens(path, source)
+    if WILDCARD not in tokens:  # a concrete path: walk it directly (hot: build_system)
+        node = data
+        try:
+            for tok in tokens:
+                if isinstance(tok, int) and not isinstance(node, list | tuple):
+                    raise TypeError
+                if isinstance(tok, int) and tok < 0:
+                    raise IndexError
+                node = node[tok]
+            return node
+        except (KeyError, IndexError, TypeError):
+            pass  # _walk raises the ConfigError that says why
     found = _walk(data, tokens, source, False)
     if any(t is WILDCARD for t in tokens):
         return [v for _, v in found]
     return found[0][1]
 
 
-def _tree_copy(value: Any) -> Any:
-    """Deep copy of plain data that shares nothing (unlike copy.deepcopy, which keeps the
-    sharing of anchors); tuples become lists."""
+def tree_copy(value: Any) -> Any:
+    """Deep copy of plain data (mappings, lists, scalars) that shares nothing (unlike
+    copy.deepcopy, which keeps the sharing of anchors, and takes 4x as long); tuples become
+    lists."""
     if _is_map(value):
-        return {k: _tree_copy(v) for k, v in value.items()}
+        return {k: tree_copy(v) for k, v in value.items()}
     if _is_list(value):
-        return [_tree_copy(v) for v in value]
+        return [tree_copy(v) for v in value]
     return value
 
 
@@ -349,7 +363,7 @@ def set_path(data: Any, path: str | Iterable[Any], value: Any, *, source: str = 
                 fresh.add(id(child))
                 node[tok] = child
             node = child
-        node[concrete[-1]] = _tree_copy(value)
+        node[concrete[-1]] = tree_copy(value)
     return root
 
 

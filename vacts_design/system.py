@@ -198,6 +198,11 @@ def _check_ranges(numeric: dict[str, NDArray], source: str) -> None:
             raise ConfigError(source, path, f"numbers >= {bound:g}", arr[arr < bound][0].item())
 
 
+def _cuts(key: str) -> list[int]:
+    """Where ``key`` can be cut into a path it overrides part of: its end and each ``[``."""
+    return [i for i, c in enumerate(key) if c == "["] + [len(key)]
+
+
 class _Leaves:
     """Numeric leaves of a config broadcast over the batch, with overrides applied."""
 
@@ -205,13 +210,15 @@ class _Leaves:
         self.data = data
         self.numeric = numeric
         self.size = size
+        # every path an override touches: itself and its prefixes up to each "[" (the
+        # override ``offset[2]`` touches ``offset``)
+        self._touched = {k[:i] for k in numeric for i in _cuts(k)}
 
     def get(self, path: str, shape: tuple[int, ...] = (), degrees: bool = False) -> NDArray:
         base = get_path(self.data, path)
         base = np.inf if base is None else base
         base = np.asarray(base, dtype=float)
-        touched = any(k == path or k.startswith(path + "[") for k in self.numeric)
-        if not touched:  # one value for every design: a read-only broadcast view
+        if path not in self._touched:  # one value for every design: a read-only broadcast view
             base = np.deg2rad(base) if degrees else base
             return np.broadcast_to(base, (self.size, *shape))
         out = np.array(np.broadcast_to(base, (self.size, *shape)))

@@ -7,7 +7,7 @@ import pathlib
 import pickle
 
 import pytest
-from hypothesis import HealthCheck, given, settings
+from hypothesis import HealthCheck, example, given, settings
 from hypothesis import strategies as st
 
 from vacts_design.config import load_system, load_yaml, override_system, validate_system
@@ -168,6 +168,34 @@ def test_get_path(raw):
     assert get_path(raw, ("cables", 1, "azimuth")) == 120
     s = load_system(VACTS)
     assert get_path(s, "task.external_wrench") is None
+
+
+_KEYS = ["quadrotors", "cables", "winches", "offset", "mass", "com", "azimuth", "payload",
+         "type", "gravity", "task", "external_wrench", "drum_radius", "nope"]  # fmt: skip
+
+
+@settings(max_examples=300, suppress_health_check=[HealthCheck.function_scoped_fixture])
+@given(st.lists(st.sampled_from(_KEYS) | st.integers(-4, 4), min_size=1, max_size=5))
+@example(["quadrotors", 1, "winches", 0, "offset"])
+@example(["quadrotors", -1, "mass"])  # a negative index: resolved like the generic walk
+@example(["quadrotors", 0, "offset"])  # a key missing from the mapping
+@example(["gravity", 0])
+@example(["cables", 2, "azimuth", "x"])
+def test_get_path_fast_walk_equals_the_generic_walk(raw, tokens):
+    """A concrete path is walked directly: the same value, or the same error, as _walk."""
+    from vacts_design import paths
+
+    def generic():
+        return paths._walk(raw, tuple(tokens), "cfg.yaml", False)[0][1]
+
+    try:
+        want = generic()
+    except ConfigError as err:
+        with pytest.raises(ConfigError) as e:
+            get_path(raw, tokens, source="cfg.yaml")
+        assert str(e.value) == str(err)
+    else:
+        assert get_path(raw, tokens, source="cfg.yaml") is want
 
 
 @pytest.mark.parametrize(

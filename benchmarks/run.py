@@ -566,7 +566,7 @@ def benchmark(mode: str, args, log) -> dict[str, Any]:
     # 5. linearity ---------------------------------------------------------------------
     # The sweep rate: points / the runner's chunk phase (computing, storing and assembling
     # every chunk; from provenance.json), i.e. the cost that grows with the study; the fixed
-    # start-up of a `vacts run` (interpreter, imports, study validation, the probe; ~0.35 s)
+    # start-up of a `vacts run` (interpreter, imports, study validation, the probe; ~0.3 s)
     # is reported beside it.  The target is judged on --jobs 1 with the runner's own chunks
     # (the cost per point); the --jobs N rows show how well small studies parallelise.
     if want("linearity"):

@@ -5,25 +5,25 @@ STAMP := $(VENV)/.installed-stamp
 
 .PHONY: venv demo test lint format bench clean
 
-# the kernels ahead of time (vacts_design/_aot_*.so; built again when their sources change)
+# the kernels ahead of time (vacts_design/kernels/_aot_*.so; built again when their sources change)
 KERNELS := $(VENV)/.kernels-stamp
-KERNEL_SOURCES := $(addprefix vacts_design/,_kernels.py _box_ls.py _packing.py _aot.py compiled.py tension.py)
+KERNEL_SOURCES := $(wildcard vacts_design/kernels/*.py)
 
 $(STAMP): pyproject.toml
 	@test -x $(PY) || python3 -m venv $(VENV)
 	$(PY) -m pip install -q --upgrade pip
 	$(PY) -m pip install -q -e '.[test]'
-	VACTS_KERNELS=jit $(PY) -c "from vacts_design.compiled import warmup; warmup()"
+	VACTS_KERNELS=jit $(PY) -c "from vacts_design.model.pipeline import warmup; warmup()"
 	@touch $(STAMP)
 
 $(KERNELS): $(STAMP) $(KERNEL_SOURCES)
-	$(PY) -m vacts_design._aot
+	$(PY) -m vacts_design.kernels.aot
 	@touch $(KERNELS)
 
 # the package's bytecode, written even where PYTHONDONTWRITEBYTECODE is set (compiling
 # the sources at every start costs a `vacts` command ~70 ms); written again when they change
 BYTECODE := $(VENV)/.bytecode-stamp
-$(BYTECODE): $(STAMP) $(wildcard vacts_design/*.py)
+$(BYTECODE): $(STAMP) $(wildcard vacts_design/*.py vacts_design/*/*.py)
 	$(PY) -m compileall -q vacts_design
 	@touch $(BYTECODE)
 
@@ -42,14 +42,16 @@ bench: $(RUNTIME)
 test: $(RUNTIME)
 	$(PY) -m ruff check .
 	$(PY) -m ruff format --check .
+	$(VENV)/bin/lint-imports
 	$(PY) -m pytest -q
 
 lint: $(STAMP)
 	$(PY) -m ruff check .
+	$(VENV)/bin/lint-imports
 
 format: $(STAMP)
 	$(PY) -m ruff format .
 	$(PY) -m ruff check --fix .
 
 clean:
-	rm -rf $(VENV) build *.egg-info vacts_design/_aot_*
+	rm -rf $(VENV) build *.egg-info vacts_design/kernels/_aot_*

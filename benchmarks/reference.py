@@ -1,6 +1,6 @@
 """Reference (slow, per-design) computations the benchmark compares the batched core with.
 
-* :func:`lp_system` — a :class:`~vacts_design.system.SystemBatch` whose multirotors use the LP
+* :func:`lp_system` — a :class:`~vacts_design.model.system.SystemBatch` whose multirotors use the LP
   thrust window (``ThrustModel(method='lp')``) instead of the closed form; without the
   closed form the tension search runs on the numpy engine, so this is "the per-design way":
   one HiGHS LP pair per multirotor per tension sample.
@@ -50,14 +50,15 @@ def evaluate_point_lp(
 ):
     """One design evaluated with the LP thrust window.
 
-    ``overrides``: key path → array of length 1 (as :meth:`vacts_design.study.Study.overrides`
-    gives for one point).  Mirrors :func:`vacts_design.analysis.evaluate_point` (a batch of one)
-    but goes through :func:`~vacts_design.system.build_system` so the thrust models can be
-    swapped, then :func:`~vacts_design.analysis.evaluate_batch` on the prebuilt batch; the
+    ``overrides``: key path → array of length 1 (as :meth:`vacts_design.study.spec.Study.overrides`
+    gives for one point).  Mirrors
+    :func:`vacts_design.model.pipeline.evaluate_point` (a batch of one)
+    but goes through :func:`~vacts_design.model.system.build_system` so the thrust models can be
+    swapped, then :func:`~vacts_design.model.pipeline.evaluate_batch` on the prebuilt batch; the
     results columns are built too, as the runner does.
     """
-    from vacts_design.analysis import evaluate_batch
-    from vacts_design.system import build_system
+    from vacts_design.model.pipeline import evaluate_batch
+    from vacts_design.model.system import build_system
 
     sysb = lp_system(build_system(system, overrides, size=1, source=source))
     res = evaluate_batch(sysb, metrics=metrics)
@@ -68,7 +69,7 @@ def evaluate_point_lp(
 
 
 # --------------------------------------------------------------------------------------
-# zonotope margins without vacts_design.margin
+# zonotope margins without vacts_design.model.margin
 # --------------------------------------------------------------------------------------
 def hyperplane_shift(
     A: NDArray, x_min: NDArray, x_max: NDArray, tol: float = 1e-15

@@ -205,7 +205,11 @@ def machine() -> dict[str, Any]:
             libs[name] = None
     info["libraries"] = libs
     how = subprocess.run(
-        [PY, "-c", "from vacts_design import compiled as c; print(c.backend(), c.module_name())"],
+        [
+            PY,
+            "-c",
+            "from vacts_design.kernels import dispatch as c; print(c.backend(), c.module_name())",
+        ],
         capture_output=True,
         text=True,
     )

@@ -6,10 +6,10 @@ figures to OUT.json.  Tasks:
 ``baseline``  the per-design pipeline with the LP thrust window (and, for context, the
               per-design closed form) on a random sample of a study's grid, plus the check
               "fast path = LP path" on that sample.
-``margin``    batched :func:`vacts_design.margin.capacity_margin` on random problems, the
+``margin``    batched :func:`vacts_design.model.margin.capacity_margin` on random problems, the
               per-design numpy reference on a sample, and the sample saved for pycapacity.
 ``profile``   cProfile of one chunk through the runner (evaluate + Arrow table + write).
-``crossval``  ``vacts_design.crossval.crossvalidate`` on a modest sample, if it exists.
+``crossval``  ``vacts_design.validation.crossval.crossvalidate`` on a modest sample, if it exists.
 """
 
 from __future__ import annotations
@@ -104,8 +104,8 @@ def concat_results(results) -> SimpleNamespace:
 
 # --------------------------------------------------------------------------------------
 def task_baseline(args) -> dict[str, Any]:
-    from vacts_design.analysis import evaluate_batch, evaluate_point
-    from vacts_design.study import load_study
+    from vacts_design.model.pipeline import evaluate_batch, evaluate_point
+    from vacts_design.study.spec import load_study
 
     study = load_study(args.study)
     rng = np.random.default_rng(args.seed)
@@ -148,7 +148,7 @@ def task_baseline(args) -> dict[str, Any]:
 
 
 def task_margin(args) -> dict[str, Any]:
-    from vacts_design.margin import capacity_margin
+    from vacts_design.model.margin import capacity_margin
 
     d, m, B = args.d, args.m, args.batch
     W, lo, hi, p = random_margin_problems(d, m, B, seed=args.seed)
@@ -185,9 +185,9 @@ def task_margin(args) -> dict[str, Any]:
 
 
 def task_profile(args) -> dict[str, Any]:
-    from vacts_design.runner import chunk_table, plan_study
-    from vacts_design.storage import write_chunk
-    from vacts_design.study import load_study
+    from vacts_design.study.runner import chunk_table, plan_study
+    from vacts_design.study.spec import load_study
+    from vacts_design.study.storage import write_chunk
 
     study = load_study(args.study)
     chunks = Path(args.chunks_dir)
@@ -261,14 +261,14 @@ def task_profile(args) -> dict[str, Any]:
 
 def task_crossval(args) -> dict[str, Any]:
     try:
-        mod = importlib.import_module("vacts_design.crossval")
+        mod = importlib.import_module("vacts_design.validation.crossval")
     except ModuleNotFoundError as exc:
-        if exc.name != "vacts_design.crossval":
+        if exc.name != "vacts_design.validation.crossval":
             raise
-        return {"available": False, "note": "vacts_design.crossval does not exist"}
+        return {"available": False, "note": "vacts_design.validation.crossval does not exist"}
     fn = getattr(mod, "crossvalidate", None)
     if fn is None:
-        return {"available": False, "note": "vacts_design.crossval has no crossvalidate"}
+        return {"available": False, "note": "vacts_design.validation.crossval has no crossvalidate"}
     sig = inspect.signature(fn)
     wanted = {
         "n_designs": args.samples,

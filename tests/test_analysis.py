@@ -7,9 +7,9 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from vacts_design.analysis import evaluate_batch, evaluate_point
-from vacts_design.config import load_system
-from vacts_design.paths import set_path
+from vacts_design.config.loading import load_system
+from vacts_design.config.paths import set_path
+from vacts_design.model.pipeline import evaluate_batch, evaluate_point
 
 ROOT = Path(__file__).resolve().parents[1]
 VACTS = load_system(ROOT / "configs/vacts_table2.yaml")
@@ -183,7 +183,7 @@ def test_rigid_body_payload_six_cables():
 def test_batch_equals_points(monkeypatch):
     """A design alone takes the compiled path too: the tension intervals, statuses and
     limits of a sweep's row bit for bit, γ to rounding."""
-    from vacts_design import compiled
+    from vacts_design.kernels import dispatch as compiled
 
     calls = []
     kernel = compiled.tension_intervals_kernel
@@ -238,8 +238,8 @@ def test_coded_columns_hold_the_same_text_as_plain_columns():
     runner's Arrow conversion keeps only the labels in use."""
     import pyarrow as pa
 
-    from vacts_design.coded import Coded
-    from vacts_design.runner import _to_arrow
+    from vacts_design.base.coded import Coded
+    from vacts_design.study.runner import _to_arrow
 
     system = load_system(ROOT / "configs" / "vacts_table2.yaml")
     incl = np.linspace(5.0, 89.0, 80)
@@ -263,7 +263,7 @@ def test_identical_multirotors_share_their_statics_and_results_match_a_perturbed
     """build_system shares the arrays of twin multirotors (a quadrotors[*] sweep), never
     of multirotors that differ (one swept alone, another config entry); the results are
     those of the same system with the twin broken by a negligible difference."""
-    from vacts_design.system import build_system
+    from vacts_design.model.system import build_system
 
     system = load_system(ROOT / "configs" / "vacts_table2.yaml")
     r = np.linspace(0.005, 0.05, 40)

@@ -32,10 +32,10 @@ from benchmarks.reference import (  # noqa: E402
     random_margin_problems,
 )
 from benchmarks.tasks import compare_results, concat_results, take  # noqa: E402
-from vacts_design.analysis import evaluate_batch  # noqa: E402
-from vacts_design.margin import capacity_margin  # noqa: E402
-from vacts_design.study import load_study  # noqa: E402
-from vacts_design.system import build_system  # noqa: E402
+from vacts_design.model.margin import capacity_margin  # noqa: E402
+from vacts_design.model.pipeline import evaluate_batch  # noqa: E402
+from vacts_design.model.system import build_system  # noqa: E402
+from vacts_design.study.spec import load_study  # noqa: E402
 
 TOL = 1e-9  # N
 
@@ -63,7 +63,7 @@ def test_generated_study_has_the_requested_size(tmp_path):
 
 
 def test_lp_system_forces_the_lp_window():
-    from vacts_design.config import load_system
+    from vacts_design.config.loading import load_system
 
     system = load_system(ROOT / "configs" / "vacts_table2.yaml")
     sysb = build_system(system, {}, size=2)

@@ -120,7 +120,7 @@ def test_config_errors_survive_pickling():
     """Worker processes send errors back pickled: the structured fields must survive."""
     import pickle
 
-    from vacts_design.errors import ConfigError, StudyError
+    from vacts_design.base.errors import ConfigError, StudyError
 
     for cls in (ConfigError, StudyError):
         err = pickle.loads(pickle.dumps(cls("a.yaml", "x[0].y", "a number >= 0", -1)))

@@ -9,9 +9,12 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from vacts_design import _aot, _box_ls, _kernels, compiled
-from vacts_design._packing import RESULT
-from vacts_design.errors import VactsError
+from vacts_design.base.errors import VactsError
+from vacts_design.kernels import aot as _aot
+from vacts_design.kernels import box_ls as _box_ls
+from vacts_design.kernels import dispatch as compiled
+from vacts_design.kernels import tension_search as _kernels
+from vacts_design.kernels.packing import RESULT
 
 ROOT = Path(__file__).resolve().parents[1]
 SMALL = ROOT / "tests" / "data" / "studies" / "table2_small.yaml"
@@ -23,7 +26,7 @@ def _aot_module():
     backend, mod = compiled._load()
     assert backend == "aot", (
         "no ahead-of-time kernels for these sources: `make` builds them "
-        "(python -m vacts_design._aot)"
+        "(python -m vacts_design.kernels.aot)"
     )
     return mod
 
@@ -43,7 +46,7 @@ def test_installed_kernels_are_ahead_of_time_and_a_run_never_imports_numba(tmp_p
     _aot_module()
     code = (
         "import sys\n"
-        "from vacts_design.runner import run_study\n"
+        "from vacts_design.study.runner import run_study\n"
         f"run_study({str(SMALL)!r}, out={str(tmp_path / 'run')!r}, jobs=1, report=False)\n"
         "print('numba' in sys.modules)\n"
     )
@@ -59,8 +62,8 @@ def _tension_problem(seed, B=400):
     """Packed rows of three multirotors (two twins) from random single-cable statics."""
     from test_tension import make
 
-    from vacts_design.geometry import cable_direction
-    from vacts_design.tension import _pack_one
+    from vacts_design.model.geometry import cable_direction
+    from vacts_design.model.tension import _pack_one
 
     rng = np.random.default_rng(seed)
     theta = rng.uniform(0.05, 1.5, B)
@@ -118,8 +121,8 @@ def test_aot_box_least_squares_equal_the_jit_bit_for_bit(dm):
 
 
 def test_the_whole_pipeline_gives_the_same_columns_on_the_jit(fresh_loader):
-    from vacts_design.analysis import evaluate_batch
-    from vacts_design.config import load_system
+    from vacts_design.config.loading import load_system
+    from vacts_design.model.pipeline import evaluate_batch
 
     _aot_module()
     system = load_system(ROOT / "configs" / "vacts_table2.yaml")
@@ -167,7 +170,9 @@ def test_other_sources_never_load_the_module_and_jit_is_the_fallback(fresh_loade
     assert compiled.backend() == "jit"
     compiled._load.cache_clear()
     fresh_loader.setenv("VACTS_KERNELS", "aot")
-    with pytest.raises(VactsError, match=r"VACTS_KERNELS=aot, but .*python -m vacts_design\._aot"):
+    with pytest.raises(
+        VactsError, match=r"VACTS_KERNELS=aot, but .*python -m vacts_design\.kernels\.aot"
+    ):
         compiled.backend()
 
 

@@ -14,17 +14,11 @@ import yaml
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from vacts_design.config import (
-    SYSTEM_SCHEMA,
-    leaf_paths,
-    load_system,
-    load_yaml,
-    override_system,
-    payload_dimension,
-    validate_system,
-)
-from vacts_design.errors import ConfigError
-from vacts_design.yamlio import MAX_NODES, StrictSafeLoader, dump_yaml, loads_yaml
+from vacts_design.base.errors import ConfigError
+from vacts_design.config.loading import load_system
+from vacts_design.config.overrides import override_system
+from vacts_design.config.schema import SYSTEM_SCHEMA, leaf_paths, payload_dimension, validate_system
+from vacts_design.config.yamlio import MAX_NODES, StrictSafeLoader, dump_yaml, load_yaml, loads_yaml
 
 ROOT = pathlib.Path(__file__).resolve().parents[1]
 CONFIGS = sorted((ROOT / "configs").glob("*.yaml"))
@@ -328,7 +322,7 @@ def test_leaf_paths():
     assert "cables[1].inclination" in paths
     assert "quadrotors[0].layout" not in paths  # a string
     assert len(paths) == len(set(paths))
-    from vacts_design.paths import get_path
+    from vacts_design.config.paths import get_path
 
     assert all(isinstance(get_path(s, p), (int, float)) for p in paths)
 
@@ -973,7 +967,7 @@ def test_fuzz_binary_files(blob):
 def test_validated_configs_are_remembered_as_independent_copies():
     """validate_system remembers valid configs (a sweep validates the same one per chunk):
     the same result, a fresh copy every time, and invalid input is still rejected."""
-    from vacts_design.config import validate_system
+    from vacts_design.config.schema import validate_system
 
     raw = yaml.safe_load((ROOT / "configs" / "vacts_table2.yaml").read_text())
     a = validate_system(raw)

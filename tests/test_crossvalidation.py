@@ -14,7 +14,7 @@
 
 The LP interval search is slow (about 0.3 s of CPU per interval: two LPs per sampled or
 bisected tension), hence the split; the LP work is shared by two processes.
-``python -m vacts_design.crossval`` prints the same figures (``make bench``).
+``python -m vacts_design.validation.crossval`` prints the same figures (``make bench``).
 """
 
 from __future__ import annotations
@@ -24,7 +24,9 @@ import os
 import numpy as np
 import pytest
 
-from vacts_design.crossval import (
+from vacts_design.model.system import build_system
+from vacts_design.model.tension import DEFAULT_SAMPLES, multirotor_tension_interval
+from vacts_design.validation.crossval import (
     TOLERANCE,
     _bracket_worker,
     _world_directions,
@@ -36,8 +38,6 @@ from vacts_design.crossval import (
     tension_bracket_check,
     tension_crossvalidation,
 )
-from vacts_design.system import build_system
-from vacts_design.tension import DEFAULT_SAMPLES, multirotor_tension_interval
 
 SEED = 20_200_605
 N_DESIGNS = 10_000

@@ -1,4 +1,4 @@
-"""Tests of vacts_design.dynamics (eqs. 12-26) against independent references.
+"""Tests of vacts_design.model.dynamics (eqs. 12-26) against independent references.
 
 References: the Newton-Euler equations (12-13) and (20) written out term by term, closed-form
 tensions of the symmetric Table II hover, the normal equations for the minimum-norm solution,
@@ -13,7 +13,8 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from vacts_design.dynamics import (
+from vacts_design.base.errors import ConfigError, VactsError
+from vacts_design.model.dynamics import (
     GRAVITY,
     cable_matrix_U,
     gravity_vector_d,
@@ -26,9 +27,8 @@ from vacts_design.dynamics import (
     tension_distribution,
     thrust_forces,
 )
-from vacts_design.errors import ConfigError, VactsError
-from vacts_design.geometry import cable_direction, rpy_matrix
-from vacts_design.kinematics import (
+from vacts_design.model.geometry import cable_direction, rpy_matrix
+from vacts_design.model.kinematics import (
     forward_jacobian,
     inverse_jacobian,
     second_order_term,

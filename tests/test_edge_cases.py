@@ -19,13 +19,13 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from vacts_design.analysis import REASONS, evaluate_batch, evaluate_point
-from vacts_design.config import load_system
-from vacts_design.crossval import reference_margin
-from vacts_design.errors import ConfigError
-from vacts_design.paths import set_path
-from vacts_design.system import build_system
-from vacts_design.tension import KERNEL_MIN_BATCH, LIMITS, STATUSES
+from vacts_design.base.errors import ConfigError
+from vacts_design.config.loading import load_system
+from vacts_design.config.paths import set_path
+from vacts_design.model.pipeline import REASONS, evaluate_batch, evaluate_point
+from vacts_design.model.system import build_system
+from vacts_design.model.tension import KERNEL_MIN_BATCH, LIMITS, STATUSES
+from vacts_design.validation.crossval import reference_margin
 
 ROOT = Path(__file__).resolve().parents[1]
 VACTS = load_system(ROOT / "configs/vacts_table2.yaml")
@@ -406,7 +406,7 @@ def test_moment_impossible_at_every_tension_above_tension_min():
 
 
 def _u_world(sysb):
-    from vacts_design.geometry import cable_direction
+    from vacts_design.model.geometry import cable_direction
 
     return cable_direction(sysb.azimuth, sysb.inclination)
 

@@ -36,7 +36,8 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 from vacts_design.cli import main
-from vacts_design.config import leaf_paths, load_system
+from vacts_design.config.loading import load_system
+from vacts_design.config.schema import leaf_paths
 
 ROOT = Path(__file__).resolve().parents[1]
 TABLE2 = ROOT / "configs" / "vacts_table2.yaml"

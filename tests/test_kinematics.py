@@ -1,4 +1,4 @@
-"""Tests of vacts_design.kinematics (eqs. 1-11, 34-35) against independent references.
+"""Tests of vacts_design.model.kinematics (eqs. 1-11, 34-35) against independent references.
 
 References used: finite differences of the loop closure along random smooth trajectories,
 numpy's own pseudo-inverse and determinants, hand-built Jacobians, symmetry (yaw) arguments.
@@ -11,9 +11,14 @@ import pytest
 from hypothesis import assume, given, settings
 from hypothesis import strategies as st
 
-from vacts_design.errors import ConfigError, VactsError
-from vacts_design.geometry import cable_direction, cable_direction_derivative, rot_z, rpy_matrix
-from vacts_design.kinematics import (
+from vacts_design.base.errors import ConfigError, VactsError
+from vacts_design.model.geometry import (
+    cable_direction,
+    cable_direction_derivative,
+    rot_z,
+    rpy_matrix,
+)
+from vacts_design.model.kinematics import (
     forward_jacobian,
     inverse_jacobian,
     inverse_jacobian_vacts,

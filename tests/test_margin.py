@@ -1,4 +1,4 @@
-"""Tests of vacts_design.margin: capacity margin γ (Sec. IV-A, SPEC §1).
+"""Tests of vacts_design.model.margin: capacity margin γ (Sec. IV-A, SPEC §1).
 
 Every exact value is checked against something computed another way: qhull facets,
 brute-force support functions over random directions, dense samples of the box image,
@@ -18,9 +18,9 @@ from scipy.optimize import brentq, lsq_linear
 from scipy.spatial import ConvexHull
 from scipy.special import betainc
 
-import vacts_design.margin as margin_mod
-from vacts_design.geometry import cable_direction
-from vacts_design.margin import (
+import vacts_design.model.margin as margin_mod
+from vacts_design.model.geometry import cable_direction
+from vacts_design.model.margin import (
     capacity_margin,
     capacity_margin_point,
     distance_to_zonotope,
@@ -30,7 +30,7 @@ from vacts_design.margin import (
     hyperplane_shifting,
     kkt_gap,
 )
-from vacts_design.wrench import (
+from vacts_design.model.wrench import (
     corner_images,
     required_wrench_set,
     scale_moments,
@@ -560,7 +560,7 @@ def test_compiled_bvls_is_certified_and_matches_enumeration_and_scipy(dm, seed, 
     """box_ls_active_set: a feasible minimiser, certified bounds that bracket the exact
     distance (face enumeration), and U = L (or U = 0 inside W_a) on
     well-conditioned problems."""
-    from vacts_design._box_ls import box_ls_active_set, box_ls_enumerate
+    from vacts_design.kernels.box_ls import box_ls_active_set, box_ls_enumerate
 
     d, m = dm
     rng = np.random.default_rng(seed)

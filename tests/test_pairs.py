@@ -7,12 +7,12 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from vacts_design.analysis import evaluate_batch
-from vacts_design.config import load_system
-from vacts_design.hull import polytope_margin
-from vacts_design.margin import capacity_margin
-from vacts_design.paths import set_path
-from vacts_design.tension import pair_tension_polygon
+from vacts_design.config.loading import load_system
+from vacts_design.config.paths import set_path
+from vacts_design.model.margin import capacity_margin
+from vacts_design.model.pipeline import evaluate_batch
+from vacts_design.model.polytope_margin import polytope_margin
+from vacts_design.model.tension import pair_tension_polygon
 
 ROOT = Path(__file__).resolve().parents[1]
 PAIRS = load_system(ROOT / "configs/pairs_rigid_body.yaml")
@@ -64,7 +64,7 @@ def test_polygon_boundary_points_are_sharp():
 
 
 def _u(sysb):
-    from vacts_design.geometry import cable_direction
+    from vacts_design.model.geometry import cable_direction
 
     return cable_direction(sysb.azimuth, sysb.inclination)
 
@@ -96,7 +96,7 @@ def test_polygon_sums_equal_qhull_in_3d(seed):
 
     from scipy.spatial import ConvexHull
 
-    from vacts_design.hull import convex_polygon
+    from vacts_design.model.polytope_margin import convex_polygon
 
     rng = np.random.default_rng(seed)
     parts = []
@@ -119,7 +119,7 @@ def test_polygon_sums_equal_qhull_in_3d(seed):
 
 
 def test_optimal_yaw_on_a_two_cable_multirotor_is_a_config_error():
-    from vacts_design.errors import ConfigError
+    from vacts_design.base.errors import ConfigError
 
     with pytest.raises(ConfigError, match=r"pairs\.yaml: quadrotors\[0\]\.yaw: expected radial"):
         s = set_path(PAIRS, "quadrotors[0].yaw", "optimal")

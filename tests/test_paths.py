@@ -10,20 +10,25 @@ import pytest
 from hypothesis import HealthCheck, example, given, settings
 from hypothesis import strategies as st
 
-from vacts_design.config import load_system, load_yaml, override_system, validate_system
-from vacts_design.errors import ConfigError
-from vacts_design.paths import (
-    WILDCARD,
+from vacts_design.base.errors import ConfigError
+from vacts_design.config.loading import load_system
+from vacts_design.config.overrides import (
     apply_overrides,
+    iter_overrides,
+    override_system,
+    parse_set_argument,
+)
+from vacts_design.config.paths import (
+    WILDCARD,
     expand_path,
     format_path,
     get_path,
-    iter_overrides,
     parse_path,
-    parse_set_argument,
     paths_overlap,
     set_path,
 )
+from vacts_design.config.schema import validate_system
+from vacts_design.config.yamlio import load_yaml
 
 ROOT = pathlib.Path(__file__).resolve().parents[1]
 VACTS = ROOT / "configs" / "vacts_table2.yaml"
@@ -183,7 +188,7 @@ _KEYS = ["quadrotors", "cables", "winches", "offset", "mass", "com", "azimuth", 
 @example(["cables", 2, "azimuth", "x"])
 def test_get_path_fast_walk_equals_the_generic_walk(raw, tokens):
     """A concrete path is walked directly: the same value, or the same error, as _walk."""
-    from vacts_design import paths
+    from vacts_design.config import paths
 
     def generic():
         return paths._walk(raw, tuple(tokens), "cfg.yaml", False)[0][1]

@@ -16,7 +16,7 @@ from matplotlib.figure import Figure
 from mpl_toolkits.mplot3d import Axes3D
 from mpl_toolkits.mplot3d.art3d import Poly3DCollection
 
-from vacts_design import plots
+from vacts_design.report import figures as plots
 
 HERE = Path(__file__).resolve().parent
 UNIT = re.compile(r"\[[^\]]+\]")
@@ -402,7 +402,7 @@ import matplotlib
 # (reading rcParams["backend"] would itself import pyplot: leave it out)
 before = {{k: matplotlib.rcParams[k] for k in matplotlib.rcParams if k != "backend"}}
 import numpy as np
-from vacts_design import plots
+from vacts_design.report import figures as plots
 spec = importlib.util.spec_from_file_location("f", {str(HERE / "data/report/fabricate.py")!r})
 fab = importlib.util.module_from_spec(spec); spec.loader.exec_module(fab)
 cols, designs = fab.results()

@@ -1,4 +1,4 @@
-"""Forked worker pool (vacts_design.pool): results from both sides, errors, dead workers."""
+"""Forked worker pool (vacts_design.study.pool): results from both sides, errors, dead workers."""
 
 import os
 import subprocess
@@ -8,7 +8,7 @@ from pathlib import Path
 
 import pytest
 
-from vacts_design.pool import fork_available
+from vacts_design.study.pool import fork_available
 
 pytestmark = pytest.mark.skipif(not fork_available(), reason="needs fork (Linux)")
 
@@ -29,7 +29,7 @@ def _parent_fails_on(x):
 
 
 def test_shared_map_uses_this_process_and_the_workers():
-    from vacts_design.pool import map_shared
+    from vacts_design.study.pool import map_shared
 
     out = list(map_shared(_pid_of, _pid_of, range(40), 2))
     assert sorted(v for v, _ in out) == list(range(40))
@@ -39,7 +39,7 @@ def test_shared_map_uses_this_process_and_the_workers():
 
 
 def test_shared_map_errors_from_either_side():
-    from vacts_design.pool import map_shared
+    from vacts_design.study.pool import map_shared
 
     with pytest.raises(ValueError, match="worker side"):
         list(map_shared(_worker_fails, _pid_of, range(40), 2))
@@ -52,8 +52,8 @@ def _dies(x):
 
 
 def test_a_worker_that_dies_is_a_run_error_naming_resume():
-    from vacts_design.errors import RunError
-    from vacts_design.pool import map_shared
+    from vacts_design.base.errors import RunError
+    from vacts_design.study.pool import map_shared
 
     with pytest.raises(RunError, match=r"worker process died.*1 chunk\(s\) not computed.*--resume"):
         # this process sleeps on each item, so the worker takes one (and dies with it)
@@ -63,7 +63,7 @@ def test_a_worker_that_dies_is_a_run_error_naming_resume():
 def test_tune_malloc_applies_on_linux_only(monkeypatch):
     import sys
 
-    from vacts_design import pool
+    from vacts_design.study import pool
 
     if sys.platform.startswith("linux"):
         assert pool.tune_malloc() is True  # glibc accepts the three settings
@@ -82,7 +82,7 @@ def test_tune_malloc_advises_the_grown_heap_onto_huge_pages():
     pad), nearly all of it advised MADV_HUGEPAGE ('hg' in smaps), none of it touched."""
     probe = (
         "import re\n"
-        "from vacts_design import pool\n"
+        "from vacts_design.study import pool\n"
         "assert pool.tune_malloc()\n"
         "text = open('/proc/self/smaps').read()\n"
         "blocks = re.split(r'\\n(?=[0-9a-f]+-[0-9a-f]+ )', text)\n"
@@ -101,7 +101,7 @@ def test_tune_malloc_advises_the_grown_heap_onto_huge_pages():
 
 
 def test_huge_heap_without_a_heap_mapping_declines(monkeypatch):
-    from vacts_design import pool
+    from vacts_design.study import pool
 
     monkeypatch.setattr(pool, "_heap_range", lambda: None)
     assert pool._huge_heap(pool.ctypes.CDLL(None), grow=1 << 20) is False

@@ -16,8 +16,8 @@ from pathlib import Path
 import pytest
 import yaml
 
-from vacts_design.errors import RunError
-from vacts_design.report import build_report, read_results
+from vacts_design.base.errors import RunError
+from vacts_design.report.html import build_report, read_results
 
 HERE = Path(__file__).resolve().parent
 REPO = HERE.parent
@@ -162,12 +162,12 @@ def test_rebuild_never_calls_the_analysis(light_run, monkeypatch, tmp_path):
     def boom(*args, **kwargs):
         raise AssertionError("build_report must not evaluate the model")
 
-    fake = types.ModuleType("vacts_design.analysis")
+    fake = types.ModuleType("vacts_design.model.pipeline")
     fake.evaluate_batch = boom
     fake.evaluate_point = boom
-    monkeypatch.setitem(sys.modules, "vacts_design.analysis", fake)
+    monkeypatch.setitem(sys.modules, "vacts_design.model.pipeline", fake)
     try:
-        import vacts_design.analysis as real  # noqa: F401  (the fake, via sys.modules)
+        import vacts_design.model.pipeline as real  # noqa: F401  (the fake, via sys.modules)
     except ImportError:
         pass
     run = tmp_path / "copy"
@@ -185,13 +185,17 @@ def test_report_module_does_not_import_the_analysis(light_run, tmp_path):
 import sys
 class Block:
     def find_spec(self, name, path=None, target=None):
-        if name in ("vacts_design.analysis", "vacts_design.runner", "vacts_design.margin"):
+        if name in (
+            "vacts_design.model.pipeline",
+            "vacts_design.study.runner",
+            "vacts_design.model.margin",
+        ):
             raise ImportError("blocked: " + name)
         return None
 sys.meta_path.insert(0, Block())
-from vacts_design.report import build_report
+from vacts_design.report.html import build_report
 p = build_report({str(run)!r})
-assert "vacts_design.analysis" not in sys.modules
+assert "vacts_design.model.pipeline" not in sys.modules
 print(p)
 """
     proc = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
@@ -374,7 +378,7 @@ def _reduced(name: str, tmp: Path) -> Path:
 
 @pytest.mark.parametrize("name", SHIPPED)
 def test_shipped_study_reports_from_a_real_run(name, tmp_path):
-    runner = pytest.importorskip("vacts_design.runner")
+    runner = pytest.importorskip("vacts_design.study.runner")
     study = yaml.safe_load((STUDIES / f"{name}.yaml").read_text())
     assert study["system"] == "../configs/vacts_table2.yaml"
     run = runner.run_study(_reduced(name, tmp_path), out=tmp_path / "run", report=False)

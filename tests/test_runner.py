@@ -16,11 +16,11 @@ import pandas as pd
 import pytest
 import yaml
 
-import vacts_design.analysis as analysis
-from vacts_design.errors import ComputationError, RunError, StudyError
-from vacts_design.runner import run_study
-from vacts_design.storage import resolve_run_dir
-from vacts_design.study import load_study
+import vacts_design.model.pipeline as analysis
+from vacts_design.base.errors import ComputationError, RunError, StudyError
+from vacts_design.study.runner import run_study
+from vacts_design.study.spec import load_study
+from vacts_design.study.storage import resolve_run_dir
 
 ROOT = Path(__file__).resolve().parents[1]
 DATA = ROOT / "tests" / "data" / "studies"
@@ -185,7 +185,7 @@ def test_a_one_chunk_study_reuses_its_chunk_file_as_results(small_run, tmp_path)
 def test_one_chunk_results_writer_refuses_a_second_or_missing_chunk(small_run, tmp_path):
     import pyarrow.parquet as pq
 
-    from vacts_design.storage import ResultsWriter, read_chunk_manifest
+    from vacts_design.study.storage import ResultsWriter, read_chunk_manifest
 
     schema = pq.read_schema(small_run / "results.parquet")
     manifest = read_chunk_manifest(small_run / "chunks", 0, 1)
@@ -267,7 +267,7 @@ def test_dask_backend_without_distributed_is_a_clear_error(tmp_path, monkeypatch
 
 
 def test_report_skipped_when_module_missing(tmp_path, monkeypatch, capsys):
-    monkeypatch.setitem(sys.modules, "vacts_design.report", None)
+    monkeypatch.setitem(sys.modules, "vacts_design.report.html", None)
     run = run_study(SMALL, out=tmp_path / "r", report=True, progress=True)
     assert (run / "results.parquet").exists() and not (run / "report.html").exists()
     assert "pt" in capsys.readouterr().err  # the tqdm bar went to stderr
@@ -399,8 +399,8 @@ def test_parquet_statistics_only_for_point_and_numeric_axes(small_run):
 def test_runs_allocate_arrow_memory_with_malloc_and_restore_the_pool(tmp_path, monkeypatch):
     import pyarrow as pa
 
-    import vacts_design.runner as runner
-    from vacts_design.storage import arrow_system_allocator
+    import vacts_design.study.runner as runner
+    from vacts_design.study.storage import arrow_system_allocator
 
     before = pa.default_memory_pool().backend_name
     seen = []

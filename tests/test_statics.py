@@ -4,9 +4,9 @@ import numpy as np
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from vacts_design.geometry import cable_direction
-from vacts_design.statics import attitude, gravity_moment, thrust_vector
-from vacts_design.winch import drum_exit, guide_exit, winch_rotation
+from vacts_design.model.geometry import cable_direction
+from vacts_design.model.statics import attitude, gravity_moment, thrust_vector
+from vacts_design.model.winch import drum_exit, guide_exit, winch_rotation
 
 unit_angles = st.tuples(st.floats(-np.pi, np.pi), st.floats(0.01, np.pi - 0.01))
 

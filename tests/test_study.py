@@ -8,8 +8,8 @@ import numpy as np
 import pytest
 import yaml
 
-from vacts_design.errors import ConfigError, StudyError
-from vacts_design.study import load_study
+from vacts_design.base.errors import ConfigError, StudyError
+from vacts_design.study.spec import load_study
 
 ROOT = Path(__file__).resolve().parents[1]
 DATA = ROOT / "tests" / "data" / "studies"

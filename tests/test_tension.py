@@ -5,10 +5,10 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from vacts_design.geometry import cable_direction
-from vacts_design.propellers import allocation_matrix, layout_geometry
-from vacts_design.statics import attitude, gravity_moment, thrust_vector
-from vacts_design.tension import (
+from vacts_design.model.geometry import cable_direction
+from vacts_design.model.propellers import allocation_matrix, layout_geometry
+from vacts_design.model.statics import attitude, gravity_moment, thrust_vector
+from vacts_design.model.tension import (
     LIMITS,
     STATUSES,
     CableExit,
@@ -16,8 +16,8 @@ from vacts_design.tension import (
     multirotor_tension_interval,
     optimal_heading,
 )
-from vacts_design.thrust import ThrustModel, thrust_window_lp
-from vacts_design.winch import drum_exit, winch_rotation
+from vacts_design.model.thrust import ThrustModel, thrust_window_lp
+from vacts_design.model.winch import drum_exit, winch_rotation
 
 KAPPA = 5.4e-8 / 3.55e-6
 
@@ -247,9 +247,9 @@ def test_compiled_kernel_equals_numpy_reference(kind):
 def test_joint_kernel_equals_one_multirotor_at_a_time_and_solves_symmetric_problems_once():
     """tension_intervals (one compiled pass, heading frame, symmetric problems shared) gives
     what multirotor_tension_interval gives for each multirotor on the numpy reference."""
-    from vacts_design import _kernels
-    from vacts_design._packing import RESULT
-    from vacts_design.tension import tension_intervals
+    from vacts_design.kernels import tension_search as _kernels
+    from vacts_design.kernels.packing import RESULT
+    from vacts_design.model.tension import tension_intervals
 
     rng = np.random.default_rng(11)
     B = 300
@@ -276,7 +276,7 @@ def test_joint_kernel_equals_one_multirotor_at_a_time_and_solves_symmetric_probl
     g = joint.__globals__
     g["_interval"], saved = counting, g["_interval"]
     try:
-        from vacts_design.tension import _pack_one
+        from vacts_design.model.tension import _pack_one
 
         packs = [_pack_one(ms, f, 1.0, 0.0) for ms, f in zip(mss, framed, strict=True)]
         res = np.empty((3, len(RESULT), 20))
@@ -305,7 +305,7 @@ def test_joint_kernel_equals_one_multirotor_at_a_time_and_solves_symmetric_probl
 
 
 def test_joint_kernel_reports_non_finite_designs_as_errors():
-    from vacts_design.tension import tension_intervals
+    from vacts_design.model.tension import tension_intervals
 
     B = 40
     u = cable_direction(np.zeros(B), np.full(B, 0.8))

@@ -5,8 +5,8 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from vacts_design.propellers import allocation_matrix, layout_geometry, propeller_corners
-from vacts_design.thrust import ThrustModel, thrust_window_closed_form, thrust_window_lp
+from vacts_design.model.propellers import allocation_matrix, layout_geometry, propeller_corners
+from vacts_design.model.thrust import ThrustModel, thrust_window_closed_form, thrust_window_lp
 
 KAPPA = 5.4e-8 / 3.55e-6
 

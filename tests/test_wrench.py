@@ -1,4 +1,4 @@
-"""Tests of vacts_design.wrench: W (eq. 16), the required wrench set and the zonotope W_a."""
+"""Tests of vacts_design.model.wrench: W (eq. 16), the required wrench set and the zonotope W_a."""
 
 from __future__ import annotations
 
@@ -10,9 +10,9 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 from scipy.spatial import ConvexHull
 
-from vacts_design.errors import ComputationError
-from vacts_design.geometry import cable_direction, rot_z, rpy_matrix
-from vacts_design.wrench import (
+from vacts_design.base.errors import ComputationError
+from vacts_design.model.geometry import cable_direction, rot_z, rpy_matrix
+from vacts_design.model.wrench import (
     corner_images,
     required_wrench_set,
     scale_moments,

@@ -16,8 +16,8 @@ from pathlib import Path
 
 import numpy as np
 
-from . import __version__
-from .errors import ConfigError, VactsError
+from .base.errors import ConfigError, VactsError
+from .base.version import __version__
 
 __all__ = ["main"]
 
@@ -77,7 +77,7 @@ def _parser() -> argparse.ArgumentParser:
 
 
 def _load_with_sets(path: str, sets: Sequence[str]):
-    from .config import load_system
+    from .config.loading import load_system
 
     # load_system names the one override responsible for an error, keeps --set order
     return load_system(path, list(sets) or None)
@@ -148,7 +148,7 @@ def _human(res, path: str, elapsed: float) -> str:
 
 
 def _cmd_point(args) -> int:
-    from .analysis import evaluate_batch
+    from .model.pipeline import evaluate_batch
 
     data = _load_with_sets(args.config, args.sets)
     t0 = time.perf_counter()
@@ -166,11 +166,12 @@ def _cmd_point(args) -> int:
 
 
 def _cmd_validate(args) -> int:
-    from .config import load_yaml, validate_system
+    from .config.schema import validate_system
+    from .config.yamlio import load_yaml
 
     data = load_yaml(args.file)
     if isinstance(data, dict) and ("sweep" in data or "system" in data):
-        from .study import load_study
+        from .study.spec import load_study
 
         study = load_study(args.file)
         print(f"{args.file}: valid study '{study.name}' ({study.size} design points)")
@@ -184,7 +185,7 @@ def _cmd_validate(args) -> int:
 
 
 def _cmd_run(args) -> int:
-    from .runner import run_study
+    from .study.runner import run_study
 
     run_dir = run_study(
         args.study,
@@ -205,7 +206,7 @@ def _cmd_run(args) -> int:
 
 
 def _cmd_report(args) -> int:
-    from .report import build_report
+    from .report.html import build_report
 
     path = build_report(args.run_dir)
     print(f"report: {path}")
@@ -257,7 +258,7 @@ def entry() -> None:  # pragma: no cover - the installed ``vacts`` command
     Everything the commands write is closed and fsynced by then; unloading numba, LLVM and
     pyarrow at exit would only add 0.1-0.2 s to every command.
     """
-    from .pool import tune_malloc
+    from .study.pool import tune_malloc
 
     tune_malloc()  # this process is ours: keep freed memory for the next chunk
     try:

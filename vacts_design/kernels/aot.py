@@ -1,0 +1,92 @@
+"""Build the ahead-of-time kernel module.
+
+``python -m vacts_design.kernels.aot [--strict] [--dir D]``.
+
+Compiles the numba kernels listed in :data:`vacts_design.kernels.dispatch.SIGNATURES` with numba's
+``pycc`` into the extension module :func:`vacts_design.kernels.dispatch.module_name` (next to this
+file unless ``--dir``), for the generic CPU of this architecture (a venv moved to another
+machine of the same architecture keeps working).  The module is written to a temporary
+directory and moved into place, so a concurrent build or import never sees half of it;
+older builds (other digests) in the same directory are removed.
+
+``make`` runs this after installing.  It needs a C compiler and the Python headers; where
+they are missing (or numba's ``pycc``, pending deprecation in numba, is gone) it prints one
+warning and exits 0, and the kernels are compiled just in time instead (``--strict``: exit 1).
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import sys
+import tempfile
+import time
+import warnings
+from pathlib import Path
+
+from .dispatch import SIGNATURES, jit_functions, module_name
+
+__all__ = ["build", "main"]
+
+_HERE = Path(__file__).resolve().parent
+
+
+def build(directory: str | os.PathLike | None = None, *, force: bool = False) -> Path:
+    """Compile the kernels ahead of time into ``directory`` (default: this package) and
+    return the path of the extension module (without ``force``, an existing build of the
+    same sources is kept)."""
+    name = module_name()
+    target = Path(directory) if directory is not None else _HERE
+    done = [p for p in target.glob(f"{name}.*") if p.is_file()]
+    if done and not force:
+        return done[0]
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")  # pycc's pending-deprecation warning
+        from numba.pycc import CC
+
+    functions = jit_functions()
+    target.mkdir(parents=True, exist_ok=True)
+    with tempfile.TemporaryDirectory(dir=target, prefix=".aot-build-") as tmp:
+        cc = CC(name)
+        cc.output_dir = tmp
+        cc.verbose = False
+        for fn, (_, signature) in SIGNATURES.items():
+            cc.export(fn, signature)(functions[fn].py_func)
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            cc.compile()
+        built = [p for p in Path(tmp).iterdir() if p.name.startswith(name + ".")]
+        if len(built) != 1:
+            raise RuntimeError(f"pycc wrote {[p.name for p in Path(tmp).iterdir()]}")
+        final = target / built[0].name
+        os.replace(built[0], final)
+    for old in target.glob("_aot_*"):
+        if old != final and old.is_file():
+            old.unlink(missing_ok=True)
+    return final
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(prog="python -m vacts_design.kernels.aot", description=__doc__)
+    ap.add_argument("--dir", help="where to write the module (default: the package)")
+    ap.add_argument("--strict", action="store_true", help="exit 1 if the build fails")
+    ap.add_argument("--force", action="store_true", help="rebuild an existing module")
+    args = ap.parse_args(argv)
+    t0 = time.perf_counter()
+    try:
+        path = build(args.dir, force=args.force)
+    except Exception as exc:  # a missing compiler, headers or pycc: the JIT remains
+        first = (str(exc).strip().splitlines() or [""])[0][:200]
+        print(
+            f"vacts: warning: the ahead-of-time build of the kernels failed "
+            f"({type(exc).__name__}: {first}); they are compiled just in time instead "
+            "(about 0.5 s more per process)",
+            file=sys.stderr,
+        )
+        return 1 if args.strict else 0
+    print(f"vacts: kernels compiled ahead of time: {path} ({time.perf_counter() - t0:.0f} s)")
+    return 0
+
+
+if __name__ == "__main__":  # pragma: no cover
+    sys.exit(main())

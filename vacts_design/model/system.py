@@ -1,0 +1,456 @@
+"""From a validated system config (+ per-design overrides) to batched model arrays.
+
+A *batch* is one system structure (number of multirotors, cables, layouts, exit models,
+yaw policies) with every numeric parameter given per design point.  Overrides map key paths
+of the config (``quadrotors[0].winches[0].drum_radius``, ``cables[*].inclination``,
+``quadrotors[1].com[2]``) to arrays whose first axis is the design axis; everything else is
+broadcast from the config.  YAML units (degrees) are converted to SI radians here.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from ..base.errors import ConfigError
+from ..config.paths import expand_path, get_path, set_path
+from ..config.schema import MAX_MAGNITUDE, validate_system
+from .geometry import rpy_matrix
+from .propellers import allocation_matrix, layout_geometry
+from .tension import CableExit, MultirotorStatics
+from .thrust import ThrustModel
+from .winch import winch_rotation
+
+__all__ = ["SystemBatch", "build_system"]
+
+#: Leaf names whose values are angles in degrees in YAML.
+_DEGREES = {"azimuth", "inclination", "rot_z", "yaw", "orientation"}
+#: Numeric range constraints applied to swept values (leaf name -> (kind, bound)), the same
+#: as the schema's (config.SYSTEM_SCHEMA) for the numeric leaves a sweep can reach.
+_RANGES: dict[str, tuple[str, float]] = {
+    "mass": (">", 0.0),
+    "length": (">", 0.0),
+    "gravity": (">", 0.0),
+    "moment_scale": (">", 0.0),
+    "arm_length": (">", 0.0),
+    "kf": (">", 0.0),
+    "km": (">", 0.0),
+    "thrust_min": (">=", 0.0),
+    "thrust_max": (">", 0.0),
+    "drum_radius": (">=", 0.0),
+    "exit_offset": ("any", 0.0),
+    "torque_max": (">", 0.0),
+    "tension_min": (">=", 0.0),
+}
+
+
+@dataclass(frozen=True)
+class SystemBatch:
+    """Batched arrays of one system structure (B design points).
+
+    Angles are in radians; every array has the design axis first.
+    """
+
+    size: int
+    architecture: str
+    payload_type: str
+    dim: int
+    gravity: NDArray[np.float64]
+    payload_mass: NDArray[np.float64]
+    payload_com: NDArray[np.float64]
+    payload_inertia: NDArray[np.float64]
+    payload_rotation: NDArray[np.float64]
+    attachments: NDArray[np.float64]
+    tension_min: NDArray[np.float64]
+    moment_scale: NDArray[np.float64]
+    azimuth: NDArray[np.float64]
+    inclination: NDArray[np.float64]
+    length: NDArray[np.float64]
+    cable_quadrotor: tuple[int, ...]
+    cable_winch: tuple[int | None, ...]
+    cable_attachment: tuple[int, ...]
+    quadrotor_mass: NDArray[np.float64]
+    multirotor_mass: NDArray[np.float64]
+    multirotors: tuple[MultirotorStatics, ...]
+    yaw_mode: tuple[str, ...]
+    yaw_angle: NDArray[np.float64]
+    external: NDArray[np.float64] | None
+
+    @property
+    def n_multirotors(self) -> int:
+        return len(self.multirotors)
+
+    @property
+    def n_cables(self) -> int:
+        return len(self.cable_quadrotor)
+
+    def cables_of(self, j: int) -> list[int]:
+        """Indices of the cables carried by multirotor j."""
+        return [i for i, q in enumerate(self.cable_quadrotor) if q == j]
+
+
+def _compact(x: NDArray) -> NDArray:
+    """``x[:1]`` when every design has the same value (computed once, broadcast later)."""
+    return x[:1] if np.all(x == x[:1]) else x
+
+
+def _lean(x: NDArray) -> NDArray:
+    """``x[:1]`` when ``x`` is a broadcast view (one value for every design), else ``x``:
+    arithmetic on it then costs one element, and the result broadcasts like ``x``."""
+    return x[:1] if x.ndim and x.shape[0] > 1 and x.strides[0] == 0 else x
+
+
+def _is_number(x: Any) -> bool:
+    return isinstance(x, int | float | np.integer | np.floating) and not isinstance(
+        x, bool | np.bool_
+    )
+
+
+def _leaf_name(path: str) -> str:
+    name = path.rsplit(".", 1)[-1]
+    return name.split("[", 1)[0]
+
+
+def _split_overrides(
+    data: dict, overrides: Mapping[str, ArrayLike], size: int | None, source: str
+) -> tuple[dict, dict[str, NDArray], int]:
+    """Expand wildcards, apply constant structural overrides, return numeric ones as arrays."""
+    numeric: dict[str, NDArray] = {}
+    sizes = set()
+    structural: dict[str, Any] = {}
+    for key, values in overrides.items():
+        arr = np.asarray(values)
+        if arr.ndim == 0:
+            arr = arr[None]
+        as_float: dict[tuple, NDArray] = {}  # one array per shape: wildcard paths share it
+        for concrete in expand_path(data, key, source=source):
+            base = get_path(data, concrete)
+            if arr.dtype.kind in "fiu" and not isinstance(base, str | bool):
+                shape = np.shape(base) if isinstance(base, list) else ()
+                if shape not in as_float:
+                    as_float[shape] = arr.astype(float)
+                val = as_float[shape]
+                if shape and val.shape == shape:  # one vector value, not a batch of scalars
+                    val = val[None]
+                if val.shape[1:] != shape and val.size != val.shape[0] * int(np.prod(shape)):
+                    raise ConfigError(
+                        source,
+                        concrete,
+                        f"override values of shape (B{''.join(f', {n}' for n in shape)})",
+                        val.shape,
+                    )
+                numeric[concrete] = val
+                sizes.add(val.shape[0])
+                continue
+            flat = arr.reshape(arr.shape[0], -1) if arr.dtype.kind != "O" else arr
+            first = flat[0]
+            same = all(np.array_equal(np.asarray(first), np.asarray(v)) for v in flat[1:])
+            if not same:
+                raise ConfigError(
+                    source,
+                    concrete,
+                    "one value for every design of a batch (non-numeric parameters are "
+                    "grouped by the study runner)",
+                    list(np.unique(arr.astype(str)))[:4],
+                )
+            sizes.add(arr.shape[0])
+            value = arr[0]
+            structural[concrete] = value.item() if isinstance(value, np.generic) else value
+    if size is None:
+        size = max(sizes) if sizes else 1
+    bad = {s for s in sizes if s not in (1, size)}
+    if bad:
+        raise ConfigError(source, "", f"override arrays of length {size} or 1", sorted(bad))
+    for key, value in structural.items():
+        if isinstance(value, np.ndarray):
+            value = value.tolist()
+        data = set_path(data, key, value)
+    return data, numeric, size
+
+
+def _check_ranges(numeric: dict[str, NDArray], source: str) -> None:
+    for path, arr in numeric.items():
+        finite = np.isfinite(arr)
+        name = _leaf_name(path)
+        if name == "torque_max":
+            finite = finite | (arr == np.inf)
+        if not np.all(finite):
+            raise ConfigError(source, path, "finite numbers", arr[~finite][0].item())
+        kind, bound = _RANGES.get(name, ("any", 0.0))
+        if name == "mass" and (path.startswith("payload") or ".winches[" in path):
+            kind = ">="  # payload and winch masses may be zero; a multirotor's may not
+        big = np.abs(arr) > MAX_MAGNITUDE
+        if name != "torque_max" and np.any(big):
+            raise ConfigError(source, path, f"numbers of magnitude <= {MAX_MAGNITUDE:g}",
+                              arr[big][0].item())  # fmt: skip
+        if name == "inclination" and np.any((arr < 0) | (arr > 180)):
+            bad = arr[(arr < 0) | (arr > 180)][0].item()
+            raise ConfigError(source, path, "numbers in [0, 180] (degrees)", bad)
+        if name == "wind" and np.any((arr != 1) & (arr != -1)):
+            raise ConfigError(source, path, "1 or -1", arr[(arr != 1) & (arr != -1)][0].item())
+        if kind == ">" and np.any(arr <= bound):
+            raise ConfigError(source, path, f"numbers > {bound:g}", arr[arr <= bound][0].item())
+        if kind == ">=" and np.any(arr < bound):
+            raise ConfigError(source, path, f"numbers >= {bound:g}", arr[arr < bound][0].item())
+
+
+def _cuts(key: str) -> list[int]:
+    """Where ``key`` can be cut into a path it overrides part of: its end and each ``[``."""
+    return [i for i, c in enumerate(key) if c == "["] + [len(key)]
+
+
+class _Leaves:
+    """Numeric leaves of a config broadcast over the batch, with overrides applied."""
+
+    def __init__(self, data: dict, numeric: dict[str, NDArray], size: int):
+        self.data = data
+        self.numeric = numeric
+        self.size = size
+        # every path an override touches: itself and its prefixes up to each "[" (the
+        # override ``offset[2]`` touches ``offset``)
+        self._touched = {k[:i] for k in numeric for i in _cuts(k)}
+
+    def get(self, path: str, shape: tuple[int, ...] = (), degrees: bool = False) -> NDArray:
+        base = get_path(self.data, path)
+        base = np.inf if base is None else base
+        base = np.asarray(base, dtype=float)
+        if path not in self._touched:  # one value for every design: a read-only broadcast view
+            base = np.deg2rad(base) if degrees else base
+            return np.broadcast_to(base, (self.size, *shape))
+        out = np.array(np.broadcast_to(base, (self.size, *shape)))
+        for key, arr in self.numeric.items():
+            if key == path:
+                out[...] = np.broadcast_to(arr.reshape(arr.shape[0], *shape), out.shape)
+            elif key.startswith(path + "["):
+                idx = tuple(int(p.rstrip("]")) for p in key[len(path) + 1 :].split("["))
+                out[(slice(None), *idx)] = np.broadcast_to(arr, (self.size,))
+        return np.deg2rad(out) if degrees else out
+
+
+def _yaw(q, pre, j, numeric, leaves, modes, angles) -> None:
+    """Yaw policy of multirotor j: ``radial``/``optimal``, or a fixed (possibly swept) angle."""
+    yaw = q["yaw"]
+    if isinstance(yaw, str):
+        modes.append(yaw)
+        if f"{pre}.yaw" in numeric:
+            modes[-1] = "fixed"
+            angles[:, j] = leaves.get(f"{pre}.yaw", degrees=True)
+    else:
+        modes.append("fixed")
+        angles[:, j] = leaves.get(f"{pre}.yaw", degrees=True)
+
+
+def _twin(data: dict, numeric: dict[str, NDArray], cq, cw, j: int) -> int | None:
+    """An earlier multirotor whose statics are the same as multirotor j's, or None.
+
+    Twins have equal config entries (yaw aside, which does not enter the statics), carry
+    cables on the same winches, and every swept value of one is the *same array* as the
+    other's (a ``quadrotors[*]`` sweep): then their arrays are equal element by element.
+    """
+    quads = data["quadrotors"]
+    strip = {k: v for k, v in quads[j].items() if k != "yaw"}
+    winches_j = [cw[i] for i, c in enumerate(cq) if c == j]
+    pre = f"quadrotors[{j}]"
+    mine = {k[len(pre) :]: v for k, v in numeric.items() if k.startswith(pre + ".")}
+    for jj in range(j):
+        if {k: v for k, v in quads[jj].items() if k != "yaw"} != strip:
+            continue
+        if [cw[i] for i, c in enumerate(cq) if c == jj] != winches_j:
+            continue
+        pj = f"quadrotors[{jj}]"
+        theirs = {k[len(pj) :]: v for k, v in numeric.items() if k.startswith(pj + ".")}
+        if theirs.keys() == mine.keys() and all(theirs[k] is mine[k] for k in mine):
+            return jj
+    return None
+
+
+def build_system(
+    system: dict,
+    overrides: Mapping[str, ArrayLike] | None = None,
+    *,
+    size: int | None = None,
+    architecture: str | None = None,
+    source: str = "<system>",
+) -> SystemBatch:
+    """Build a :class:`SystemBatch` from a system config and per-design overrides.
+
+    Parameters
+    ----------
+    system : dict
+        A system config (validated again here, so a plain dict from YAML works).
+    overrides : mapping of str to array_like, optional
+        Key path (``[*]`` allowed) → values along the design axis.  Numeric leaves take an
+        array of shape ``(B,)`` (``(B, 3)`` for a vector leaf such as ``offset``); text or
+        index leaves (``layout``, ``exit``, ``yaw: radial``) must be the same for the whole
+        batch.
+    size : int, optional
+        Number of design points B (default: the overrides' length, or 1).
+    architecture : {'acts', 'vacts'}, optional
+        Overrides the config's ``architecture``.
+    source : str
+        Name used in error messages (the config file).
+    """
+    data = validate_system(system, source=source)
+    overrides = dict(overrides or {})
+    if architecture is not None:
+        overrides["architecture"] = architecture
+    data, numeric, size = _split_overrides(data, overrides, size, source)
+    data = validate_system(data, source=source)
+    _check_ranges(numeric, source)
+    leaves = _Leaves(data, numeric, size)
+    B = size
+    arch = data["architecture"]
+    payload = data["payload"]
+    ptype = payload["type"]
+    dim = 3 if ptype == "point_mass" else 6
+    g = leaves.get("gravity")
+    tmin = leaves.get("tension_min")
+    if ptype == "rigid_body":
+        com = leaves.get("payload.com", (3,))
+        inertia = leaves.get("payload.inertia", (3, 3))
+        rpy = leaves.get("payload.orientation", (3,), degrees=True)
+        R_p = np.broadcast_to(rpy_matrix(_lean(rpy)), (B, 3, 3))
+        n_att = len(payload["attachments"])
+        att = leaves.get("payload.attachments", (n_att, 3))
+    else:
+        com = np.broadcast_to(np.zeros(3), (B, 3))
+        inertia = np.broadcast_to(np.zeros((3, 3)), (B, 3, 3))
+        R_p = np.broadcast_to(np.eye(3), (B, 3, 3))
+        att = np.broadcast_to(np.zeros((1, 3)), (B, 1, 3))
+    cables = data["cables"]
+    m = len(cables)
+    az = np.stack([leaves.get(f"cables[{i}].azimuth", degrees=True) for i in range(m)], -1)
+    inc = np.stack([leaves.get(f"cables[{i}].inclination", degrees=True) for i in range(m)], -1)
+    length = np.stack([leaves.get(f"cables[{i}].length") for i in range(m)], -1)
+    cq = tuple(int(c["quadrotor"]) for c in cables)
+    cw = tuple(None if c.get("winch") is None else int(c["winch"]) for c in cables)
+    ca = tuple(int(c.get("attachment", 0)) for c in cables)
+
+    multirotors = []
+    yaw_modes = []
+    yaw_angles = np.zeros((B, len(data["quadrotors"])))
+    mq_all = np.zeros((B, len(data["quadrotors"])))
+    mj_all = np.zeros((B, len(data["quadrotors"])))
+    for j, q in enumerate(data["quadrotors"]):
+        pre = f"quadrotors[{j}]"
+        twin = _twin(data, numeric, cq, cw, j)
+        if twin is not None:  # the same multirotor as an earlier one: share its arrays
+            multirotors.append(multirotors[twin])
+            _yaw(q, pre, j, numeric, leaves, yaw_modes, yaw_angles)
+            mq_all[:, j] = mq_all[:, twin]
+            mj_all[:, j] = mj_all[:, twin]
+            continue
+        mq = leaves.get(f"{pre}.mass")
+        com_q = leaves.get(f"{pre}.com", (3,))
+        if q["layout"] == "custom":
+            pos, spins = layout_geometry("custom", np.zeros(B), q["propellers"])
+        else:
+            pos, spins = layout_geometry(q["layout"], _compact(leaves.get(f"{pre}.arm_length")))
+        fmin_j, fmax_j = leaves.get(f"{pre}.thrust_min"), leaves.get(f"{pre}.thrust_max")
+        inverted = fmin_j > fmax_j
+        if np.any(inverted):
+            k = int(np.argmax(inverted))
+            raise ConfigError(
+                source,
+                f"{pre}.thrust_min",
+                f"a number <= thrust_max ({fmax_j[k]:g}) for every design",
+                float(fmin_j[k]),
+            )
+        kappa = _compact(leaves.get(f"{pre}.km") / leaves.get(f"{pre}.kf"))
+        alloc = allocation_matrix(pos, spins, kappa)
+        thrust = ThrustModel(
+            np.broadcast_to(alloc, (B, *alloc.shape[-2:])),
+            leaves.get(f"{pre}.thrust_min"),
+            leaves.get(f"{pre}.thrust_max"),
+        )
+        mine = [i for i, c in enumerate(cq) if c == j]
+        exits = []
+        if arch == "acts":
+            mass = mq
+            x_G = com_q
+        else:
+            mass = _lean(mq)
+            moment = mq[:, None] * com_q
+            for i in mine:
+                w = cw[i] or 0
+                wm = leaves.get(f"{pre}.winches[{w}].mass")
+                mass = mass + _lean(wm)
+                moment = moment + wm[:, None] * leaves.get(f"{pre}.winches[{w}].offset", (3,))
+            mass = np.broadcast_to(mass, (B,))
+            x_G = moment / mass[:, None]
+        for i in mine:
+            if arch == "acts":
+                exits.append(
+                    CableExit(
+                        "com",
+                        x_G,
+                        np.zeros((B, 3)),
+                        np.broadcast_to(np.eye(3), (B, 3, 3)),
+                        np.zeros(B),
+                        np.zeros(B),
+                        np.ones(B),
+                        np.full(B, np.inf),
+                    )
+                )
+                continue
+            w = cw[i] or 0
+            wp = f"{pre}.winches[{w}]"
+            spec = q["winches"][w]
+            exits.append(
+                CableExit(
+                    kind=spec["exit"],
+                    point=leaves.get(f"{wp}.guide_point", (3,)),
+                    offset=leaves.get(f"{wp}.offset", (3,)),
+                    R_w=np.broadcast_to(
+                        winch_rotation(_compact(leaves.get(f"{wp}.rot_z", degrees=True))),
+                        (B, 3, 3),
+                    ),
+                    drum_radius=leaves.get(f"{wp}.drum_radius"),
+                    exit_offset=leaves.get(f"{wp}.exit_offset"),
+                    wind=leaves.get(f"{wp}.wind"),
+                    torque_max=leaves.get(f"{wp}.torque_max"),
+                )
+            )
+        multirotors.append(
+            MultirotorStatics(
+                mass=mass, x_G=x_G, gravity=g, thrust=thrust, exits=exits, tension_min=tmin
+            )
+        )
+        _yaw(q, pre, j, numeric, leaves, yaw_modes, yaw_angles)
+        mq_all[:, j] = mq
+        mj_all[:, j] = mass
+
+    ext = data["task"]["external_wrench"]  # a box (d, 2) or vertices (V, d): see wrench.py
+    ext_arr = None
+    if ext is not None:
+        ext_arr = leaves.get("task.external_wrench", np.shape(ext))
+    return SystemBatch(
+        size=B,
+        architecture=arch,
+        payload_type=ptype,
+        dim=dim,
+        gravity=g,
+        payload_mass=leaves.get("payload.mass"),
+        payload_com=com,
+        payload_inertia=inertia,
+        payload_rotation=R_p,
+        attachments=att,
+        tension_min=tmin,
+        moment_scale=leaves.get("moment_scale"),
+        azimuth=az,
+        inclination=inc,
+        length=length,
+        cable_quadrotor=cq,
+        cable_winch=cw,
+        cable_attachment=ca,
+        quadrotor_mass=mq_all,
+        multirotor_mass=mj_all,
+        multirotors=tuple(multirotors),
+        yaw_mode=tuple(yaw_modes),
+        yaw_angle=yaw_angles,
+        external=ext_arr,
+    )

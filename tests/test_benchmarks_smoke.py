@@ -14,28 +14,24 @@ import json
 import os
 import subprocess
 import sys
-from pathlib import Path
 
 import numpy as np
 import pytest
 
-ROOT = Path(__file__).resolve().parents[1]
-if str(ROOT) not in sys.path:
-    sys.path.insert(0, str(ROOT))
-
-from benchmarks.common import grid_counts, write_study  # noqa: E402
-from benchmarks.reference import (  # noqa: E402
+from benchmarks.common import grid_counts, write_study
+from benchmarks.reference import (
     evaluate_point_lp,
     hyperplane_shift,
     lp_system,
     margin_from_hrep,
     random_margin_problems,
 )
-from benchmarks.tasks import compare_results, concat_results, take  # noqa: E402
-from vacts_design.model.margin import capacity_margin  # noqa: E402
-from vacts_design.model.pipeline import evaluate_batch  # noqa: E402
-from vacts_design.model.system import build_system  # noqa: E402
-from vacts_design.study.spec import load_study  # noqa: E402
+from benchmarks.tasks import compare_results, concat_results, take
+from tests.support import ROOT
+from vacts_design.model.margin import capacity_margin
+from vacts_design.model.pipeline import evaluate_batch
+from vacts_design.model.system import build_system
+from vacts_design.study.spec import load_study
 
 TOL = 1e-9  # N
 

@@ -7,9 +7,9 @@ from pathlib import Path
 
 import pytest
 
+from tests.support import ROOT
 from vacts_design.cli import main
 
-ROOT = Path(__file__).resolve().parents[1]
 CONFIGS = sorted((ROOT / "configs").glob("*.yaml"))
 
 

@@ -35,11 +35,11 @@ import yaml
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
+from tests.support import ROOT
 from vacts_design.cli import main
 from vacts_design.config.loading import load_system
 from vacts_design.config.schema import leaf_paths
 
-ROOT = Path(__file__).resolve().parents[1]
 TABLE2 = ROOT / "configs" / "vacts_table2.yaml"
 CONFIG_FILES = sorted((ROOT / "configs").glob("*.yaml"))
 STUDY_FILES = sorted((ROOT / "studies").glob("*.yaml")) + sorted(

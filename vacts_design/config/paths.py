@@ -22,7 +22,7 @@ import functools
 import re
 import warnings
 from collections.abc import Iterable, Mapping
-from typing import Any
+from typing import Any, TypeGuard
 
 from ..base.errors import ConfigError, Prose, one_line
 
@@ -215,19 +215,19 @@ def paths_overlap(a: str, b: str) -> bool:
 _MISSING = object()
 
 
-def _is_map(x: object) -> bool:
+def _is_map(x: object) -> TypeGuard[Mapping[Any, Any]]:
     return isinstance(x, Mapping)
 
 
-def _is_list(x: object) -> bool:
+def _is_list(x: object) -> TypeGuard[list[Any] | tuple[Any, ...]]:
     return isinstance(x, (list, tuple))
 
 
 def _what(node: object) -> object:
     if _is_list(node):
-        return Prose(f"a list of {len(node)} entries")  # type: ignore[arg-type]
+        return Prose(f"a list of {len(node)} entries")
     if _is_map(node):
-        keys = ", ".join(one_line(k) for k in node)  # type: ignore[union-attr]
+        keys = ", ".join(one_line(k) for k in node)
         return Prose(f"a mapping with keys {keys}" if keys else "an empty mapping")
     return node
 

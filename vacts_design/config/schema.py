@@ -1,14 +1,13 @@
-"""System config: safe YAML loading, schema validation, defaults -> a plain normalized ``dict``.
+"""System config schema: validation and defaults -> a plain normalized ``dict`` (no file access).
 
 Entry points
 ------------
-- :func:`load_system` ``(path, overrides=None) -> dict``: load a YAML file, validate, fill the
-  defaults, then apply ``--set`` style overrides and validate again.
 - :func:`validate_system` ``(data, source='<dict>') -> dict``: validate any Python data.
-- :func:`override_system` ``(system, overrides, *, source) -> dict``: overrides + re-validation.
 - :data:`SYSTEM_SCHEMA`: the JSON schema (draft 2020-12, with ``default`` annotations and
   ``x-expected`` texts); cross-field rules it cannot express are checked in Python (see
   :func:`validate_system`).
+- Loading a file is :func:`vacts_design.config.loading.load_system`; overrides (``--set``)
+  are :func:`vacts_design.config.overrides.override_system`.
 
 Errors are :class:`~vacts_design.base.errors.ConfigError` with one line
 ``SOURCE: key.path: expected WHAT, got VALUE``.
@@ -35,7 +34,7 @@ from __future__ import annotations
 import math
 import numbers
 from collections.abc import Mapping
-from typing import Any
+from typing import Any, cast
 
 import jsonschema
 import numpy as np
@@ -392,7 +391,7 @@ def document_position(root: Any, tokens: tuple) -> tuple:
 
 
 #: Among errors at one place, which a person should read first.
-ERROR_RANK = {"type": 0, "required": 1, "additionalProperties": 2}
+ERROR_RANK: dict[object, int] = {"type": 0, "required": 1, "additionalProperties": 2}
 
 
 def _translate(err: jsonschema.ValidationError) -> tuple[tuple, str, object, bool]:
@@ -408,7 +407,8 @@ def _translate(err: jsonschema.ValidationError) -> tuple[tuple, str, object, boo
             expected += f" ({schema['x-keys-hint']})"
         return (*path, key), expected, key, True
     if v == "required" and isinstance(err.instance, Mapping):
-        missing = [k for k in err.validator_value if k not in err.instance]
+        required = cast("list[str]", err.validator_value)  # always set by iter_errors
+        missing = [k for k in required if k not in err.instance]
         key = missing[0] if missing else "?"
         expected = schema.get("x-required", {}).get(key, f"key {key!r}")
         return path, expected, None, False
@@ -518,7 +518,7 @@ def _conv(value: Any, schema: Mapping) -> Any:
         t = schema.get("type")
         types = {t} if isinstance(t, str) else set(t or ())
         if "integer" in types and "number" not in types:
-            return int(value)
+            return int(value)  # type: ignore[call-overload]  # typeshed: Real declares no __int__
         return float(value)
     return value  # pragma: no cover - _check_plain refused anything else
 

@@ -101,6 +101,7 @@ class StrictSafeLoader(yaml.SafeLoader):
         return tuple(t for t in self._vpath if t is not None and t is not _KEY)
 
     def compose_node(self, parent: Node | None, index: Any) -> Node:
+        token: object
         if parent is None:
             token = None
         elif isinstance(index, int):
@@ -122,6 +123,7 @@ class StrictSafeLoader(yaml.SafeLoader):
                 )
             is_alias = self.check_event(yaml.AliasEvent)
             node = super().compose_node(parent, index)
+            assert node is not None  # PyYAML's compose_node returns a node or raises
             if not is_alias:
                 self._check_tag(node, key=token is _KEY)
                 if isinstance(node, ScalarNode) and node.tag in _CHECKED_SCALARS:
@@ -241,7 +243,9 @@ class StrictSafeLoader(yaml.SafeLoader):
                 pass
         return ("<node>", id(key_node))
 
-    def _check_merge(self, value_node: Node, here: tuple) -> None:
+    def _check_merge(
+        self, value_node: ScalarNode | SequenceNode | MappingNode, here: tuple
+    ) -> None:
         nodes = value_node.value if isinstance(value_node, SequenceNode) else [value_node]
         for sub in nodes:
             if not isinstance(sub, MappingNode):
@@ -374,7 +378,12 @@ def _compose(text: str, source: str, prefix: str, what: str) -> Node | None:
         ch_text = repr(chr(ch)) if isinstance(ch, int) else repr(ch)
         pos = exc.position if isinstance(exc.position, int) else 0
         mark = yaml.Mark(
-            "", pos, text.count("\n", 0, pos), pos - (text.rfind("\n", 0, pos) + 1), None, None
+            "",
+            pos,
+            text.count("\n", 0, pos),
+            pos - (text.rfind("\n", 0, pos) + 1),
+            None,
+            None,  # type: ignore[arg-type]  # types-PyYAML: PyYAML's own marks have pointer None
         )
         raise _syntax_error(
             source, prefix, mark, what, f"unacceptable character {ch_text}"

@@ -135,7 +135,7 @@ def loaded_backend() -> str | None:
 
 
 def _inp(x: Any, ndim: int, dtype: type = np.float64) -> np.ndarray:
-    a = np.ascontiguousarray(x, dtype=dtype)
+    a: np.ndarray = np.ascontiguousarray(x, dtype=dtype)
     if a.ndim != ndim:
         raise ValueError(f"kernel input must have {ndim} dimensions, got shape {a.shape}")
     return a

@@ -16,7 +16,7 @@ __all__ = ["CLASSIFY_STEP", "LAYOUT", "RESULT", "pack"]
 CLASSIFY_STEP = 1e-9
 
 #: Column layout of the packed parameter rows.
-LAYOUT = {
+LAYOUT: dict[str, int | slice] = {
     "u": slice(0, 3),
     "cos": 3,
     "sin": 4,

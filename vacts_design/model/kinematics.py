@@ -147,7 +147,9 @@ def _svd(a: _Array, *, full_matrices: bool = False, compute_uv: bool = True):
     bad = _bad_designs(a, 2)
     clean = np.where(bad[..., None, None], 0.0, a) if np.any(bad) else a
     try:
-        out = np.linalg.svd(clean, full_matrices=full_matrices, compute_uv=compute_uv)
+        out = np.linalg.svd(  # type: ignore[call-overload]  # numpy stubs: no bool compute_uv
+            clean, full_matrices=full_matrices, compute_uv=compute_uv
+        )
     except np.linalg.LinAlgError as exc:  # pragma: no cover - LAPACK failure on finite input
         raise ComputationError(f"singular value decomposition did not converge: {exc}") from exc
     if not np.any(bad):

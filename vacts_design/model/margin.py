@@ -71,6 +71,7 @@ import warnings
 from dataclasses import dataclass
 from functools import lru_cache
 from itertools import combinations
+from typing import Generic, TypeAlias, TypeVar
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -460,7 +461,7 @@ def _each(mask: NDArray[np.bool_]) -> NDArray[np.bool_]:
     """Per design (first axis): are all entries true?  One pass when they all are."""
     if mask.all():
         return np.ones(mask.shape[0], dtype=bool)
-    return mask.reshape(mask.shape[0], -1).all(axis=1)
+    return mask.reshape(mask.shape[0], -1).all(axis=1)  # type: ignore[return-value]  # numpy stubs: np.bool for any ndim; this is 2-d
 
 
 def _objects(n: int, value: str) -> NDArray[np.object_]:
@@ -748,8 +749,15 @@ class _BestView:
 # --------------------------------------------------------------------------------------
 # capacity margin
 # --------------------------------------------------------------------------------------
+# field types of a MarginResult: arrays for a batch, scalars for one design
+_Real = TypeVar("_Real", NDArray[np.float64], float)
+_Flag = TypeVar("_Flag", NDArray[np.bool_], bool)
+_Index = TypeVar("_Index", NDArray[np.intp], int)
+_Text = TypeVar("_Text", NDArray[np.object_], str)
+
+
 @dataclass(frozen=True)
-class MarginResult:
+class MarginResult(Generic[_Real, _Flag, _Index, _Text]):
     """Capacity margin of a batch of designs (all arrays have leading shape (B,)).
 
     Attributes
@@ -776,13 +784,22 @@ class MarginResult:
         One line for every non-``ok`` design, ``''`` otherwise.
     """
 
-    gamma: NDArray[np.float64]
-    inside: NDArray[np.bool_]
-    facet: NDArray[np.intp]
-    vertex: NDArray[np.intp]
-    flat: NDArray[np.bool_]
-    status: NDArray[np.object_]
-    reason: NDArray[np.object_]
+    gamma: _Real
+    inside: _Flag
+    facet: _Index
+    vertex: _Index
+    flat: _Flag
+    status: _Text
+    reason: _Text
+
+
+#: The :class:`MarginResult` of a batch (array fields), as :func:`capacity_margin` gives it.
+MarginBatch: TypeAlias = MarginResult[
+    NDArray[np.float64], NDArray[np.bool_], NDArray[np.intp], NDArray[np.object_]
+]
+#: The :class:`MarginResult` of one design (scalar fields), as :func:`capacity_margin_point`
+#: gives it.
+MarginPoint: TypeAlias = MarginResult[float, bool, int, str]
 
 
 def _inside_pass(W, lo, hi, P, rtol):
@@ -832,7 +849,7 @@ def capacity_margin(
     *,
     rtol: float = RTOL_DEGENERATE,
     tol: float = QP_TOL,
-) -> MarginResult:
+) -> MarginBatch:
     """Capacity margin γ (Sec. IV-A, SPEC §1) of a batch of designs.
 
     Parameters
@@ -967,7 +984,7 @@ def capacity_margin_point(
     hi: ArrayLike,
     w_req: ArrayLike,
     moment_scale: float = 1.0,
-) -> MarginResult:
+) -> MarginPoint:
     """Capacity margin of one design: :func:`capacity_margin` with a batch of one.
 
     Parameters

@@ -18,7 +18,7 @@ from ..base.coded import Coded
 from ..base.errors import ConfigError
 from .geometry import cable_direction
 from .kinematics import manipulability as _manipulability
-from .margin import MarginResult, _each, capacity_margin, facet_cables
+from .margin import MarginBatch, MarginResult, _each, capacity_margin, facet_cables
 from .system import SystemBatch, build_system
 from .tension import (
     DEFAULT_SAMPLES,
@@ -98,7 +98,7 @@ class BatchResult:
     reason_code: NDArray[np.int8]
     reason_index: NDArray[np.int16]
     tension: TensionResult
-    margin: MarginResult
+    margin: MarginBatch
     W: NDArray[np.float64]
     required: NDArray[np.float64]
     manipulability: NDArray[np.float64] | None = None
@@ -209,7 +209,9 @@ class BatchResult:
         u = cable_direction(sysb.azimuth[b, mine[0]], sysb.inclination[b, mine[0]])
         u = (sysb.payload_rotation[b] @ u)[None]
         s = one.slacks(np.array([hi]), u, self.tension.heading[b : b + 1, j])
-        bvec, A = one.thrust.factors
+        factors = one.thrust.factors
+        assert factors is not None  # one design of ms, whose thrust is closed_form
+        bvec, A = factors
         f_p = bvec[0] * s["thrust"][0] + A[0] @ s["moment"][0]
         return [float(x) for x in f_p]
 
@@ -325,7 +327,9 @@ def tension_space(
     for j, ms in enumerate(sysb.multirotors):
         mine = sysb.cables_of(j)
         if len(mine) == 2:
-            acc = dict(lo=lo, hi=hi, limit_lo=limit_lo, limit_hi=limit_hi, status=status)
+            acc: dict[str, NDArray | dict[int, NDArray]] = dict(
+                lo=lo, hi=hi, limit_lo=limit_lo, limit_hi=limit_hi, status=status
+            )
             acc.update(pieces=pieces, hover=hover, heading=heading, polygons=polygons)
             _pair(sysb, j, ms, mine, u_world, samples, acc, source)
         else:
@@ -458,7 +462,7 @@ def evaluate_batch(
         W = wrench_matrix(u_payload, None, sysb.payload_rotation)
         required = required_wrench_set(*_weight(sysb), None, None, sysb.external, dim=3)
     else:
-        att = sysb.attachments[:, list(sysb.cable_attachment)]
+        att: NDArray[np.float64] | None = sysb.attachments[:, list(sysb.cable_attachment)]
         W = wrench_matrix(u_payload, att, sysb.payload_rotation)
         required = required_wrench_set(
             *_weight(sysb),
@@ -551,7 +555,7 @@ def evaluate_batch(
     )
 
 
-def _polytope_margin(sysb: SystemBatch, W, tension: TensionResult, required) -> MarginResult:
+def _polytope_margin(sysb: SystemBatch, W, tension: TensionResult, required) -> MarginBatch:
     """γ when some multirotor carries two cables: W_a is a general polytope (qhull path)."""
     from .polytope_margin import convex_polygon, polytope_margin
 

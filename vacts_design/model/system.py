@@ -227,7 +227,8 @@ class _Leaves:
                 out[...] = np.broadcast_to(arr.reshape(arr.shape[0], *shape), out.shape)
             elif key.startswith(path + "["):
                 idx = tuple(int(p.rstrip("]")) for p in key[len(path) + 1 :].split("["))
-                out[(slice(None), *idx)] = np.broadcast_to(arr, (self.size,))
+                at: tuple[slice | int, ...] = (slice(None), *idx)
+                out[at] = np.broadcast_to(arr, (self.size,))
         return np.deg2rad(out) if degrees else out
 
 
@@ -330,8 +331,8 @@ def build_system(
     cw = tuple(None if c.get("winch") is None else int(c["winch"]) for c in cables)
     ca = tuple(int(c.get("attachment", 0)) for c in cables)
 
-    multirotors = []
-    yaw_modes = []
+    multirotors: list[MultirotorStatics] = []
+    yaw_modes: list[str] = []
     yaw_angles = np.zeros((B, len(data["quadrotors"])))
     mq_all = np.zeros((B, len(data["quadrotors"])))
     mj_all = np.zeros((B, len(data["quadrotors"])))

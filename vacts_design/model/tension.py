@@ -260,7 +260,7 @@ def feasible_interval(
     frac = np.linspace(0.0, 1.0, samples)
     ts = start[..., None] + (stop - start)[..., None] * frac
     feas = fun(ts) >= 0.0
-    any_f = feas.any(axis=-1)
+    any_f: NDArray[np.bool_] = feas.any(axis=-1)  # type: ignore[assignment]  # numpy stubs: np.bool for any ndim; feas is >= 2-d
     k0 = np.argmax(feas, axis=-1)
     idx = np.arange(samples)
     after = (idx > k0[..., None]) & ~feas
@@ -836,4 +836,4 @@ def pair_tension_polygon(
     lo = res.lo[..., None] * d[None]
     hi = res.hi[..., None] * d[None]
     pts = np.concatenate([lo, hi], axis=1) + c[:, None, None]
-    return pts, res.empty.all(axis=1), res.split.any(axis=1)
+    return pts, res.empty.all(axis=1), res.split.any(axis=1)  # type: ignore[return-value]  # numpy stubs: np.bool for any ndim; these are 2-d

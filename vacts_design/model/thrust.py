@@ -114,7 +114,7 @@ def thrust_window_lp(
     for i in range(len(Mb)):
         c = Mb[i, 0]
         bounds = list(zip(np.full(n_p, lo_b[i]), np.full(n_p, hi_b[i]), strict=True))
-        res = []
+        res: list[float | None] = []
         for sign in (1.0, -1.0):
             r = _linprog()(sign * c, A_eq=Mb[i, 1:], b_eq=mb[i], bounds=bounds, method="highs")
             if r.status == 2:  # infeasible: the moment cannot be produced
@@ -169,7 +169,7 @@ class ThrustModel:
         cached = self.__dict__.get("_cached_factors", False)
         if cached is not False:
             return cached
-        factors = None
+        factors: tuple[NDArray[np.float64], NDArray[np.float64]] | None = None
         if self.method not in ("auto", "lp"):
             raise VactsError(f"unknown thrust-window method {self.method!r}")
         if self.method == "auto" and self.M.shape[-1] == 4:
@@ -179,7 +179,7 @@ class ThrustModel:
             base = M[:1] if same else M
             with np.errstate(all="ignore"):
                 try:
-                    inv = np.linalg.inv(base)
+                    inv: NDArray[np.float64] | None = np.linalg.inv(base)  # type: ignore[assignment]  # numpy stubs: inv() is floating, not float64
                 except np.linalg.LinAlgError:
                     inv = None
             if inv is not None:
@@ -205,8 +205,9 @@ class ThrustModel:
         expand = (slice(None),) + (None,) * extra
         fmin = self.thrust_min[expand]
         fmax = self.thrust_max[expand]
-        if self.closed_form:
-            b, A = self.factors
+        factors = self.factors
+        if factors is not None:  # self.closed_form
+            b, A = factors
             return _window_from_factors(b[expand], A[expand], moment, fmin, fmax)
         return thrust_window_lp(self.M[expand], moment, fmin, fmax)
 

@@ -308,7 +308,9 @@ def _minors(W: NDArray[np.float64], k_top: int) -> NDArray[np.float64]:
     return np.moveaxis(_minors_t(_batch_last(W), d, m, k_top), -1, 0)
 
 
-def _as_batch(W: ArrayLike, lo: ArrayLike, hi: ArrayLike):
+def _as_batch(
+    W: ArrayLike, lo: ArrayLike, hi: ArrayLike
+) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.float64]]:
     W = np.asarray(W, dtype=float)
     if W.ndim == 2:
         W = W[None]

@@ -16,20 +16,25 @@ import functools
 import itertools
 import re
 import textwrap
-from collections.abc import Callable, Mapping, Sequence
+from collections.abc import Callable, Iterable, Mapping, Sequence
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import matplotlib
 import numpy as np
 from matplotlib import colors as mcolors
+from matplotlib.artist import Artist
 from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
+from matplotlib.layout_engine import ConstrainedLayoutEngine
 from matplotlib.lines import Line2D
 from matplotlib.patches import Patch, Rectangle
 from matplotlib.ticker import MaxNLocator
 from matplotlib.transforms import blended_transform_factory
 from mpl_toolkits.mplot3d.art3d import Poly3DCollection
+
+if TYPE_CHECKING:
+    from matplotlib.typing import RcKeyType
 
 __all__ = [
     "ARCH_STYLE",
@@ -49,7 +54,7 @@ __all__ = [
 ]
 
 #: rc parameters of every figure (applied with ``rc_context``; never set globally).
-STYLE: dict[str, Any] = {
+STYLE: dict[RcKeyType, Any] = {
     "font.size": 9.0,
     "axes.titlesize": 10.0,
     "axes.labelsize": 9.0,
@@ -193,6 +198,7 @@ def axis_scale(key: str) -> float:
 def _metric_base(column: str) -> tuple[str, str]:
     """``tension_max_N[0]`` → (``tension_max``, ``[0]``)."""
     m = re.match(r"^(.*?)(\[\d+\])?$", column)
+    assert m is not None  # the pattern matches any name without a line break
     base, idx = m.group(1), m.group(2) or ""
     return _UNIT_SUFFIX.sub("", base), idx
 
@@ -233,6 +239,7 @@ def resolve_column(names: Sequence[str], metric: str) -> str:
     if metric in names:
         return metric
     m = re.match(r"^(.*?)(\[\d+\])?$", metric)
+    assert m is not None  # the pattern matches any name without a line break
     base, idx = m.group(1), m.group(2) or ""
     for suffix in ("_N", "_N3", "_N6", "_Nm", "_m", "_kg"):
         if base + suffix + idx in names:
@@ -240,12 +247,12 @@ def resolve_column(names: Sequence[str], metric: str) -> str:
     raise KeyError(f"no results column for metric {metric!r}; columns: {', '.join(names)}")
 
 
-def axis_columns(names: Sequence[str], key: str) -> list[str]:
+def axis_columns(names: Iterable[str], key: str) -> list[str]:
     """Result columns of a sweep axis: ``[key]`` or, for a vector leaf, ``[key[0], key[1], …]``."""
     names = list(names)
     if key in names:
         return [key]
-    cols = []
+    cols: list[str] = []
     while f"{key}[{len(cols)}]" in names:
         cols.append(f"{key}[{len(cols)}]")
     if not cols:
@@ -393,8 +400,14 @@ def _title(fig: Figure, ax, title: str, study: str | None) -> None:
         fig.suptitle(f"study: {study}", fontsize=STYLE["figure.titlesize"], fontweight="bold")
 
 
-def _new_figure(figsize: tuple[float, float]) -> Figure:
-    fig = Figure(figsize=figsize, layout="constrained")
+class _NotedFigure(Figure):
+    """A :class:`~matplotlib.figure.Figure` with ``vacts_notes`` (the caption sentences)."""
+
+    vacts_notes: list[str]
+
+
+def _new_figure(figsize: tuple[float, float]) -> _NotedFigure:
+    fig = _NotedFigure(figsize=figsize, layout="constrained")
     FigureCanvasAgg(fig)  # the Agg canvas, explicitly: no pyplot, no global backend
     fig.vacts_notes = []
     return fig
@@ -654,7 +667,9 @@ def heatmap_plot(
         if len(axis_columns(data.keys(), key)) != 1:
             raise KeyError(f"heatmap axis {key!r} is a vector leaf; use one component")
     if architecture is None and "architecture" in data:
-        archs = [str(a) for a in np.unique(_as_array(data, "architecture").astype(str))]
+        archs: list[str | None] = [
+            str(a) for a in np.unique(_as_array(data, "architecture").astype(str))
+        ]
     else:
         archs = [architecture]
     grids = []
@@ -664,10 +679,10 @@ def heatmap_plot(
         xv, xcats = _numeric_x(_as_array(data, x)[mask])
         yv, ycats = _numeric_x(_as_array(data, y)[mask])
         zv = _float(_as_array(data, zcol)[mask])
-        xs, ix = np.unique(xv, return_inverse=True)
-        ys, iy = np.unique(yv, return_inverse=True)
+        xs, jx = np.unique(xv, return_inverse=True)
+        ys, jy = np.unique(yv, return_inverse=True)
         Z = np.full((ys.size, xs.size), np.nan)
-        flat = iy.ravel() * xs.size + ix.ravel()
+        flat = jy.ravel() * xs.size + jx.ravel()
         if np.bincount(flat, minlength=Z.size).max() > 1:
             extra = [k for k in axes or () if k not in (x, y) and _varying(data, k, mask)]
             what = ", ".join(axis_label(k).split(" [")[0] for k in extra) or "other axes"
@@ -706,7 +721,7 @@ def heatmap_plot(
             lo = -(hi or 1.0)
         if hi <= 0:
             hi = -lo or 1.0
-        norm = mcolors.TwoSlopeNorm(vmin=lo, vcenter=0.0, vmax=hi)
+        norm: mcolors.Normalize = mcolors.TwoSlopeNorm(vmin=lo, vcenter=0.0, vmax=hi)
     else:
         cmap = matplotlib.colormaps["viridis" if not lower_better else "viridis_r"]
         cmap = cmap.with_extremes(bad="#c8c8c8")
@@ -718,7 +733,7 @@ def heatmap_plot(
     for ax, (arch, xs, xcats, ys, ycats, Z) in zip(axs, grids, strict=True):
         ax.grid(False)
         mesh = ax.pcolormesh(xs, ys, Z, cmap=cmap, norm=norm, shading="nearest")
-        handles = []
+        handles: list[Artist] = []
         bad = np.isfinite(Z) & (Z < 0) if is_gamma else np.zeros(Z.shape, bool)
         if bad.any():
             if Z.shape[0] >= 2 and Z.shape[1] >= 2:
@@ -780,13 +795,16 @@ def heatmap_plot(
         )
         sub = title or f"{metric_label(zcol).split(' [')[0]}"
         ax.set_title(f"{sub} — {arch.upper()}" if arch else sub)
+    assert mesh is not None  # grids is not empty (np.concatenate above)
     cbar = fig.colorbar(mesh, ax=axs, shrink=0.95)
     cbar.set_label(metric_label(zcol))
     if isinstance(norm, mcolors.TwoSlopeNorm):  # nice ticks on both sides of 0
         loc = MaxNLocator(4)
-        ticks = np.concatenate([loc.tick_values(norm.vmin, 0), loc.tick_values(0, norm.vmax)])
-        ticks = np.unique(ticks[(ticks >= norm.vmin) & (ticks <= norm.vmax)])
-        cbar.set_ticks(ticks)
+        vmin, vmax = norm.vmin, norm.vmax
+        assert vmin is not None and vmax is not None  # both given to TwoSlopeNorm
+        ticks = np.concatenate([loc.tick_values(vmin, 0), loc.tick_values(0, vmax)])
+        ticks = np.unique(ticks[(ticks >= vmin) & (ticks <= vmax)])
+        cbar.set_ticks(ticks)  # type: ignore[arg-type]  # matplotlib stubs: takes array-likes
     if study:
         fig.suptitle(f"study: {study}", fontweight="bold")
     return fig
@@ -989,7 +1007,9 @@ def spaces_plot(
     quads = list(design.get("quadrotors") or [])
     n = len(quads) or len(np.atleast_1d(design.get("n_propellers", [4])))
     fig = _new_figure((10.5, 8.8))
-    fig.get_layout_engine().set(h_pad=0.12, hspace=0.06)  # room for the 3-D axis labels
+    engine = fig.get_layout_engine()
+    assert isinstance(engine, ConstrainedLayoutEngine)  # as _new_figure makes it
+    engine.set(h_pad=0.12, hspace=0.06)  # room for the 3-D axis labels
 
     # (a) propeller space
     npro = _per_multirotor(design, "n_propellers", n)
@@ -1002,7 +1022,7 @@ def spaces_plot(
         props = design.get("propeller_thrusts")
         if props is None and quads and quads[0].get("propeller_thrusts_at_max_tension_N"):
             props = [q.get("propeller_thrusts_at_max_tension_N") for q in quads]
-        extra = []
+        extra: list[tuple[np.ndarray, str, str, str]] = []
         if props is not None and np.asarray(props[0], float).size >= k3:
             op = np.asarray(props[0], float)[:k3]
             op_label = "propeller thrusts at t̄"
@@ -1100,7 +1120,7 @@ def spaces_plot(
     # (d) wrench set
     ax = fig.add_subplot(2, 2, 4, projection="3d")
     F = W[:3]
-    handles = []
+    handles: list[Artist] = []
     if ok_box and m <= 16:
         corners = np.array(list(itertools.product(*zip(lo, hi, strict=True))))  # (2^m, m)
         pts = corners @ F.T
@@ -1196,8 +1216,8 @@ def limit_counts(data: Mapping[str, Any]) -> dict[str, Any]:
         rs = _as_array(data, "reason").astype(str)
         for a in archs:
             sel = bad & (arch == a)
-            u, c = np.unique(rs[sel], return_counts=True)
-            for r, k in zip(u, c, strict=True):
+            u, counts = np.unique(rs[sel], return_counts=True)
+            for r, k in zip(u, counts, strict=True):
                 reasons.setdefault(str(r) or "(no reason given)", {})[a] = int(k)
     limcols = [c for c in data if re.fullmatch(r"limit_hi\[\d+\]", c)]
     scope = "infeasible" if bad.any() else "all"

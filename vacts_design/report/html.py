@@ -676,6 +676,7 @@ def _provenance_section(prov: dict) -> str:
         summary.append(f"git revision {rev}")
     head = f"<p>{_e('; '.join(summary))}.</p>" if summary else ""
     key_rows = []
+    v: Any  # a provenance value (what _find and _flatten give)
     for label, pats in (
         ("vacts_design", (r"versions\.vacts_design", r"package.*version")),
         ("numpy / scipy / matplotlib", ()),

@@ -24,8 +24,8 @@ import os
 import signal
 import sys
 from collections.abc import Callable, Iterable, Iterator
-from multiprocessing.connection import wait
-from typing import Any
+from multiprocessing.connection import Connection, wait
+from typing import Any, cast
 
 from ..base.errors import RunError
 
@@ -182,7 +182,9 @@ def map_shared(
 
         def received(block: bool) -> Iterator[Any]:
             nonlocal done
-            for c in wait(conns, timeout=None if block else 0):
+            # wait() returns some of the objects it is given: here only connections
+            ready = cast("list[Connection[Any, Any]]", wait(conns, timeout=None if block else 0))
+            for c in ready:
                 try:
                     ok, value = c.recv()
                 except EOFError:  # the worker finished (or died: checked below)

@@ -32,7 +32,7 @@ from collections.abc import Iterator
 from dataclasses import dataclass
 from functools import partial
 from pathlib import Path
-from typing import Any
+from typing import Any, cast
 
 import numpy as np
 import pyarrow as pa
@@ -84,7 +84,7 @@ class Plan:
         return start, min(start + self.chunk_size, self.study.size)
 
 
-def _kind(arr: np.ndarray) -> str:
+def _kind(arr: np.ndarray | Coded) -> str:
     k = np.asarray(arr).dtype.kind
     if k == "f":
         return "f"
@@ -95,7 +95,7 @@ def _kind(arr: np.ndarray) -> str:
     return "s"
 
 
-_ARROW = {"f": pa.float64(), "b": pa.bool_(), "i": pa.int64(), "s": _DICT}
+_ARROW: dict[str, pa.DataType] = {"f": pa.float64(), "b": pa.bool_(), "i": pa.int64(), "s": _DICT}
 
 
 #: Points the plan's probe evaluates (the first of the grid).
@@ -161,7 +161,7 @@ def _schema(study: Study, metric_fields: tuple[tuple[str, str], ...]) -> pa.Sche
         if name in names:
             raise RunError(f"{study.source}: results column {name!r} would appear twice")
         cols.append(pa.field(name, _ARROW[kind]))
-    meta = {
+    meta: dict[bytes | str, bytes | str] = {
         b"vacts.study": study.name.encode(),
         b"vacts.architectures": ",".join(study.compare).encode(),
         b"vacts.sweep": json.dumps([a.key for a in study.axes]).encode(),
@@ -283,7 +283,7 @@ def _as_kind(arr: Any, kind: str, n: int, keep_coded: bool = False) -> np.ndarra
     return a.astype(object, copy=False)
 
 
-def _one_line(text: str) -> str:
+def _one_line(text: object) -> str:
     return " ".join(str(text).split())
 
 
@@ -321,17 +321,19 @@ def chunk_table(plan: Plan, k: int) -> tuple[pa.Table, dict]:
     idx = study.grid_indices(start, stop)
     groups = _groups(study, idx, n)
     plain_axes = [a for a in study.axes if not a.grouped]
-    per_arch: list[dict[str, np.ndarray]] = []
+    per_arch: list[dict[str, np.ndarray | Coded]] = []
     best: dict[str, list | None] = {}
     counts: dict[str, dict[str, int]] = {}
     errors: list[str] = []
     core = core_cpu = 0.0
     for arch in study.compare:
-        out: dict[str, np.ndarray] = {}
+        out: dict[str, np.ndarray | Coded] = {}
         gamma = np.full(n, np.nan)
         whole = len(groups) == 1
+        filled: dict[str, np.ndarray] = {}  # the columns of out, filled group by group
         if not whole:
-            out = {name: _fill(kind, n) for name, kind in plan.metric_fields}
+            filled = {name: _fill(kind, n) for name, kind in plan.metric_fields}
+            out.update(filled)
         for sel, text in groups:
             m = n if whole else len(sel)
             ov: dict[str, Any] = {}
@@ -387,7 +389,7 @@ def chunk_table(plan: Plan, k: int) -> tuple[pa.Table, dict]:
             else:
                 for name, kind in plan.metric_fields:
                     if name in cols:
-                        out[name][sel] = _as_kind(cols[name], kind, m)
+                        filled[name][sel] = _as_kind(cols[name], kind, m)
                 gamma[sel] = g
         finite = np.isfinite(gamma)
         if finite.any():
@@ -434,13 +436,19 @@ def chunk_table(plan: Plan, k: int) -> tuple[pa.Table, dict]:
     return table, meta
 
 
+def _buffer(arr: np.ndarray) -> pa.Buffer:
+    """``pa.py_buffer(arr)``: a zero-copy Arrow buffer of a contiguous array."""
+    # pyarrow-stubs want __buffer__, which numpy's stubs declare only for Python >= 3.12
+    return pa.py_buffer(arr)  # type: ignore[arg-type]  # pyarrow-stubs: see the line above
+
+
 def _strings(labels: list[str]) -> pa.Array:
     """A string array from its UTF-8 buffers (``pa.array`` would import pandas)."""
     data = [x.encode("utf-8") for x in labels]
     offsets = np.zeros(len(data) + 1, dtype=np.int32)
     np.cumsum([len(x) for x in data], out=offsets[1:])
     return pa.Array.from_buffers(
-        pa.string(), len(data), [None, pa.py_buffer(offsets), pa.py_buffer(b"".join(data))]
+        pa.string(), len(data), [None, _buffer(offsets), pa.py_buffer(b"".join(data))]
     )
 
 
@@ -465,18 +473,18 @@ def _to_arrow(values: np.ndarray | Coded, typ: pa.DataType) -> pa.Array:
         remap = (np.cumsum(used) - 1).astype(np.int32)
         dictionary = _strings([str(x) for x in values.labels[used]])
         idx = np.ascontiguousarray(remap[values.codes])
-        indices = pa.Array.from_buffers(pa.int32(), len(idx), [None, pa.py_buffer(idx)])
+        indices = pa.Array.from_buffers(pa.int32(), len(idx), [None, _buffer(idx)])
         return pa.DictionaryArray.from_arrays(indices, dictionary)
     kind = next((k for k, (t, _) in _BUFFERED.items() if t == typ), None)
     if kind is not None:
         arr = np.ascontiguousarray(values, dtype=_BUFFERED[kind][1])
-        return pa.Array.from_buffers(typ, len(arr), [None, pa.py_buffer(arr)])
+        return pa.Array.from_buffers(typ, len(arr), [None, _buffer(arr)])
     if typ == pa.bool_():
         bits = np.packbits(np.asarray(values, dtype=bool), bitorder="little")
-        return pa.Array.from_buffers(typ, len(values), [None, pa.py_buffer(bits)])
+        return pa.Array.from_buffers(typ, len(values), [None, _buffer(bits)])
     if pa.types.is_dictionary(typ):
-        arr = pa.array(values, type=pa.string(), from_pandas=False)
-        return arr.dictionary_encode()
+        strings = pa.array(values, type=pa.string(), from_pandas=False)
+        return strings.dictionary_encode()
     return pa.array(values, type=typ)
 
 
@@ -672,8 +680,8 @@ def _export_design(study: Study, run: RunDirectory, design: dict, arch: str, poi
         else:
             ply = run.meshes / f"{label}.ply"
             glb = run.meshes / f"{label}.glb"
-            write_atomic(ply, mesh.export(file_type="ply"))
-            write_atomic(glb, mesh.export(file_type="glb"))
+            write_atomic(ply, cast(bytes, mesh.export(file_type="ply")))  # binary formats
+            write_atomic(glb, cast(bytes, mesh.export(file_type="glb")))
             info["mesh"] = {
                 "ply": f"meshes/{ply.name}",
                 "glb": f"meshes/{glb.name}",

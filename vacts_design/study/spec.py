@@ -35,7 +35,7 @@ import re
 from collections.abc import Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import Any, cast
 
 import numpy as np
 from numpy.typing import NDArray
@@ -238,7 +238,8 @@ def _schema_error(data: Any, source: str) -> StudyError | None:
             key = extra[0] if extra else "?"
             tokens, expected, got = (*path, key), "one of the keys " + ", ".join(allowed), key
         elif err.validator == "required" and isinstance(err.instance, Mapping):
-            missing = [k for k in err.validator_value if k not in err.instance]
+            required = cast("list[str]", err.validator_value)  # always set by iter_errors
+            missing = [k for k in required if k not in err.instance]
             key = missing[0] if missing else "?"
             tokens, got, show = path, None, False
             expected = schema.get("x-required", {}).get(key, f"key {key!r}")
@@ -444,6 +445,7 @@ def _parse_spec(spec: Any, source: str, where: str) -> tuple[str, NDArray]:
                 raise fail(f"a vector of {k} numbers like the first value", v, f"[{i}]")
             for c, x in enumerate(v):
                 finite(x, f"[{i}][{c}]")
+        assert k is not None  # spec is not empty
         return "vector", np.asarray(spec, dtype=np.float64).reshape(len(spec), k)
     for i, v in enumerate(spec):
         finite(v, f"[{i}]")
@@ -1018,9 +1020,9 @@ def load_study(path: str | os.PathLike) -> Study:
         raise _study_error(err, err.source, err.path) from None
     if not isinstance(raw, Mapping):
         raise StudyError(source, "<root>", "a mapping (a study document)", raw)
-    err = _schema_error(raw, source)
-    if err is not None:
-        raise err
+    problem = _schema_error(raw, source)
+    if problem is not None:
+        raise problem
     raw = dict(raw)
     study_path = Path(path).resolve()
     sys_file, system, fixed = _load_system_and_set(raw, source, study_path)

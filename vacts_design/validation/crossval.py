@@ -260,14 +260,14 @@ def margin_crossvalidation(
         "worst": None,
     }
     if done.any():
-        b = int(np.flatnonzero(done)[np.argmax(diff[done])])
+        i = int(np.flatnonzero(done)[np.argmax(diff[done])])
         out["worst"] = {
-            "index": b,
-            "gamma_fast": float(gamma[b]),
-            "gamma_reference": float(ref[b]),
-            "kind": str(kinds[b]),
-            "status": str(res.status[b]),
-            "args": _design_args(overrides, b),
+            "index": i,
+            "gamma_fast": float(gamma[i]),
+            "gamma_reference": float(ref[i]),
+            "kind": str(kinds[i]),
+            "status": str(res.status[i]),
+            "args": _design_args(overrides, i),
         }
     return out
 
@@ -430,10 +430,10 @@ def tension_crossvalidation(
     nan_mismatch = np.zeros(len(pairs), bool)
     diff = np.zeros(len(pairs))
     for k in ("lo", "hi"):
-        a, b = fast[k], lp[k]
-        nan_mismatch |= np.isnan(a) != np.isnan(b)
-        both = ~np.isnan(a) & ~np.isnan(b)
-        diff = np.maximum(diff, np.where(both, np.abs(a - b), 0.0))
+        x, y = fast[k], lp[k]
+        nan_mismatch |= np.isnan(x) != np.isnan(y)
+        both = ~np.isnan(x) & ~np.isnan(y)
+        diff = np.maximum(diff, np.where(both, np.abs(x - y), 0.0))
     limit_mismatch = (fast["limit_lo"] != lp["limit_lo"]) | (fast["limit_hi"] != lp["limit_hi"])
     status_mismatch = fast["status"] != lp["status"]
     w = int(np.argmax(diff))
@@ -608,7 +608,7 @@ def tension_bracket_check(
     hover_bad = (fast["status"] == STATUSES.index("cannot_hover")) == lp["hover_ok"]
     empty_bad = ~lp["empty_ok"]
     bad = end_fail | limit_bad | hover_bad | empty_bad
-    failures = []
+    failures: list[dict[str, Any]] = []
     for b, j in zip(*np.nonzero(bad), strict=True):
         if len(failures) == 5:
             break

@@ -28,9 +28,9 @@ from pathlib import Path
 import pandas as pd
 import pytest
 
+from tests.support import ROOT
 from vacts_design.cli import main
 
-ROOT = Path(__file__).resolve().parents[1]
 STUDY = ROOT / "tests" / "data" / "fuzz" / "kill_sweep.yaml"
 CHUNK_SIZE = 200
 N_CHUNKS = 24

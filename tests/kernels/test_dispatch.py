@@ -9,6 +9,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from tests.support import ROOT
 from vacts_design.base.errors import VactsError
 from vacts_design.kernels import aot as _aot
 from vacts_design.kernels import box_ls as _box_ls
@@ -16,7 +17,6 @@ from vacts_design.kernels import dispatch as compiled
 from vacts_design.kernels import tension_search as _kernels
 from vacts_design.kernels.packing import RESULT
 
-ROOT = Path(__file__).resolve().parents[1]
 SMALL = ROOT / "tests" / "data" / "studies" / "table2_small.yaml"
 
 
@@ -60,8 +60,7 @@ def test_installed_kernels_are_ahead_of_time_and_a_run_never_imports_numba(tmp_p
 
 def _tension_problem(seed, B=400):
     """Packed rows of three multirotors (two twins) from random single-cable statics."""
-    from test_tension import make
-
+    from tests.model.test_tension import make
     from vacts_design.model.geometry import cable_direction
     from vacts_design.model.tension import _pack_one
 

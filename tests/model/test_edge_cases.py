@@ -14,23 +14,21 @@ computed) ones with ``error:``.
 from __future__ import annotations
 
 import dataclasses
-from pathlib import Path
 
 import numpy as np
 import pytest
 
+from tests.support import shipped_config
 from vacts_design.base.errors import ConfigError
-from vacts_design.config.loading import load_system
 from vacts_design.config.paths import set_path
 from vacts_design.model.pipeline import REASONS, evaluate_batch, evaluate_point
 from vacts_design.model.system import build_system
 from vacts_design.model.tension import KERNEL_MIN_BATCH, LIMITS, STATUSES
 from vacts_design.validation.crossval import reference_margin
 
-ROOT = Path(__file__).resolve().parents[1]
-VACTS = load_system(ROOT / "configs/vacts_table2.yaml")
-ACTS = load_system(ROOT / "configs/acts_table2.yaml")
-RIGID = load_system(ROOT / "configs/rigid_body_6.yaml")
+VACTS = shipped_config("vacts_table2.yaml")
+ACTS = shipped_config("acts_table2.yaml")
+RIGID = shipped_config("rigid_body_6.yaml")
 
 G = 9.81
 W_Q = 1.05 * G  # ACTS multirotor weight, N

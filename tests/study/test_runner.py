@@ -17,12 +17,12 @@ import pytest
 import yaml
 
 import vacts_design.model.pipeline as analysis
+from tests.support import ROOT
 from vacts_design.base.errors import ComputationError, RunError, StudyError
 from vacts_design.study.runner import run_study
 from vacts_design.study.spec import load_study
 from vacts_design.study.storage import resolve_run_dir
 
-ROOT = Path(__file__).resolve().parents[1]
 DATA = ROOT / "tests" / "data" / "studies"
 SMALL = DATA / "table2_small.yaml"
 KILL = DATA / "kill_resume.yaml"

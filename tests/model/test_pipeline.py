@@ -1,20 +1,18 @@
 """The whole pipeline: reference numbers of SPEC §3 and properties of the model."""
 
-from pathlib import Path
-
 import numpy as np
 import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
+from tests.support import ROOT, shipped_config
 from vacts_design.config.loading import load_system
 from vacts_design.config.paths import set_path
 from vacts_design.model.pipeline import evaluate_batch, evaluate_point
 
-ROOT = Path(__file__).resolve().parents[1]
-VACTS = load_system(ROOT / "configs/vacts_table2.yaml")
-ACTS = load_system(ROOT / "configs/acts_table2.yaml")
-RIGID = load_system(ROOT / "configs/rigid_body_6.yaml")
+VACTS = shipped_config("vacts_table2.yaml")
+ACTS = shipped_config("acts_table2.yaml")
+RIGID = shipped_config("rigid_body_6.yaml")
 
 
 def gamma(system, overrides=None, **kw):

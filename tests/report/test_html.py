@@ -4,8 +4,6 @@ from __future__ import annotations
 
 import base64
 import importlib.util
-import json
-import os
 import re
 import shutil
 import subprocess
@@ -16,12 +14,11 @@ from pathlib import Path
 import pytest
 import yaml
 
+from tests.support import DATA, STUDIES, open_in_chromium
 from vacts_design.base.errors import RunError
 from vacts_design.report.html import build_report, read_results
 
-HERE = Path(__file__).resolve().parent
-REPO = HERE.parent
-FABRICATE = HERE / "data" / "report" / "fabricate.py"
+FABRICATE = DATA / "report" / "fabricate.py"
 
 
 def _load_fabricate():
@@ -272,66 +269,10 @@ def test_minimal_run_directory(tmp_path):
 # --------------------------------------------------------------------------------------
 # a real browser
 # --------------------------------------------------------------------------------------
-@pytest.fixture
-def chromium() -> str:
-    """Debian's chromium: skipped locally when absent, a failure in CI (.ci/run installs it)."""
-    path = shutil.which("chromium")
-    if path is None:
-        if os.environ.get("CI"):
-            pytest.fail("chromium is not installed (CI is set: .ci/run installs it)")
-        pytest.skip("chromium is not installed (apt-get install chromium)")
-    return path
-
-
-def _page_requests(netlog: Path) -> list[str]:
-    """URLs the *page* requested (browser-internal requests have no origin)."""
-    text = netlog.read_text(encoding="utf-8", errors="replace").rstrip().rstrip(",")
-    try:
-        log = json.loads(text)
-    except ValueError:  # the log may lack its closing brackets
-        log = json.loads(text + "]}")
-    names = {v: k for k, v in log["constants"]["logEventTypes"].items()}
-    urls = []
-    for ev in log.get("events", []):
-        params = ev.get("params") or {}
-        if names.get(ev.get("type")) == "URL_REQUEST_START_JOB" and "url" in params:
-            if params.get("initiator") != "not an origin":
-                urls.append(params["url"])
-    return urls
-
-
-def _open(chromium: str, page: Path, tmp: Path) -> tuple[dict, list[str]]:
-    tmp.mkdir(parents=True, exist_ok=True)
-    netlog = tmp / "netlog.json"
-    cmd = [
-        chromium,
-        "--headless",
-        "--no-sandbox",
-        "--disable-gpu",
-        "--no-first-run",
-        "--disable-background-networking",
-        "--disable-component-update",
-        "--disable-sync",
-        "--disable-dev-shm-usage",
-        f"--user-data-dir={tmp / 'profile'}",
-        "--host-resolver-rules=MAP * ~NOTFOUND",  # nothing can leave the machine anyway
-        f"--log-net-log={netlog}",
-        "--virtual-time-budget=5000",
-        "--dump-dom",
-        page.resolve().as_uri(),
-    ]
-    proc = subprocess.run(cmd, capture_output=True, text=True, timeout=120)
-    assert proc.returncode == 0, proc.stderr[-2000:]
-    body = re.search(r"<body\b([^>]*)>", proc.stdout)
-    assert body, proc.stdout[:500]
-    attrs = dict(re.findall(r"data-([a-z-]+)=\"([^\"]*)\"", body.group(1)))
-    return attrs, _page_requests(netlog) if netlog.is_file() else []
-
-
 @pytest.mark.timeout(240)
 def test_report_in_headless_chromium(chromium, report, tmp_path):
     n_images = len(_imgs(report.read_text()))
-    attrs, requests = _open(chromium, report, tmp_path / "report")
+    attrs, requests = open_in_chromium(chromium, report, tmp_path / "report")
     assert attrs.get("ready") == "1", attrs
     assert attrs["images-total"] == str(n_images)
     assert attrs["images-ok"] == str(n_images), "an image did not decode"
@@ -345,7 +286,7 @@ def test_report_in_headless_chromium(chromium, report, tmp_path):
     text = text.replace('<meta http-equiv="Content-Security-Policy"', '<meta name="x"')
     text = text.replace("<main>", '<main><img src="http://example.invalid/x.png">', 1)
     control.write_text(text)
-    attrs, requests = _open(chromium, control, tmp_path / "control")
+    attrs, requests = open_in_chromium(chromium, control, tmp_path / "control")
     assert attrs["images-total"] == str(n_images + 1)
     assert attrs["images-ok"] == str(n_images)
     assert attrs["fetched"] == "1"
@@ -355,7 +296,6 @@ def test_report_in_headless_chromium(chromium, report, tmp_path):
 # --------------------------------------------------------------------------------------
 # real runs of the shipped studies (reduced grids)
 # --------------------------------------------------------------------------------------
-STUDIES = REPO / "studies"
 SHIPPED = tuple(sorted(p.stem for p in STUDIES.glob("*.yaml")))
 
 

@@ -2,16 +2,15 @@
 
 import subprocess
 import sys
-from pathlib import Path
 
 import numpy as np
 import pytest
 import yaml
 
+from tests.support import ROOT
 from vacts_design.base.errors import ConfigError, StudyError
 from vacts_design.study.spec import load_study
 
-ROOT = Path(__file__).resolve().parents[1]
 DATA = ROOT / "tests" / "data" / "studies"
 TABLE2 = ROOT / "configs" / "vacts_table2.yaml"
 

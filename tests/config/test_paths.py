@@ -3,13 +3,13 @@
 from __future__ import annotations
 
 import copy
-import pathlib
 import pickle
 
 import pytest
 from hypothesis import HealthCheck, example, given, settings
 from hypothesis import strategies as st
 
+from tests.support import ROOT
 from vacts_design.base.errors import ConfigError
 from vacts_design.config.loading import load_system
 from vacts_design.config.overrides import (
@@ -30,7 +30,6 @@ from vacts_design.config.paths import (
 from vacts_design.config.schema import validate_system
 from vacts_design.config.yamlio import load_yaml
 
-ROOT = pathlib.Path(__file__).resolve().parents[1]
 VACTS = ROOT / "configs" / "vacts_table2.yaml"
 
 

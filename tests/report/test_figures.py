@@ -7,7 +7,6 @@ import json
 import re
 import subprocess
 import sys
-from pathlib import Path
 
 import numpy as np
 import pytest
@@ -16,15 +15,15 @@ from matplotlib.figure import Figure
 from mpl_toolkits.mplot3d import Axes3D
 from mpl_toolkits.mplot3d.art3d import Poly3DCollection
 
+from tests.support import DATA
 from vacts_design.report import figures as plots
 
-HERE = Path(__file__).resolve().parent
 UNIT = re.compile(r"\[[^\]]+\]")
 
 
 def _load_fabricate():
     spec = importlib.util.spec_from_file_location(
-        "report_fabricate", HERE / "data" / "report" / "fabricate.py"
+        "report_fabricate", DATA / "report" / "fabricate.py"
     )
     mod = importlib.util.module_from_spec(spec)
     spec.loader.exec_module(mod)
@@ -403,7 +402,7 @@ import matplotlib
 before = {{k: matplotlib.rcParams[k] for k in matplotlib.rcParams if k != "backend"}}
 import numpy as np
 from vacts_design.report import figures as plots
-spec = importlib.util.spec_from_file_location("f", {str(HERE / "data/report/fabricate.py")!r})
+spec = importlib.util.spec_from_file_location("f", {str(DATA / "report/fabricate.py")!r})
 fab = importlib.util.module_from_spec(spec); spec.loader.exec_module(fab)
 cols, designs = fab.results()
 data = {{k: np.asarray(v, dtype=object if isinstance(v[0], str) else None)

@@ -14,13 +14,13 @@ import yaml
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
+from tests.support import ROOT
 from vacts_design.base.errors import ConfigError
 from vacts_design.config.loading import load_system
 from vacts_design.config.overrides import override_system
 from vacts_design.config.schema import SYSTEM_SCHEMA, leaf_paths, payload_dimension, validate_system
 from vacts_design.config.yamlio import MAX_NODES, StrictSafeLoader, dump_yaml, load_yaml, loads_yaml
 
-ROOT = pathlib.Path(__file__).resolve().parents[1]
 CONFIGS = sorted((ROOT / "configs").glob("*.yaml"))
 VACTS = ROOT / "configs" / "vacts_table2.yaml"
 

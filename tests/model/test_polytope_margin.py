@@ -1,21 +1,18 @@
 """Two cables on one multirotor (s_j = 2): tension polygons and the qhull margin path."""
 
-from pathlib import Path
-
 import numpy as np
 import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from vacts_design.config.loading import load_system
+from tests.support import shipped_config
 from vacts_design.config.paths import set_path
 from vacts_design.model.margin import capacity_margin
 from vacts_design.model.pipeline import evaluate_batch
 from vacts_design.model.polytope_margin import polytope_margin
 from vacts_design.model.tension import pair_tension_polygon
 
-ROOT = Path(__file__).resolve().parents[1]
-PAIRS = load_system(ROOT / "configs/pairs_rigid_body.yaml")
+PAIRS = shipped_config("pairs_rigid_body.yaml")
 
 
 @settings(max_examples=20, deadline=None)

@@ -1,0 +1,71 @@
+"""The house page (report.page): autoescaping, strict variables, the offline policy."""
+
+from __future__ import annotations
+
+import base64
+import math
+
+import jinja2
+import pytest
+from markupsafe import escape
+
+from vacts_design.report.page import CSP, Markup, data_uri, environment, fmt, render, write_page
+
+CHILD = """{% extends "base.html.j2" %}
+{% import "macros.html.j2" as m %}
+{% block content %}{% call m.section("a", "Section A") %}<p>{{ body }}</p>{% endcall %}
+{{ m.table(["x", "γ [N]"], rows) }}{{ m.figure(1, fig) }}{% endblock %}"""
+
+
+def _page(**kw):
+    values = {
+        "title": "T",
+        "kind": "test page",
+        "version": "0",
+        "sections": [("a", "Section A")],
+        "body": "b",
+        "rows": [["1", "2"]],
+        "fig": {"name": "f", "title": "F", "caption": "c", "png": b"\x89PNG", "files": []},
+        "csp": CSP,
+        "lead": "",
+    }
+    values.update(kw)
+    return environment().from_string(CHILD).render(values)
+
+
+def test_values_are_escaped_and_markup_is_kept():
+    html = _page(title="<script>x</script>", body=Markup("<em>kept</em>"))
+    assert "<title>&lt;script&gt;x&lt;/script&gt; — vacts_design test page</title>" in html
+    assert "<em>kept</em>" in html
+    assert '<li><a href="#a">Section A</a></li>' in html
+    assert '<section id="a"><h2>Section A</h2>' in html
+    assert "γ [N]" in html
+
+
+def test_the_page_forbids_the_network_and_embeds_its_figures():
+    html = _page()
+    assert f'content="{escape(CSP)}"' in html and "default-src 'none'" in CSP
+    assert 'src="data:image/png;base64,' + base64.b64encode(b"\x89PNG").decode() in html
+    assert "document.body.dataset.ready" in html  # the script the browser tests read
+
+
+def test_a_misspelt_variable_is_an_error_not_an_empty_string():
+    with pytest.raises(jinja2.UndefinedError, match="version"):
+        render("base.html.j2", title="T", kind="k", sections=[])
+
+
+def test_a_failed_figure_says_why():
+    html = _page(fig={"name": "f", "title": "F", "png": None, "error": "no such axis"})
+    assert 'class="failed"' in html and "<code>no such axis</code>" in html
+
+
+def test_fmt_and_data_uri():
+    assert fmt(None) == fmt(math.nan) == "—"
+    assert fmt(1.234567) == "1.235" and fmt(3) == "3" and fmt(True) == "yes"
+    assert fmt(math.inf) == "∞" and fmt(-math.inf) == "−∞"
+    assert data_uri(b"ab", "text/plain") == "data:text/plain;base64,YWI="
+
+
+def test_write_page_is_atomic(tmp_path):
+    out = write_page(tmp_path / "p.html", "x")
+    assert out.read_text() == "x" and [p.name for p in tmp_path.iterdir()] == ["p.html"]

@@ -1,0 +1,77 @@
+"""What the tests share that is not a fixture: the repository's paths, the shipped configs,
+and opening a page in headless Chromium (fixtures live in the ``conftest.py`` files)."""
+
+from __future__ import annotations
+
+import functools
+import json
+import re
+import subprocess
+from pathlib import Path
+from typing import Any
+
+ROOT = Path(__file__).resolve().parents[1]
+CONFIGS = ROOT / "configs"
+STUDIES = ROOT / "studies"
+DATA = ROOT / "tests" / "data"
+
+
+@functools.cache
+def _shipped(name: str) -> dict[str, Any]:
+    from vacts_design.config.loading import load_system
+
+    return load_system(CONFIGS / name)
+
+
+def shipped_config(name: str) -> dict[str, Any]:
+    """The validated config ``configs/NAME`` (loaded once per session; a deep copy)."""
+    import copy
+
+    return copy.deepcopy(_shipped(name))
+
+
+def page_requests(netlog: Path) -> list[str]:
+    """URLs the *page* requested (browser-internal requests have no origin)."""
+    text = netlog.read_text(encoding="utf-8", errors="replace").rstrip().rstrip(",")
+    try:
+        log = json.loads(text)
+    except ValueError:  # the log may lack its closing brackets
+        log = json.loads(text + "]}")
+    names = {v: k for k, v in log["constants"]["logEventTypes"].items()}
+    urls = []
+    for ev in log.get("events", []):
+        params = ev.get("params") or {}
+        if names.get(ev.get("type")) == "URL_REQUEST_START_JOB" and "url" in params:
+            if params.get("initiator") != "not an origin":
+                urls.append(params["url"])
+    return urls
+
+
+def open_in_chromium(chromium: str, page: Path, tmp: Path) -> tuple[dict[str, str], list[str]]:
+    """Load ``page`` in headless Chromium with no network: the ``data-*`` attributes of its
+    ``<body>`` after the page's scripts ran, and the URLs the page requested."""
+    tmp.mkdir(parents=True, exist_ok=True)
+    netlog = tmp / "netlog.json"
+    cmd = [
+        chromium,
+        "--headless",
+        "--no-sandbox",
+        "--disable-gpu",
+        "--no-first-run",
+        "--disable-background-networking",
+        "--disable-component-update",
+        "--disable-sync",
+        "--disable-dev-shm-usage",
+        f"--user-data-dir={tmp / 'profile'}",
+        "--host-resolver-rules=MAP * ~NOTFOUND",  # nothing can leave the machine anyway
+        f"--log-net-log={netlog}",
+        "--virtual-time-budget=5000",
+        "--dump-dom",
+        page.resolve().as_uri(),
+    ]
+    proc = subprocess.run(cmd, capture_output=True, text=True, timeout=120)
+    assert proc.returncode == 0, proc.stderr[-2000:]
+    body = re.search(r"<body\b([^>]*)>", proc.stdout)
+    assert body, proc.stdout[:500]
+    attrs = dict(re.findall(r"data-([a-z-]+)=\"([^\"]*)\"", body.group(1)))
+    return attrs, page_requests(netlog) if netlog.is_file() else []

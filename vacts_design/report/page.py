@@ -1,0 +1,106 @@
+"""The house style of every HTML page the tool writes: Jinja2 templates with autoescaping.
+
+Every page (the study report, the explorer, the optimisation and maneuver reports) extends
+``templates/base.html.j2``: one stylesheet (``house.css``), a Content-Security-Policy that
+forbids fetching anything from the network, and the page script (``house.js``) that records on
+``<body>`` how many images decoded (``data-images-ok`` / ``data-images-total``) and how many
+resources the page fetched (``data-fetched``), which the headless-browser tests read.
+
+Templates are autoescaped (``select_autoescape`` on ``.j2``): values are text unless a caller
+marks a trusted fragment with :class:`markupsafe.Markup`.  Undefined names are errors, so a
+misspelt variable fails the report's tests instead of rendering as nothing.
+"""
+
+from __future__ import annotations
+
+import base64
+import math
+import os
+import tempfile
+from collections.abc import Mapping
+from pathlib import Path
+from typing import Any
+
+import jinja2
+import numpy as np
+from markupsafe import Markup
+
+__all__ = ["CSP", "Markup", "data_uri", "environment", "fmt", "render", "write_page"]
+
+#: What a page may load: nothing from the network; inline styles and scripts; images
+#: embedded as ``data:`` URIs.  Pages with their own needs (the explorer's plotly.js, which
+#: builds WebGL shaders) pass ``csp=`` to :func:`render`.
+CSP = (
+    "default-src 'none'; img-src data:; style-src 'unsafe-inline'; "
+    "script-src 'unsafe-inline'; base-uri 'none'; form-action 'none'"
+)
+
+
+def fmt(value: Any, digits: int = 4) -> str:
+    """A number as a researcher reads it: ``digits`` significant digits, ``—`` for None/NaN."""
+    if value is None:
+        return "—"
+    if isinstance(value, (bool, np.bool_)):
+        return "yes" if value else "no"
+    if isinstance(value, (int, np.integer)):
+        return str(int(value))
+    if isinstance(value, (float, np.floating)):
+        v = float(value)
+        if math.isnan(v):
+            return "—"
+        if math.isinf(v):
+            return "∞" if v > 0 else "−∞"
+        return f"{v:.{digits}g}"
+    return str(value)
+
+
+def data_uri(payload: bytes, mime: str = "image/png") -> str:
+    """``payload`` as a ``data:`` URI (figures are embedded, never fetched)."""
+    return f"data:{mime};base64,{base64.b64encode(payload).decode('ascii')}"
+
+
+_ENV: jinja2.Environment | None = None
+
+
+def environment() -> jinja2.Environment:
+    """The one Jinja2 environment of the package (templates from ``report/templates``)."""
+    global _ENV
+    if _ENV is None:
+        env = jinja2.Environment(
+            loader=jinja2.PackageLoader("vacts_design.report", "templates"),
+            autoescape=jinja2.select_autoescape(enabled_extensions=("j2", "html")),
+            undefined=jinja2.StrictUndefined,
+            trim_blocks=True,
+            lstrip_blocks=True,
+            keep_trailing_newline=True,
+        )
+        env.filters["fmt"] = fmt
+        env.filters["data_uri"] = data_uri
+        _ENV = env
+    return _ENV
+
+
+def render(template: str, context: Mapping[str, Any] | None = None, **kw: Any) -> str:
+    """Render ``templates/TEMPLATE`` with ``context`` (and keyword values).
+
+    The base template needs ``title``, ``kind`` (``'study report'``, ...), ``version``
+    and ``sections`` (``[(id, title), ...]``, the table of contents); ``csp`` defaults to
+    :data:`CSP`.
+    """
+    values: dict[str, Any] = {"csp": CSP, "lead": "", **(context or {}), **kw}
+    return environment().get_template(template).render(values)
+
+
+def write_page(path: str | os.PathLike[str], text: str) -> Path:
+    """Write ``text`` to ``path`` atomically (a temporary file renamed into place)."""
+    out = Path(path)
+    fd, tmp = tempfile.mkstemp(prefix=f".{out.stem}-", suffix=out.suffix, dir=out.parent)
+    try:
+        with os.fdopen(fd, "w", encoding="utf-8") as fh:
+            fh.write(text)
+        os.chmod(tmp, 0o644)
+        os.replace(tmp, out)
+    except BaseException:
+        Path(tmp).unlink(missing_ok=True)
+        raise
+    return out

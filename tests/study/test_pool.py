@@ -22,9 +22,12 @@ def _worker_fails(x):
     raise ValueError(f"worker side {x}")
 
 
-def _parent_fails_on(x):
-    if x == 2:
-        raise KeyError("parent side")
+def _parent_fails(x):
+    raise KeyError(f"parent side {x}")
+
+
+def _slow_pid_of(x):
+    time.sleep(0.25)  # the parent takes an item before the worker has taken them all
     return _pid_of(x)
 
 
@@ -43,8 +46,10 @@ def test_shared_map_errors_from_either_side():
 
     with pytest.raises(ValueError, match="worker side"):
         list(map_shared(_worker_fails, _pid_of, range(40), 2))
+    # whichever item this process takes first raises (a fixed item could go to the worker
+    # when this process is descheduled, as on a loaded machine)
     with pytest.raises(KeyError, match="parent side"):
-        list(map_shared(_pid_of, _parent_fails_on, range(8), 2))
+        list(map_shared(_slow_pid_of, _parent_fails, range(8), 2))
 
 
 def _dies(x):

@@ -149,11 +149,13 @@ def _human(res, path: str, elapsed: float) -> str:
 
 
 def _cmd_point(args) -> int:
-    from .model.pipeline import evaluate_batch
+    from .model.pipeline import METRICS, evaluate_batch
 
     data = _load_with_sets(args.config, args.sets)
     t0 = time.perf_counter()
-    res = evaluate_batch(data, size=1, architecture=args.architecture, source=args.config)
+    res = evaluate_batch(
+        data, size=1, architecture=args.architecture, metrics=METRICS, source=args.config
+    )
     elapsed = time.perf_counter() - t0
     if args.json:
         out = res.point(0)

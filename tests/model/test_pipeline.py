@@ -133,8 +133,9 @@ def test_reordering_cables_leaves_margin_unchanged(perm, theta, radius):
 @given(theta=st.floats(5, 85), length=st.floats(0.3, 3.0))
 def test_vacts_manipulability_at_least_acts(theta, length):
     ov = {"cables[*].inclination": [theta], "cables[*].length": [length]}
-    a = evaluate_batch(VACTS, ov, architecture="acts").manipulability
-    v = evaluate_batch(VACTS, ov, architecture="vacts").manipulability
+    m = ["manipulability"]
+    a = evaluate_batch(VACTS, ov, architecture="acts", metrics=m).manipulability
+    v = evaluate_batch(VACTS, ov, architecture="vacts", metrics=m).manipulability
     assert v[0] >= a[0] * (1 - 1e-12)
 
 

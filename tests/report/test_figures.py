@@ -170,8 +170,10 @@ def test_line_plot_one_curve_per_vector_axis_value(stored):
             "offset = [0.02, 0, 0] m, VACTS",
         ]
     )
-    # the inclination axis is reduced to its best value: said in the notes
-    assert any("highest value over inclination" in n for n in fig.vacts_notes)
+    # the inclination axis is reduced to its best value: said on the figure and in the notes
+    assert fig.vacts_reduction == "best over inclination θ"
+    assert ax.get_legend().get_title().get_text() == "best over inclination θ"
+    assert any("highest value (best over inclination θ; reduce: max)" in n for n in fig.vacts_notes)
     # drum radius shown in mm
     xs = {tuple(ln.get_xdata()) for ln in ax.lines if len(ln.get_xdata()) == 4}
     assert (10.0, 20.0, 30.0, 50.0) in xs

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import base64
+import html
 import importlib.util
 import re
 import shutil
@@ -149,7 +150,8 @@ def test_report_is_self_contained(html_text):
     assert not re.search(r"(?:src|href)\s*=\s*\"(?:https?:)?//", html_text)
     assert "http://" not in html_text and "https://" not in html_text
     # and the browser is told not to fetch anything even if something slipped in
-    assert "default-src 'none'; img-src data:" in html_text
+    csp = re.search(r'http-equiv="Content-Security-Policy" content="([^"]*)"', html_text)
+    assert "default-src 'none'; img-src data:" in html.unescape(csp.group(1))
 
 
 # --------------------------------------------------------------------------------------
@@ -228,7 +230,7 @@ def test_bad_plot_declaration_is_reported_not_fatal(light_run, tmp_path):
     text = build_report(run).read_text()
     assert text.count("could not be drawn") == 2
     assert "no results column for sweep axis" in text
-    assert "no exported design &#x27;missing&#x27;" in text
+    assert "no exported design &#39;missing&#39;" in text  # escaped by the template
     assert (run / "figures" / "g.png").is_file()  # a plot's `name` is its file name
 
 

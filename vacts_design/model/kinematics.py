@@ -47,6 +47,7 @@ from .geometry import cable_direction, cable_direction_derivative, skew
 
 __all__ = [
     "DEFAULT_RANK_RTOL",
+    "GRAM_RATIO_MIN",
     "forward_jacobian",
     "inverse_jacobian",
     "inverse_jacobian_vacts",
@@ -54,6 +55,7 @@ __all__ = [
     "jacobian",
     "loop_closure_residual",
     "manipulability",
+    "manipulability_gram",
     "manipulability_index",
     "multirotor_positions",
     "normalized_jacobian",
@@ -683,6 +685,7 @@ def manipulability(
     R_p: ArrayLike | None = None,
     *,
     rtol: float = DEFAULT_RANK_RTOL,
+    method: str = "det",
 ) -> _Array:
     """Manipulability index ``w_s`` (eqs. 34-35) of an ACTS or a VACTS.
 
@@ -711,6 +714,11 @@ def manipulability(
         Payload orientation (default identity).
     rtol : float, default 1e-10
         Relative rank tolerance, see :func:`manipulability_index`.
+    method : {'det', 'svd'}, default 'det'
+        ``det``: :func:`manipulability_gram`, the product of the singular values from two
+        small Gram determinants (no SVD; designs whose Gram matrices are ill-conditioned
+        fall back to the SVD).  ``svd``: the reference, ``J = A⁺B`` by SVD and the singular
+        values of ``J_norm`` (:func:`manipulability_index`).  Both agree to ~1e-12 relative.
 
     Returns
     -------
@@ -736,9 +744,106 @@ def manipulability(
         B = inverse_jacobian_vacts(u_world, quadrotor_of_cable, n)
     if B.shape[-2] != A.shape[-2]:
         raise _bad("quadrotor_of_cable", f"{A.shape[-2] // 3} cables", B.shape[-2] // 3)
-    J = jacobian(A, B)
-    J_norm = normalized_jacobian(J, l, angular=rigid)
-    return manipulability_index(J_norm, rtol)
+    if method == "svd":
+        J = jacobian(A, B)
+        J_norm = normalized_jacobian(J, l, angular=rigid)
+        return manipulability_index(J_norm, rtol)
+    if method != "det":
+        raise _bad("method", "'det' or 'svd'", method)
+    return manipulability_gram(A, B, _task_weights(l, angular=rigid), rtol=rtol)
+
+
+def _task_weights(length: _Array, *, angular: bool) -> _Array:
+    """The diagonal of ``diag(1, 1, 1, l_1, l_1, …)`` of eq. (35) (point mass or rigid body)."""
+    n_lead = 6 if angular else 3
+    w_cables = np.repeat(length, 2, axis=-1)
+    return np.concatenate([np.ones((*length.shape[:-1], n_lead)), w_cables], axis=-1)
+
+
+#: Designs whose Gram matrices have a Hadamard ratio ``det(G) / Π G_ii`` below this go to
+#: the SVD (the determinant of an ill-conditioned Gram matrix loses ~κ(G)·eps relative).
+GRAM_RATIO_MIN: float = 1e-6
+
+
+def _gram_logdet(G: _Array) -> tuple[_Array, NDArray[np.bool_]]:
+    """``log det G`` of SPD matrices (batched LU) and a mask of the well-conditioned ones."""
+    sign, logdet = np.linalg.slogdet(G)
+    diag = np.diagonal(G, axis1=-2, axis2=-1)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        log_diag = np.sum(np.log(diag), axis=-1)
+        good = (sign > 0) & np.isfinite(logdet) & (logdet - log_diag > np.log(GRAM_RATIO_MIN))
+    return logdet, good
+
+
+def manipulability_gram(
+    A: ArrayLike, B: ArrayLike, weights: ArrayLike, *, rtol: float = DEFAULT_RANK_RTOL
+) -> _Array:
+    """``w_s`` of eq. (34) for ``J_norm = diag(weights) A⁺ B`` from Gram determinants.
+
+    The product of the non-zero singular values of ``J_norm`` is
+    ``sqrt(pdet(J_norm J_normᵀ))``.  With ``D = diag(weights)`` (k × k), ``M = B Bᵀ``:
+
+    - ``A`` (3m × k) of full column rank (point mass, or a rigid body with m ≥ 6 cables):
+      ``A⁺ = (AᵀA)⁻¹Aᵀ``, ``J_norm`` has full row rank when ``AᵀMA`` is invertible, and
+      ``w_s = Π w_i · sqrt(det(Aᵀ M A)) / det(AᵀA)``;
+    - ``A`` of full row rank (a rigid body with fewer than six cables): ``J_norm`` has rank
+      3m and ``w_s = sqrt(det(A D² Aᵀ) · det(M)) / det(AAᵀ)``
+      (``pdet(P Q Qᵀ Pᵀ) = det(PᵀP) det(QQᵀ)`` with ``P = DAᵀ``, ``Q = (AAᵀ)⁻¹B``).
+
+    Two or three batched LU factorisations of k × k matrices instead of two SVDs.  Designs
+    where one of the Gram matrices is singular or ill-conditioned (Hadamard ratio below
+    :data:`GRAM_RATIO_MIN`: near-singular configurations, two cables on one multirotor so
+    that ``M`` loses rank) are computed by the SVD reference (:func:`manipulability_index`
+    of :func:`jacobian`), so the result equals it to ~1e-12 relative everywhere.
+
+    Parameters
+    ----------
+    A : array_like, shape (..., 3m, k)
+        Forward Jacobian (:func:`forward_jacobian`).
+    B : array_like, shape (..., 3m, p)
+        Inverse Jacobian (:func:`inverse_jacobian` or :func:`inverse_jacobian_vacts`).
+    weights : array_like, shape (..., k)
+        Diagonal of the normalisation of eq. (35).
+    rtol : float
+        Rank tolerance of the SVD fallback (:func:`manipulability_index`).
+
+    Returns
+    -------
+    ndarray, shape (...)
+        NaN for designs with non-finite entries.
+    """
+    A = _f(A)
+    B = _f(B)
+    w = _f(weights)
+    rows, k = A.shape[-2:]
+    batch = np.broadcast_shapes(A.shape[:-2], B.shape[:-2], w.shape[:-1])
+    A = np.broadcast_to(A, (*batch, rows, k))
+    M = B @ np.swapaxes(B, -1, -2)
+    M = np.broadcast_to(M, (*batch, rows, rows))
+    At = np.swapaxes(A, -1, -2)
+    with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
+        if rows >= k:
+            ld_g, ok_g = _gram_logdet(At @ A)
+            ld_h, ok_h = _gram_logdet(At @ M @ A)
+            log_w = np.sum(np.log(np.abs(np.broadcast_to(w, (*batch, k)))), axis=-1)
+            out = np.exp(log_w + 0.5 * ld_h - ld_g)
+            good = ok_g & ok_h & np.isfinite(out)
+        else:
+            Aw = A * np.broadcast_to(w, (*batch, k))[..., None, :]
+            ld_g, ok_g = _gram_logdet(A @ At)
+            ld_p, ok_p = _gram_logdet(Aw @ np.swapaxes(Aw, -1, -2))
+            ld_m, ok_m = _gram_logdet(M)
+            out = np.exp(0.5 * (ld_p + ld_m) - ld_g)
+            good = ok_g & ok_p & ok_m & np.isfinite(out)
+    if np.all(good):
+        return out
+    out = np.array(out, dtype=float)
+    bad = ~good
+    Bb = np.broadcast_to(B, (*batch, *B.shape[-2:]))
+    wb = np.broadcast_to(w, (*batch, k))
+    J = jacobian(A[bad], Bb[bad])
+    out[bad] = manipulability_index(wb[bad][..., :, None] * J, rtol)
+    return out
 
 
 def inverse_manipulability(

@@ -32,6 +32,7 @@ from .tension import (
 from .wrench import _is_identity, required_wrench_set, wrench_matrix, zonotope_volume
 
 __all__ = [
+    "DEFAULT_METRICS",
     "DESIGN_STATUSES",
     "METRICS",
     "REASONS",
@@ -52,6 +53,11 @@ METRICS = (
     "reciprocal_manipulability",
     "wrench_volume",
 )
+
+#: What :func:`evaluate_batch` computes when the caller does not say: the four spaces and
+#: γ, never the metrics that cost extra (manipulability: a determinant per design; the
+#: wrench-set volume).  Ask for them by name, or pass :data:`METRICS`.
+DEFAULT_METRICS = ("capacity_margin", "tension_bounds", "thrust_windows", "limits")
 
 #: Reason templates, indexed by ``reason_code``; ``{k}`` is ``reason_index`` (1-based).
 REASONS = (
@@ -426,7 +432,7 @@ def evaluate_batch(
     *,
     size: int | None = None,
     architecture: str | None = None,
-    metrics: Sequence[str] = METRICS,
+    metrics: Sequence[str] = DEFAULT_METRICS,
     source: str = "<system>",
     samples: int = DEFAULT_SAMPLES,
 ) -> BatchResult:
@@ -443,7 +449,8 @@ def evaluate_batch(
     architecture : {'acts', 'vacts'}, optional
         Evaluate this architecture instead of the config's.
     metrics : sequence of str
-        Which optional metrics to compute (manipulability and wrench volume cost extra).
+        Which metrics to compute (default :data:`DEFAULT_METRICS`: not manipulability nor
+        wrench volume, which cost extra; :data:`METRICS` for all of them).
     source : str
         File name for error messages.
     samples : int
@@ -624,7 +631,9 @@ def evaluate_point(
         k: np.asarray([v], dtype=object if isinstance(v, str) else float)
         for k, v in (overrides or {}).items()
     }
-    return evaluate_batch(system, ov, size=1, architecture=architecture, source=source)
+    return evaluate_batch(
+        system, ov, size=1, architecture=architecture, metrics=METRICS, source=source
+    )
 
 
 #: The Table II VACTS (three quadrotors, 2 cm drum winches, 1 kg point mass) that

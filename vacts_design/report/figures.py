@@ -31,7 +31,9 @@ from matplotlib.lines import Line2D
 from matplotlib.patches import Patch, Rectangle
 from matplotlib.ticker import MaxNLocator
 from matplotlib.transforms import blended_transform_factory
-from mpl_toolkits.mplot3d.art3d import Poly3DCollection
+from numpy.typing import NDArray
+
+from .table import Columns, Grid, as_columns, dense_codes, reduce_groups
 
 if TYPE_CHECKING:
     from matplotlib.typing import RcKeyType
@@ -39,6 +41,7 @@ if TYPE_CHECKING:
 __all__ = [
     "ARCH_STYLE",
     "STYLE",
+    "arch_codes",
     "axis_columns",
     "axis_label",
     "axis_scale",
@@ -51,6 +54,7 @@ __all__ = [
     "resolve_column",
     "save_figure",
     "spaces_plot",
+    "status_counts",
 ]
 
 #: rc parameters of every figure (applied with ``rc_context``; never set globally).
@@ -306,77 +310,75 @@ def _scaled(v: Any, scale: float) -> Any:
 
 
 # --------------------------------------------------------------------------------------
-# grouping helpers (numpy only: results can hold millions of rows)
+# grouping helpers (integer codes, no string per row: results can hold 10^7 rows)
 # --------------------------------------------------------------------------------------
-def _as_array(data: Mapping[str, Any], col: str) -> np.ndarray:
-    return np.asarray(data[col])
-
-
 def _row_count(data: Mapping[str, Any]) -> int:
+    if isinstance(data, Columns):
+        return data.rows
     for v in data.values():
         return len(v)
     return 0
 
 
-def _key_values(data: Mapping[str, Any], key: str, mask: np.ndarray) -> list[np.ndarray]:
-    return [_as_array(data, c)[mask] for c in axis_columns(data.keys(), key)]
+def _axis_grid(cols: Columns, key: str) -> Grid:
+    if key == "architecture":
+        return cols.column_grid("architecture")
+    return cols.grid(axis_columns(cols.keys(), key))
 
 
-def _group(data: Mapping[str, Any], keys: Sequence[str], mask: np.ndarray):
-    """Split the selected rows by the values of ``keys``.
+class _Keys:
+    """Rows grouped by the values of several axes (``architecture`` among them)."""
 
-    Returns a list of (values, row indices) with ``values`` a tuple per key (a tuple of
-    components for vector axes), in sorted order of the values.
-    """
-    idx = np.flatnonzero(mask)
-    if not keys:
-        return [((), idx)]
-    codes = np.zeros(idx.size, np.int64)
-    for key in keys:
-        cols = axis_columns(data.keys(), key)
-        for c in cols:
-            u, inv = np.unique(_as_array(data, c)[idx], return_inverse=True)
-            codes = codes * max(len(u), 1) + inv.ravel()
-    order = np.unique(codes)
-    out = []
-    for code in order:
-        rows = idx[codes == code]
-        r0 = rows[0]
-        vals = []
-        for key in keys:
-            cols = axis_columns(data.keys(), key)
-            comp = tuple(_py(_as_array(data, c)[r0]) for c in cols)
-            vals.append(comp[0] if len(comp) == 1 else comp)
-        out.append((tuple(vals), rows))
-    out.sort(key=lambda g: int(g[1][0]))  # in the order of the grid (the study's order)
-    return out
+    def __init__(self, cols: Columns, keys: Sequence[str]):
+        self.keys = list(keys)
+        self.grids = [_axis_grid(cols, k) for k in self.keys]
+        code = np.zeros(cols.rows, np.int64)
+        size = 1
+        for g in self.grids:
+            code = code * max(len(g), 1) + g.codes
+            size *= max(len(g), 1)
+        self.code, self.old = dense_codes(code, size)
+        self.n = len(self.old)
+
+    def values(self, j: int) -> tuple:
+        out = []
+        rest = int(self.old[j])
+        for g in reversed(self.grids):
+            n = max(len(g), 1)
+            out.append(g.values[rest % n])
+            rest //= n
+        return tuple(reversed(out))
 
 
-def _py(v: Any) -> Any:
-    if isinstance(v, np.generic):
-        return v.item()
-    return v
+def _count_distinct(code: NDArray[np.int64], size: int) -> int:
+    return len(dense_codes(code, size)[1]) if code.size else 0
 
 
-def _drop_arch(keys: Sequence[str], vals: tuple) -> tuple:
-    return tuple(v for k, v in zip(keys, vals, strict=True) if k != "architecture")
-
-
-def _varying(data: Mapping[str, Any], key: str, mask: np.ndarray) -> bool:
-    for col in _key_values(data, key, mask):
-        if col.size and np.unique(col).size > 1:
-            return True
-    return False
+def _varies_within(
+    cols: Columns, gkey: NDArray[np.int64], G: int, key: str, mask: NDArray[np.bool_]
+) -> bool:
+    """Does axis ``key`` take several values inside one group (a hidden, reduced axis)?"""
+    g = _axis_grid(cols, key)
+    na = len(g)
+    if na <= 1:
+        return False
+    if mask.all():
+        k, codes = gkey, g.codes
+    else:
+        k, codes = gkey[mask], g.codes[mask]
+    return _count_distinct(k * na + codes, G * na) > _count_distinct(k, G)
 
 
 def _arch_mask(data: Mapping[str, Any], architecture: str | None) -> np.ndarray:
-    n = _row_count(data)
-    if architecture is None or "architecture" not in data:
+    cols = as_columns(data)
+    n = cols.rows
+    if architecture is None or "architecture" not in cols:
         return np.ones(n, bool)
-    mask = _as_array(data, "architecture").astype(str) == str(architecture)
-    if not mask.any():
+    c = cols.coded("architecture")
+    hit = np.flatnonzero(c.labels == str(architecture))
+    if hit.size == 0 or not np.any(c.codes == hit[0]):
         raise KeyError(f"no results rows for architecture {architecture!r}")
-    return mask
+    return np.asarray(c.codes) == hit[0]
 
 
 def _float(a: np.ndarray) -> np.ndarray:
@@ -384,7 +386,7 @@ def _float(a: np.ndarray) -> np.ndarray:
     return np.where(np.isfinite(a), a, np.nan)
 
 
-def _numeric_x(values: np.ndarray) -> tuple[np.ndarray, list[str] | None]:
+def _numeric_x(values: Sequence[Any] | np.ndarray) -> tuple[np.ndarray, list[str] | None]:
     """Numeric positions for an x axis; text values become categories 0, 1, …"""
     try:
         return np.asarray(values, dtype=float), None
@@ -394,6 +396,102 @@ def _numeric_x(values: np.ndarray) -> tuple[np.ndarray, list[str] | None]:
         return np.array([pos[str(v)] for v in values], dtype=float), cats
 
 
+def _axis_name(key: str) -> str:
+    return axis_label(key).split(" [")[0]
+
+
+def _nearest(grid: Grid, key: str, value: Any) -> int:
+    """Index of the grid value nearest to ``value`` (stored unit; text: equal)."""
+    vals = grid.values
+    if vals and isinstance(vals[0], str):
+        if str(value) not in vals:
+            raise KeyError(f"at: {key!r} has no value {value!r} (values: {', '.join(vals)})")
+        return vals.index(str(value))
+    target = np.atleast_1d(np.asarray(value, dtype=float)).ravel()
+    arr = np.asarray([np.atleast_1d(np.asarray(v, dtype=float)) for v in vals], dtype=float)
+    if arr.shape[1] != target.size:
+        raise KeyError(f"at: {key!r} takes {arr.shape[1]} number(s), got {value!r}")
+    return int(np.argmin(np.linalg.norm(arr - target, axis=1)))
+
+
+def _slice_rows(
+    cols: Columns, reduced: Sequence[str], at: Mapping[str, Any] | None
+) -> tuple[NDArray[np.bool_], str]:
+    """Rows of a ``slice``: the hidden axes at the grid values nearest ``at``; the phrase."""
+    at = dict(at or {})
+    norm = {re.sub(r"[\s'\"]", "", k): v for k, v in at.items()}
+    rows = np.ones(cols.rows, bool)
+    parts = []
+    for key in reduced:
+        value = at.get(key, norm.get(re.sub(r"[\s'\"]", "", key)))
+        if value is None:
+            raise KeyError(f"reduce: slice needs a value of {key!r} in at")
+        g = _axis_grid(cols, key)
+        j = _nearest(g, key, value)
+        rows &= g.codes == j
+        got = g.values[j]
+        text = format_value(key, got)
+        asked = _tuple(value)
+        if not _same(got, asked):
+            text += f" (nearest grid value to {format_value(key, asked).split(' = ', 1)[-1]})"
+        parts.append(text)
+    return rows, ", ".join(parts)
+
+
+def _tuple(v: Any) -> Any:
+    return tuple(v) if isinstance(v, list | tuple) else v
+
+
+def _same(a: Any, b: Any) -> bool:
+    try:
+        return bool(np.allclose(np.asarray(a, float), np.asarray(b, float), rtol=1e-12, atol=0))
+    except (TypeError, ValueError):
+        return str(a) == str(b)
+
+
+def _reduction(
+    cols: Columns,
+    gkey: NDArray[np.int64],
+    G: int,
+    hidden: Sequence[str],
+    mask: NDArray[np.bool_],
+    values: NDArray[np.float64],
+    reduce: str | None,
+    at: Mapping[str, Any] | None,
+    lower_better: bool,
+) -> tuple[NDArray[np.float64], NDArray[np.int64], NDArray[np.bool_], str, str]:
+    """Reduce ``values`` over the hidden axes in each group; (values, rows, has rows, how,
+    phrase): the phrase names the reduction ("best over drum radius, RotZ"), empty when no
+    hidden axis varies within a group."""
+    reduced = [k for k in hidden if _varies_within(cols, gkey, G, k, mask)]
+    best = "min" if lower_better else "max"
+    how = reduce or best
+    rows = mask & cols.admissible()
+    phrase = ""
+    if reduced:
+        names = ", ".join(_axis_name(k) for k in reduced)
+        if how == "slice":
+            sel, where = _slice_rows(cols, reduced, at)
+            rows &= sel
+            mask = mask & sel
+            phrase = f"slice at {where}"
+        elif how == "mean":
+            phrase = f"mean over {names}"
+        elif how == best:
+            phrase = f"best over {names}"
+        else:
+            phrase = f"{'maximum' if how == 'max' else 'minimum'} over {names}"
+    elif how == "slice":
+        how = best
+    red, arg = reduce_groups(gkey, G, values, how, rows)
+    has = np.bincount(gkey if mask.all() else gkey[mask], minlength=G) > 0
+    return red, arg, has, how, phrase
+
+
+def _drop_arch(keys: Sequence[str], vals: tuple) -> tuple:
+    return tuple(v for k, v in zip(keys, vals, strict=True) if k != "architecture")
+
+
 def _title(fig: Figure, ax, title: str, study: str | None) -> None:
     ax.set_title(title)
     if study:
@@ -401,15 +499,21 @@ def _title(fig: Figure, ax, title: str, study: str | None) -> None:
 
 
 class _NotedFigure(Figure):
-    """A :class:`~matplotlib.figure.Figure` with ``vacts_notes`` (the caption sentences)."""
+    """A :class:`~matplotlib.figure.Figure` with ``vacts_notes`` (the caption sentences),
+    ``vacts_reduction`` (the reduction over hidden axes, named) and ``vacts_argmax`` (the
+    design behind each point: curve or panel, x, (y,) value, results row)."""
 
     vacts_notes: list[str]
+    vacts_reduction: str
+    vacts_argmax: list[dict[str, Any]]
 
 
 def _new_figure(figsize: tuple[float, float]) -> _NotedFigure:
     fig = _NotedFigure(figsize=figsize, layout="constrained")
     FigureCanvasAgg(fig)  # the Agg canvas, explicitly: no pyplot, no global backend
     fig.vacts_notes = []
+    fig.vacts_reduction = ""
+    fig.vacts_argmax = []
     return fig
 
 
@@ -448,23 +552,25 @@ def line_plot(
     reference: Mapping[str, Any] | None = None,
     xscale: str | None = None,
     yscale: str | None = None,
+    reduce: str | None = None,
+    at: Mapping[str, Any] | None = None,
 ) -> Figure:
     """A metric against one sweep axis, one curve per value of ``hue``.
 
     Parameters
     ----------
-    data : mapping column → 1-D array
+    data : mapping column → 1-D array, or :class:`~vacts_design.report.table.Columns`
         The results table (or the needed columns of it).
     x : str
         Sweep axis (key path as written in the study).
     y : str
         Metric base name or column (``capacity_margin``, ``tension_max[0]``, …).
     hue : str or list of str, optional
-        Axes (or ``architecture``) whose values give one curve each.  Other sweep axes
-        that vary (``axes``) and the architecture, when several are stored, are added so
-        that a curve never mixes designs.
+        Axes (or ``architecture``) whose values give one curve each.  The architecture,
+        when several are stored, is added so that a curve never mixes designs.
     axes : list of str, optional
-        All sweep axes of the study.
+        All sweep axes of the study: those that are neither ``x`` nor ``hue`` and vary at a
+        given x are *hidden* and reduced per ``reduce``.
     architecture : str, optional
         Draw only this architecture.
     mark : 'optimum' or None
@@ -474,18 +580,26 @@ def line_plot(
         e.g. the paper's optimum.
     xscale, yscale : 'linear' or 'log', optional
         Axis scales (default linear; a positive metric spanning > 3 decades gets log y).
+    reduce : 'max', 'min', 'mean' or 'slice', optional
+        How the hidden axes are reduced at each x (default: the best design, max — min for
+        1/w_s); ``slice`` takes the hidden axes at the grid values nearest ``at``.  Only
+        admissible rows (``status != 'excluded'``) count.  The figure says which (legend
+        title, ``fig.vacts_reduction``) and lists the design behind each point
+        (``fig.vacts_argmax``).
+    at : mapping axis → value, optional
+        The values of the hidden axes for ``reduce: slice`` (stored units: m, degrees).
     """
-    ycol, ylabel, yshort, yunit, yfactor = _y_column(data, y)
-    mask = _arch_mask(data, architecture)
+    cols = as_columns(data)
+    ycol, ylabel, yshort, yunit, yfactor = _y_column(cols, y)
+    mask = _arch_mask(cols, architecture)
     hue_keys = [hue] if isinstance(hue, str) else list(hue or [])
-    reduced = [k for k in axes or () if k != x and k not in hue_keys and _varying(data, k, mask)]
     if (
-        "architecture" in data
+        "architecture" in cols
         and "architecture" not in hue_keys
-        and np.unique(_as_array(data, "architecture")[mask]).size > 1
+        and np.count_nonzero(np.bincount(np.asarray(cols.coded("architecture").codes)[mask])) > 1
     ):
         hue_keys.append("architecture")
-    xcols = axis_columns(data.keys(), x)
+    xcols = axis_columns(cols.keys(), x)
     if len(xcols) != 1:
         raise KeyError(f"x axis {x!r} is a vector leaf; plot one component, e.g. {xcols[0]!r}")
     xfactor = axis_scale(x)
@@ -493,9 +607,31 @@ def line_plot(
     is_gamma = base == "capacity_margin"
     lower_better = base in _LOWER_BETTER
 
+    xgrid = cols.column_grid(xcols[0])
+    nx = max(len(xgrid), 1)
+    keys = _Keys(cols, hue_keys)
+    G = keys.n * nx
+    gkey = keys.code * nx + xgrid.codes
+    hidden = [k for k in axes or () if k != x and k not in hue_keys]
+    yvals = cols.numeric(ycol)
+    red, arg, has, how, phrase = _reduction(
+        cols, gkey, G, hidden, mask, yvals, reduce, at, lower_better
+    )
+    red, arg, has = red.reshape(keys.n, nx), arg.reshape(keys.n, nx), has.reshape(keys.n, nx)
+    xs_all, categories = _numeric_x(xgrid.values)
+    xs_all = xs_all * (xfactor if categories is None else 1.0)
+
     fig = _new_figure((6.4, 4.3))
+    fig.vacts_reduction = phrase
+    if phrase:
+        if how in ("max", "min") and phrase.startswith("best"):
+            what = "highest" if how == "max" else "lowest"
+            fig.vacts_notes.append(f"each point is the {what} value ({phrase}; reduce: {how})")
+        else:
+            fig.vacts_notes.append(f"each point: {phrase} (reduce: {how})")
     ax = fig.add_subplot()
-    groups = _group(data, hue_keys, mask)
+    curves = [j for j in range(keys.n) if has[j].any()]
+    groups = [(keys.values(j), j) for j in curves]
     other = [k for k in hue_keys if k != "architecture"]
     combos = list(dict.fromkeys(_drop_arch(hue_keys, vals) for vals, _ in groups))
     colour_of = {c: _CYCLE[i % len(_CYCLE)] for i, c in enumerate(combos)}
@@ -508,30 +644,17 @@ def line_plot(
         if len(seconds) <= len(_LINESTYLES):
             colour_of = {c: _CYCLE[firsts.index(c[0]) % len(_CYCLE)] for c in combos}
             dashes_of = {c: _LINESTYLES[seconds.index(c[1])] for c in combos}
-    categories = None
     nan_x: list[float] = []
     annotate = mark == "optimum" and len(groups) <= 4
-    envelope_noted = False
-    for gi, (vals, rows) in enumerate(groups):
+    finite_all: list[np.ndarray] = []
+    for gi, (vals, j) in enumerate(groups):
         named = dict(zip(hue_keys, vals, strict=True))
         arch = named.get("architecture")
-        xs_raw = _as_array(data, xcols[0])[rows]
-        xs, cats = _numeric_x(xs_raw)
-        categories = cats or categories
-        xs = xs * (xfactor if cats is None else 1.0)
-        ys = _float(_as_array(data, ycol)[rows]) * yfactor
-        order = np.argsort(xs, kind="stable")
-        xs, ys = xs[order], ys[order]
-        ux = np.unique(xs)
-        if ux.size != xs.size:  # several rows per x: envelope (should not happen with axes)
-            reduce = np.fmin if lower_better else np.fmax  # NaN-ignoring
-            ys = reduce.reduceat(ys, np.searchsorted(xs, ux))
-            xs = ux
-            if not envelope_noted:
-                what = ", ".join(axis_label(k).split(" [")[0] for k in reduced) or "other axes"
-                best = "lowest" if lower_better else "highest"
-                fig.vacts_notes.append(f"each curve is the {best} value over {what}")
-                envelope_noted = True
+        sel = has[j]
+        xs = xs_all[sel]
+        ys = red[j][sel] * yfactor
+        rows_of = arg[j][sel]
+        finite_all.append(ys[np.isfinite(ys)])
         combo = _drop_arch(hue_keys, vals)
         style: dict[str, Any] = {}
         if arch is not None and not other:
@@ -547,8 +670,14 @@ def line_plot(
         if xs.size <= 30:
             style.update(marker="o", markersize=3.5)
         label = ", ".join(format_value(k, v) for k, v in named.items()) or yshort
+        curve = label
         good = np.isfinite(ys)
         nan_x.extend(xs[~good].tolist())
+        if phrase:
+            for xv, yv, r in zip(xs[good], ys[good], rows_of[good], strict=True):
+                fig.vacts_argmax.append(
+                    {"curve": curve, "x": float(xv), "value": float(yv), "row": int(r)}
+                )
         if good.any() and mark == "optimum":
             k = int(np.nanargmin(ys) if lower_better else np.nanargmax(ys))
             xo, yo = xs[k], ys[k]
@@ -617,8 +746,7 @@ def line_plot(
             clip_on=False,
         )
         fig.vacts_notes.append(f"{len(nan_x)} points without a value (marked × on the x axis)")
-    finite = _float(_as_array(data, ycol)[mask])
-    finite = finite[np.isfinite(finite)]
+    finite = np.concatenate(finite_all) if finite_all else np.empty(0)
     if yscale is None and finite.size and finite.min() > 0 and finite.max() / finite.min() > 1e3:
         yscale = "log"
     if yscale:
@@ -629,7 +757,9 @@ def line_plot(
     ax.set_ylabel(ylabel)
     handles, _ = ax.get_legend_handles_labels()
     if handles:
-        ax.legend(loc="best", ncols=2 if len(handles) > 8 else 1)
+        leg = ax.legend(loc="best", ncols=2 if len(handles) > 8 else 1, title=phrase or None)
+        if phrase:
+            leg.get_title().set_fontsize(7.5)
     if title is None:
         title = f"{ylabel.split(' [')[0]} against {axis_label(x).split(' [')[0]}"
     _title(fig, ax, title, study)
@@ -652,66 +782,70 @@ def heatmap_plot(
     study: str | None = None,
     xscale: str | None = None,
     yscale: str | None = None,
+    reduce: str | None = None,
+    at: Mapping[str, Any] | None = None,
 ) -> Figure:
     """A metric over two sweep axes; γ < 0 hatched and outlined as infeasible.
 
     Without ``architecture`` and with several stored, one panel per architecture (shared
-    colour scale).  Other varying sweep axes are reduced to their best value per cell
-    (said in ``fig.vacts_notes``).
+    colour scale).  The other sweep axes (``axes``) that vary within a cell are reduced per
+    ``reduce`` and ``at`` as in :func:`line_plot` (default: the best design of each cell),
+    named on the colour bar and in ``fig.vacts_reduction``.
     """
-    zcol = resolve_column(list(data.keys()), z)
+    cols = as_columns(data)
+    zcol = resolve_column(list(cols.keys()), z)
     base, _ = _metric_base(zcol)
     lower_better = base in _LOWER_BETTER
     is_gamma = base == "capacity_margin"
     for key in (x, y):
-        if len(axis_columns(data.keys(), key)) != 1:
+        if len(axis_columns(cols.keys(), key)) != 1:
             raise KeyError(f"heatmap axis {key!r} is a vector leaf; use one component")
-    if architecture is None and "architecture" in data:
-        archs: list[str | None] = [
-            str(a) for a in np.unique(_as_array(data, "architecture").astype(str))
-        ]
+    if architecture is None and "architecture" in cols:
+        archs: list[str | None] = list(cols.labels_of("architecture"))
     else:
         archs = [architecture]
+    xgrid = cols.column_grid(axis_columns(cols.keys(), x)[0])
+    ygrid = cols.column_grid(axis_columns(cols.keys(), y)[0])
+    nx, ny = max(len(xgrid), 1), max(len(ygrid), 1)
+    gkey = ygrid.codes * nx + xgrid.codes
+    hidden = [k for k in axes or () if k not in (x, y)]
+    zvals = cols.numeric(zcol)
+    xv, xcats = _numeric_x(xgrid.values)
+    yv, ycats = _numeric_x(ygrid.values)
+    xs = xv * (axis_scale(x) if xcats is None else 1)
+    ys = yv * (axis_scale(y) if ycats is None else 1)
     grids = []
-    notes: list[str] = []
+    phrase = ""
+    argmax: list[dict[str, Any]] = []
     for arch in archs:
-        mask = _arch_mask(data, arch)
-        xv, xcats = _numeric_x(_as_array(data, x)[mask])
-        yv, ycats = _numeric_x(_as_array(data, y)[mask])
-        zv = _float(_as_array(data, zcol)[mask])
-        xs, jx = np.unique(xv, return_inverse=True)
-        ys, jy = np.unique(yv, return_inverse=True)
-        Z = np.full((ys.size, xs.size), np.nan)
-        flat = jy.ravel() * xs.size + jx.ravel()
-        if np.bincount(flat, minlength=Z.size).max() > 1:
-            extra = [k for k in axes or () if k not in (x, y) and _varying(data, k, mask)]
-            what = ", ".join(axis_label(k).split(" [")[0] for k in extra) or "other axes"
-            best = "lowest" if lower_better else "highest"
-            note = f"each cell shows the {best} value over {what}"
-            if note not in notes:
-                notes.append(note)
-        zf = np.where(np.isnan(zv), -np.inf if not lower_better else np.inf, zv)
-        red = np.full(Z.size, np.inf if lower_better else -np.inf)
-        if lower_better:
-            np.minimum.at(red, flat, zf)
-        else:
-            np.maximum.at(red, flat, zf)
-        Z = np.where(np.isfinite(red), red, np.nan).reshape(Z.shape)
-        grids.append(
-            (
-                arch,
-                xs * (axis_scale(x) if xcats is None else 1),
-                xcats,
-                ys * (axis_scale(y) if ycats is None else 1),
-                ycats,
-                Z,
-            )
+        mask = _arch_mask(cols, arch)
+        red, arg, has, _how, ph = _reduction(
+            cols, gkey, nx * ny, hidden, mask, zvals, reduce, at, lower_better
         )
+        phrase = phrase or ph
+        Z = np.where(has, red, np.nan).reshape(ny, nx)
+        if ph:
+            for cell in np.flatnonzero(np.isfinite(red) & has & (arg >= 0)):
+                cy, cx = divmod(int(cell), nx)
+                argmax.append(
+                    {
+                        "curve": (arch or "").upper(),
+                        "x": float(xs[cx]),
+                        "y": float(ys[cy]),
+                        "value": float(red[cell]),
+                        "row": int(arg[cell]),
+                    }
+                )
+        grids.append((arch, xs, xcats, ys, ycats, Z))
     allz = np.concatenate([g[5].ravel() for g in grids])
     finite = allz[np.isfinite(allz)]
     npanel = len(grids)
     fig = _new_figure((5.6 * npanel + 0.8, 4.4))
-    fig.vacts_notes.extend(notes)
+    fig.vacts_reduction = phrase
+    fig.vacts_argmax = argmax
+    if phrase:
+        fig.vacts_notes.append(f"each cell: {phrase} (reduce: {reduce or 'best'})")
+
     if is_gamma or (finite.size and finite.min() < 0 < finite.max()):
         cmap = matplotlib.colormaps["RdBu"].with_extremes(bad="#c8c8c8")
         # centred at 0; each side spans its own range so small margins stay visible
@@ -797,7 +931,7 @@ def heatmap_plot(
         ax.set_title(f"{sub} — {arch.upper()}" if arch else sub)
     assert mesh is not None  # grids is not empty (np.concatenate above)
     cbar = fig.colorbar(mesh, ax=axs, shrink=0.95)
-    cbar.set_label(metric_label(zcol))
+    cbar.set_label(metric_label(zcol) + (f"\n{phrase}" if phrase else ""))
     if isinstance(norm, mcolors.TwoSlopeNorm):  # nice ticks on both sides of 0
         loc = MaxNLocator(4)
         vmin, vmax = norm.vmin, norm.vmax
@@ -878,6 +1012,8 @@ def _box_panel(
     lo, hi = np.asarray(lo, float), np.asarray(hi, float)
     dim = lo.size
     if dim >= 3:
+        from mpl_toolkits.mplot3d.art3d import Poly3DCollection  # only the 3-D figures
+
         ax = fig.add_subplot(*pos, projection="3d")
         ax.add_collection3d(
             Poly3DCollection(
@@ -1118,6 +1254,8 @@ def spaces_plot(
         ax.set_title("(c) tension space T")
 
     # (d) wrench set
+    from mpl_toolkits.mplot3d.art3d import Poly3DCollection  # only the 3-D figures
+
     ax = fig.add_subplot(2, 2, 4, projection="3d")
     F = W[:3]
     handles: list[Artist] = []
@@ -1195,42 +1333,93 @@ def spaces_plot(
 # --------------------------------------------------------------------------------------
 # what limits the designs
 # --------------------------------------------------------------------------------------
+def arch_codes(cols: Columns) -> tuple[NDArray[np.int64], list[str]]:
+    """Architecture of each row as a code, the labels in order of first appearance."""
+    memo = cols.memo.get("arch_codes")
+    if memo is not None:
+        return memo
+    out = _arch_codes(cols)
+    cols.memo["arch_codes"] = out
+    return out
+
+
+def _arch_codes(cols: Columns) -> tuple[NDArray[np.int64], list[str]]:
+    if "architecture" not in cols:
+        return np.zeros(cols.rows, np.int64), ["design"]
+    c = cols.coded("architecture")
+    codes = np.asarray(c.codes, dtype=np.int64)
+    first = np.full(len(c.labels), cols.rows, np.int64)
+    np.minimum.at(first, codes, np.arange(cols.rows, dtype=np.int64))
+    order = [int(j) for j in np.argsort(first, kind="stable") if first[j] < cols.rows]
+    rank = np.zeros(len(c.labels), np.int64)
+    rank[order] = np.arange(len(order))
+    return rank[codes], [str(c.labels[j]) for j in order]
+
+
+def _count_by(
+    cols: Columns, name: str, arch: NDArray[np.int64], archs: list[str], rows: NDArray[np.bool_]
+) -> dict[str, dict[str, int]]:
+    """``{label: {architecture: rows}}`` of a text column over the selected rows."""
+    c = cols.coded(name)
+    A = len(archs)
+    pair = np.asarray(c.codes, dtype=np.int64)[rows] * A + arch[rows]
+    counts = np.bincount(pair, minlength=len(c.labels) * A).reshape(len(c.labels), A)
+    out: dict[str, dict[str, int]] = {}
+    for j, label in enumerate(c.labels):
+        for i, a in enumerate(archs):
+            if counts[j, i]:
+                out.setdefault(str(label), {})[a] = int(counts[j, i])
+    return out
+
+
+def status_counts(data: Mapping[str, Any]) -> dict[str, Any]:
+    """Rows per architecture and status (any status label, ``excluded`` included).
+
+    Returns ``{'architectures': [...], 'statuses': [...], 'counts': {arch: {status: n}}}``
+    with the statuses ``ok, infeasible, error`` first, then any other in sorted order.
+    """
+    cols = as_columns(data)
+    arch, archs = arch_codes(cols)
+    if "status" in cols:
+        by = _count_by(cols, "status", arch, archs, np.ones(cols.rows, bool))
+    else:
+        by = {"ok": {a: int(np.count_nonzero(arch == i)) for i, a in enumerate(archs)}}
+    known = ["ok", "infeasible", "error"]
+    statuses = known + sorted(s for s in by if s not in known)
+    counts = {a: {s: by.get(s, {}).get(a, 0) for s in statuses} for a in archs}
+    return {"architectures": archs, "statuses": statuses, "counts": counts}
+
+
 def limit_counts(data: Mapping[str, Any]) -> dict[str, Any]:
     """Counts per reason (non-ok rows) and per binding upper-tension limit, per architecture.
 
     Returns ``{'architectures': [...], 'reasons': {reason: {arch: n}},
     'limits': {limit: {arch: n}}, 'limits_scope': 'infeasible' | 'all', 'cables': m}``;
     ``limits`` counts (design, cable) pairs whose upper tension bound is set by the limit.
+    Counted on integer codes (one ``bincount`` per column, no string per row).
     """
-    n = _row_count(data)
-    arch = (
-        _as_array(data, "architecture").astype(str)
-        if "architecture" in data
-        else np.full(n, "design")
-    )
-    archs = [str(a) for a in dict.fromkeys(arch.tolist())]
-    status = _as_array(data, "status").astype(str) if "status" in data else np.full(n, "ok")
-    bad = status != "ok"
+    cols = as_columns(data)
+    n = cols.rows
+    arch, archs = arch_codes(cols)
+    if "status" in cols:
+        st = cols.coded("status")
+        ok = np.flatnonzero(st.labels == "ok")
+        bad = np.asarray(st.codes) != (ok[0] if ok.size else -1)
+    else:
+        bad = np.zeros(n, bool)
     reasons: dict[str, dict[str, int]] = {}
-    if "reason" in data and bad.any():
-        rs = _as_array(data, "reason").astype(str)
-        for a in archs:
-            sel = bad & (arch == a)
-            u, counts = np.unique(rs[sel], return_counts=True)
-            for r, k in zip(u, counts, strict=True):
-                reasons.setdefault(str(r) or "(no reason given)", {})[a] = int(k)
-    limcols = [c for c in data if re.fullmatch(r"limit_hi\[\d+\]", c)]
+    if "reason" in cols and bad.any():
+        for r, v in _count_by(cols, "reason", arch, archs, bad).items():
+            reasons[r or "(no reason given)"] = v
+    limcols = [c for c in cols.keys() if re.fullmatch(r"limit_hi\[\d+\]", c)]
     scope = "infeasible" if bad.any() else "all"
     rows = bad if bad.any() else np.ones(n, bool)
     limits: dict[str, dict[str, int]] = {}
     for c in limcols:
-        v = _as_array(data, c).astype(str)
-        for a in archs:
-            sel = rows & (arch == a)
-            u, k = np.unique(v[sel], return_counts=True)
-            for name, cnt in zip(u, k, strict=True):
-                d = limits.setdefault(str(name), {})
-                d[a] = d.get(a, 0) + int(cnt)
+        for name, per in _count_by(cols, c, arch, archs, rows).items():
+            d = limits.setdefault(name, {})
+            for a, k in per.items():
+                d[a] = d.get(a, 0) + k
     reasons = dict(sorted(reasons.items(), key=lambda kv: -sum(kv[1].values())))
     limits = dict(sorted(limits.items(), key=lambda kv: -sum(kv[1].values())))
     return {
@@ -1245,10 +1434,13 @@ def limit_counts(data: Mapping[str, Any]) -> dict[str, Any]:
 
 
 @_styled
-def limits_plot(data: Mapping[str, Any], *, study: str | None = None) -> Figure:
+def limits_plot(
+    data: Mapping[str, Any], *, study: str | None = None, counts: dict[str, Any] | None = None
+) -> Figure:
     """What limits the designs: (a) reasons of the infeasible designs, (b) the binding
-    upper-tension limit of each cable (infeasible designs; all designs if none is)."""
-    cnt = limit_counts(data)
+    upper-tension limit of each cable (infeasible designs; all designs if none is).
+    ``counts``: :func:`limit_counts` of ``data`` when already computed."""
+    cnt = counts if counts is not None else limit_counts(data)
     archs = cnt["architectures"]
     fig = _new_figure((11.0, 4.2))
     axa = fig.add_subplot(1, 2, 1)
@@ -1325,5 +1517,11 @@ def save_figure(fig: Figure, base: str | Path) -> tuple[Path, Path]:
     png, svg = base.with_suffix(".png"), base.with_suffix(".svg")
     with matplotlib.rc_context(STYLE):
         fig.savefig(png, dpi=150, metadata={"Software": None})
-        fig.savefig(svg, metadata={"Date": None})
+        # the layout is done: the SVG takes the same positions (no second layout pass)
+        engine = fig.get_layout_engine()
+        fig.set_layout_engine("none")
+        try:
+            fig.savefig(svg, metadata={"Date": None})
+        finally:
+            fig.set_layout_engine(engine)
     return png, svg

@@ -1,25 +1,23 @@
 """The self-contained HTML report of a run directory (``vacts report RUN_DIR``).
 
-:func:`build_report` reads only what the run stored — ``results.parquet`` (pyarrow),
-``designs/*.json``, ``study.yaml``, ``system.yaml``, ``provenance.json`` — draws the study's
-figures (``figures/NAME.png`` at 150 dpi and ``.svg``) and writes ``report.html``.  It never
-evaluates the model, so a report can be rebuilt anywhere the run directory is copied.
+:func:`build_report` reads only what the run stored — the columns of ``results.parquet`` that
+its figures and tables need (:class:`~vacts_design.report.table.Columns`: text columns as
+integer codes), ``designs/*.json``, ``study.yaml``, ``system.yaml``, ``provenance.json`` —
+draws the study's figures (``figures/NAME.png`` at 150 dpi and ``.svg``), writes
+``report.html`` from the template ``templates/report.html.j2`` and the interactive explorer
+``explore.html`` (:mod:`vacts_design.report.explore`).  It never evaluates the model, so a
+report can be rebuilt anywhere the run directory is copied; it is byte-stable (the same run
+directory gives the same files: the page carries the run's provenance time, not the build
+time).
 
 The HTML embeds every image as a base64 ``data:`` URI, carries its CSS inline and a
-Content-Security-Policy that forbids fetching anything; a tiny inline script records, on
-load, how many images decoded (``data-images-ok`` / ``data-images-total`` on ``<body>``) and
-how many resources the page fetched (``data-fetched``), which the browser test reads.
+Content-Security-Policy that forbids fetching anything (``templates/base.html.j2``).
 """
 
 from __future__ import annotations
 
-import base64
-import datetime as _dt
-import html
-import json
 import os
 import re
-import tempfile
 import traceback
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
@@ -27,31 +25,40 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-import yaml
 
 from ..base.errors import RunError
 from . import figures as plots
+from .page import Markup, render, write_page
+from .table import EXCLUDED, Columns
+from .table import read_json as _json
+from .table import read_yaml as _yaml
 
 __all__ = ["build_report", "read_results"]
 
 TOP_N = 10
+#: Rows of a table of the designs behind a figure's points (``list: true``), at most.
+ARGMAX_ROWS = 500
 
 
 @dataclass
 class _Fig:
     name: str
     title: str
-    caption: str
+    caption: str | Markup
     png: bytes | None = None
     error: str | None = None
     files: list[str] = field(default_factory=list)
+    argmax: dict[str, Any] | None = None
 
 
 # --------------------------------------------------------------------------------------
 # reading the run directory
 # --------------------------------------------------------------------------------------
 def read_results(path: str | Path, columns: Sequence[str] | None = None) -> dict[str, np.ndarray]:
-    """``results.parquet`` as a mapping column → numpy array (text columns as ``object``)."""
+    """``results.parquet`` as a mapping column → numpy array (text columns as ``object``).
+
+    For large tables prefer :class:`~vacts_design.report.table.Columns` (columns on demand,
+    text as integer codes)."""
     import pyarrow.parquet as pq
 
     try:
@@ -68,33 +75,9 @@ def read_results(path: str | Path, columns: Sequence[str] | None = None) -> dict
     return out
 
 
-def _yaml(path: Path) -> dict:
-    if not path.is_file():
-        return {}
-    try:
-        data = yaml.safe_load(path.read_text(encoding="utf-8"))
-    except (OSError, yaml.YAMLError, UnicodeDecodeError) as exc:
-        raise RunError(f"{path}: cannot read: {' '.join(str(exc).split())}") from exc
-    return data if isinstance(data, dict) else {}
-
-
-def _json(path: Path) -> dict:
-    if not path.is_file():
-        return {}
-    try:
-        data = json.loads(path.read_text(encoding="utf-8"))
-    except (OSError, ValueError) as exc:
-        raise RunError(f"{path}: cannot read: {exc}") from exc
-    return data if isinstance(data, dict) else {}
-
-
 # --------------------------------------------------------------------------------------
 # formatting helpers
 # --------------------------------------------------------------------------------------
-def _e(x: Any) -> str:
-    return html.escape(str(x), quote=True)
-
-
 def _fmt(v: Any, digits: int = 4) -> str:
     if v is None:
         return "—"
@@ -116,6 +99,16 @@ def _fmt(v: Any, digits: int = 4) -> str:
     return str(v)
 
 
+def _code(text: Any) -> Markup:
+    return Markup("<code>{}</code>").format(text)
+
+
+def _span(text: Any, title: str = "", cls: str = "") -> Markup:
+    if cls:
+        return Markup('<span class="{}">{}</span>').format(cls, text)
+    return Markup('<span title="{}">{}</span>').format(title, text)
+
+
 def _slug(text: str) -> str:
     s = re.sub(r"\[\*\]", "", text.lower())
     s = re.sub(r"[^a-z0-9_.-]+", "-", s).strip("-.")
@@ -126,36 +119,23 @@ def _leaf(key: str) -> str:
     return re.sub(r"\[[^\]]*\]", "", key.split(".")[-1])
 
 
-def _table(headers: Sequence[str], rows: Sequence[Sequence[str]], cls: str = "") -> str:
-    """HTML table; cells are already-escaped HTML."""
-    head = "".join(f"<th>{h}</th>" for h in headers)
-    body = "".join("<tr>" + "".join(f"<td>{c}</td>" for c in r) + "</tr>" for r in rows)
-    c = f' class="{cls}"' if cls else ""
-    return f"<table{c}><thead><tr>{head}</tr></thead><tbody>{body}</tbody></table>"
-
-
-def _kv(rows: Sequence[tuple[str, str]]) -> str:
-    body = "".join(f"<tr><th>{_e(k)}</th><td>{v}</td></tr>" for k, v in rows)
-    return f'<table class="kv"><tbody>{body}</tbody></table>'
-
-
-def _axis_value(data: Mapping[str, np.ndarray], key: str, row: int) -> str:
-    cols = plots.axis_columns(data.keys(), key)
+def _axis_value(cols: Columns, key: str, row: int) -> str:
+    names = plots.axis_columns(cols.keys(), key)
     scale = plots.axis_scale(key)
     vals = []
-    for c in cols:
-        v = data[c][row]
-        if isinstance(v, (int, float, np.integer, np.floating)) and not isinstance(v, bool):
-            v = float(v) * (scale if len(cols) == 1 else 1.0)
+    for c in names:
+        v = cols.value(c, row)
+        if isinstance(v, (int, float)) and not isinstance(v, bool):
+            v = float(v) * (scale if len(names) == 1 else 1.0)
         vals.append(v)
     return _fmt(vals[0]) if len(vals) == 1 else _fmt(vals)
 
 
-def _axis_header(key: str, data: Mapping[str, np.ndarray]) -> str:
+def _axis_header(key: str, cols: Mapping[str, Any]) -> Markup:
     label = plots.axis_label(key)
-    if len(plots.axis_columns(data.keys(), key)) > 1:
+    if len(plots.axis_columns(cols.keys(), key)) > 1:
         label += " (x, y, z)"
-    return f'<span title="{_e(key)}">{_e(label)}</span>'
+    return _span(label, title=key)
 
 
 def _limits_text(names: Sequence[str]) -> str:
@@ -167,13 +147,24 @@ def _limits_text(names: Sequence[str]) -> str:
     return ", ".join(f"{k + 1}: {n}" for k, n in enumerate(names))
 
 
+def _has_axis(cols: Mapping[str, Any], key: str) -> bool:
+    try:
+        plots.axis_columns(cols.keys(), key)
+        return True
+    except KeyError:
+        return False
+
+
+def _limit_columns(cols: Mapping[str, Any]) -> list[str]:
+    return sorted(
+        (c for c in cols.keys() if re.fullmatch(r"limit_hi\[\d+\]", c)),
+        key=lambda c: int(c[9:-1]),
+    )
+
+
 # --------------------------------------------------------------------------------------
 # figures
 # --------------------------------------------------------------------------------------
-def _png_of(path: Path) -> bytes:
-    return path.read_bytes()
-
-
 def _hue_words(hue: Any) -> str:
     keys = [hue] if isinstance(hue, str) else list(hue or [])
     names = [
@@ -182,7 +173,7 @@ def _hue_words(hue: Any) -> str:
     return " and ".join(names)
 
 
-def _make_figures(run: Path, study: dict, data: dict, designs: dict) -> list[_Fig]:
+def _make_figures(run: Path, study: dict, cols: Columns, designs: dict) -> list[_Fig]:
     figdir = run / "figures"
     figdir.mkdir(exist_ok=True)
     for old in list(figdir.glob("*.png")) + list(figdir.glob("*.svg")):
@@ -190,17 +181,19 @@ def _make_figures(run: Path, study: dict, data: dict, designs: dict) -> list[_Fi
     name = str(study.get("name") or run.name)
     axes = list((study.get("sweep") or {}).keys())
     declared = list(study.get("plots") or [])
-    if not declared and axes and "capacity_margin_N" in data:
-        declared = [{"type": "line", "x": axes[0], "y": "capacity_margin", "mark": "optimum"}]
+    if not declared and axes and "capacity_margin_N" in cols:
+        declared = [
+            {"type": "line", "x": axes[0], "y": "capacity_margin", "mark": "optimum", "list": True}
+        ]
     out: list[_Fig] = []
     for i, spec in enumerate(declared, start=1):
         spec = _canonical_axes(dict(spec), axes)
         kind = str(spec.get("type", "?"))
         try:
             if kind == "line":
-                out.append(_line(figdir, i, spec, data, axes, name))
+                out.append(_line(figdir, i, spec, cols, axes, name))
             elif kind == "heatmap":
-                out.append(_heatmap(figdir, i, spec, data, axes, name))
+                out.append(_heatmap(figdir, i, spec, cols, axes, name))
             elif kind == "spaces":
                 out.extend(_spaces(figdir, i, spec, designs, name))
             else:
@@ -237,23 +230,67 @@ def _canonical_axes(spec: dict, axes: list[str]) -> dict:
         out["hue"] = [fix(h) for h in hue]
     elif isinstance(hue, str):
         out["hue"] = fix(hue)
+    if isinstance(out.get("at"), Mapping):
+        out["at"] = {fix(k): v for k, v in out["at"].items()}
     return out
 
 
 def _save(figdir: Path, base: str, fig) -> tuple[bytes, list[str]]:
     png, svg = plots.save_figure(fig, figdir / base)
-    return _png_of(png), [f"figures/{png.name}", f"figures/{svg.name}"]
+    return png.read_bytes(), [f"figures/{png.name}", f"figures/{svg.name}"]
 
 
 def _notes(fig) -> str:
     notes = getattr(fig, "vacts_notes", [])
-    return " ".join(_e(n[:1].upper() + n[1:].rstrip(".") + ".") for n in notes)
+    return " ".join(n[:1].upper() + n[1:].rstrip(".") + "." for n in notes)
 
 
-def _line(figdir, i, spec, data, axes, study) -> _Fig:
+def _reduction_sentence(fig, spec: Mapping[str, Any]) -> str:
+    phrase = getattr(fig, "vacts_reduction", "")
+    if not phrase:
+        return ""
+    how = spec.get("reduce") or "best"
+    text = f" Hidden axes reduced ({how}): {phrase}"
+    if how != "mean":
+        text += "; only admissible designs (status ≠ excluded) count"
+    return text + "."
+
+
+def _argmax_table(
+    fig, spec: Mapping[str, Any], cols: Columns, axes: list[str], x: str, ycol: str, y2: str = ""
+) -> dict[str, Any] | None:
+    """The design behind each point of a figure (``list: true``): curve, x, value, row."""
+    if not spec.get("list") or not getattr(fig, "vacts_argmax", None):
+        return None
+    items = fig.vacts_argmax
+    if spec.get("reduce") == "mean":
+        return None
+    keys = [k for k in axes if _has_axis(cols, k)]
+    head: list[Any] = ["curve" if not y2 else "panel", plots.axis_label(x)]
+    if y2:
+        head.append(plots.axis_label(y2))
+    head += [plots.metric_label(ycol) if ycol in cols else ycol, "point"]
+    head += [_axis_header(k, cols) for k in keys]
+    head += ["status"]
+    rows = []
+    for it in items[:ARGMAX_ROWS]:
+        r = int(it["row"])
+        cells: list[Any] = [it["curve"], _fmt(it["x"])]
+        if y2:
+            cells.append(_fmt(it.get("y")))
+        cells.append(_fmt(it["value"]))
+        cells.append(_fmt(cols.value("point", r)) if "point" in cols else str(r))
+        cells += [_axis_value(cols, k, r) for k in keys]
+        cells.append(cols.value("status", r) if "status" in cols else "ok")
+        rows.append(cells)
+    more = len(items) - len(rows)
+    return {"headers": head, "rows": rows, "more": more, "total": len(items)}
+
+
+def _line(figdir, i, spec, cols: Columns, axes, study) -> _Fig:
     x, y = spec["x"], spec["y"]
     fig = plots.line_plot(
-        data,
+        cols,
         x=x,
         y=y,
         hue=spec.get("hue"),
@@ -265,14 +302,21 @@ def _line(figdir, i, spec, data, axes, study) -> _Fig:
         reference=spec.get("reference"),
         xscale=spec.get("xscale"),
         yscale=spec.get("yscale"),
+        reduce=spec.get("reduce"),
+        at=spec.get("at"),
     )
-    ycol = plots.resolve_column(list(data.keys()), y)
-    metric = plots.metric_label(ycol).split(" [")[0]
+    try:
+        ycol = plots.resolve_column(list(cols.keys()), y)
+        metric = plots.metric_label(ycol).split(" [")[0]
+    except KeyError:  # y is a sweep axis
+        ycol = plots.axis_columns(cols.keys(), y)[0]
+        metric = plots.axis_label(y).split(" [")[0]
     xl = plots.axis_label(x).split(" [")[0]
     title = spec.get("title") or f"{metric} against {xl}"
     hue = _hue_words(spec.get("hue"))
-    cap = f"{_e(metric[:1].upper() + metric[1:])} against {_e(xl)}"
-    cap = f"One curve per {_e(hue)}." if hue else cap + "."
+    cap = f"{metric[:1].upper() + metric[1:]} against {xl}"
+    cap = f"One curve per {hue}." if hue else cap + "."
+    cap += _reduction_sentence(fig, spec)
     if ycol.startswith("capacity_margin"):
         cap += " Shaded below the γ = 0 line: infeasible designs (γ < 0)."
     if spec.get("mark") == "optimum":
@@ -280,15 +324,16 @@ def _line(figdir, i, spec, data, axes, study) -> _Fig:
     cap += " " + _notes(fig)
     base = _base(spec, i, f"line-{_slug(y)}-vs-{_slug(_leaf(x))}")
     png, files = _save(figdir, base, fig)
-    return _Fig(base, title, cap, png, files=files)
+    table = _argmax_table(fig, spec, cols, axes, x, ycol)
+    return _Fig(base, title, cap, png, files=files, argmax=table)
 
 
-def _heatmap(figdir, i, spec, data, axes, study) -> _Fig:
+def _heatmap(figdir, i, spec, cols: Columns, axes, study) -> _Fig:
     x, y = spec["x"], spec["y"]
     z = spec.get("z", "capacity_margin")
     arch = spec.get("architecture")
     fig = plots.heatmap_plot(
-        data,
+        cols,
         x=x,
         y=y,
         z=z,
@@ -298,14 +343,17 @@ def _heatmap(figdir, i, spec, data, axes, study) -> _Fig:
         study=study,
         xscale=spec.get("xscale"),
         yscale=spec.get("yscale"),
+        reduce=spec.get("reduce"),
+        at=spec.get("at"),
     )
-    zcol = plots.resolve_column(list(data.keys()), z)
+    zcol = plots.resolve_column(list(cols.keys()), z)
     metric = plots.metric_label(zcol).split(" [")[0]
     xl = plots.axis_label(x).split(" [")[0]
     yl = plots.axis_label(y).split(" [")[0]
     who = f" ({arch.upper()})" if arch else ""
     title = spec.get("title") or f"{metric} over {xl} and {yl}{who}"
-    cap = f"{_e(metric[:1].upper() + metric[1:])} over {_e(xl)} and {_e(yl)}{_e(who)}."
+    cap = f"{metric[:1].upper() + metric[1:]} over {xl} and {yl}{who}."
+    cap += _reduction_sentence(fig, spec)
     if zcol.startswith("capacity_margin"):
         cap += (
             " Colour centred at γ = 0 (blue feasible, red infeasible); hatched: infeasible"
@@ -315,7 +363,8 @@ def _heatmap(figdir, i, spec, data, axes, study) -> _Fig:
     auto = f"heatmap-{_slug(z)}-{_slug(_leaf(x))}-{_slug(_leaf(y))}"
     base = _base(spec, i, auto + (f"-{_slug(arch)}" if arch else ""))
     png, files = _save(figdir, base, fig)
-    return _Fig(base, title, cap, png, files=files)
+    table = _argmax_table(fig, spec, cols, axes, x, zcol, y2=y)
+    return _Fig(base, title, cap, png, files=files, argmax=table)
 
 
 def _spaces(figdir, i, spec, designs, study) -> list[_Fig]:
@@ -332,8 +381,8 @@ def _spaces(figdir, i, spec, designs, study) -> list[_Fig]:
         where = d.get("sweep") or d.get("values") or d.get("sweep_values") or {}
         at = ", ".join(plots.format_value(k, _tuple(v)) for k, v in where.items())
         cap = (
-            f"The four spaces of wrench analysis (paper Fig. 5) of design '{_e(label)}' "
-            f"({_e(arch.upper())}{', ' + _e(at) if at else ''}). "
+            f"The four spaces of wrench analysis (paper Fig. 5) of design '{label}' "
+            f"({arch.upper()}{', ' + at if at else ''}). "
             "(a) Propeller space P: the thrust hypercube of the first three propellers of "
             "multirotor 1. (b) Thrust space H: the box of the multirotors' thrust windows at the "
             "upper tension bounds, with the thrust each needs there. (c) Tension space T: the "
@@ -351,20 +400,19 @@ def _spaces(figdir, i, spec, designs, study) -> list[_Fig]:
 
 
 # --------------------------------------------------------------------------------------
-# sections
+# sections (data for templates/report.html.j2)
 # --------------------------------------------------------------------------------------
-def _system_summary(system: dict) -> str:
+def _system_rows(system: dict) -> list[tuple[str, Any]]:
     if not system:
-        return "<p>No <code>system.yaml</code> in the run directory.</p>"
-    rows: list[tuple[str, str]] = []
-    rows.append(("architecture", _e(str(system.get("architecture", "—")).upper())))
+        return []
+    rows: list[tuple[str, Any]] = []
+    rows.append(("architecture", str(system.get("architecture", "—")).upper()))
     pay = system.get("payload") or {}
-    rows.append(
-        ("payload", _e(f"{pay.get('type', '—').replace('_', ' ')}, {_fmt(pay.get('mass'))} kg"))
-    )
+    kind = str(pay.get("type", "—")).replace("_", " ")
+    rows.append(("payload", f"{kind}, {_fmt(pay.get('mass'))} kg"))
     quads = system.get("quadrotors") or []
     cables = system.get("cables") or []
-    rows.append(("multirotors / cables", _e(f"{len(quads)} / {len(cables)}")))
+    rows.append(("multirotors / cables", f"{len(quads)} / {len(cables)}"))
     if quads:
         q = quads[0]
         same = all(qq == q for qq in quads)
@@ -372,204 +420,182 @@ def _system_summary(system: dict) -> str:
         rows.append(
             (
                 f"multirotor ({tag})",
-                _e(
-                    f"mass {_fmt(q.get('mass'))} kg, COM {_fmt(q.get('com'))} m, "
-                    f"layout {q.get('layout', '—')}, arm {_fmt(q.get('arm_length'))} m, "
-                    f"propeller thrust [{_fmt(q.get('thrust_min'))}, {_fmt(q.get('thrust_max'))}]"
-                    f" N, yaw {q.get('yaw', '—')}"
-                ),
+                f"mass {_fmt(q.get('mass'))} kg, COM {_fmt(q.get('com'))} m, "
+                f"layout {q.get('layout', '—')}, arm {_fmt(q.get('arm_length'))} m, "
+                f"propeller thrust [{_fmt(q.get('thrust_min'))}, {_fmt(q.get('thrust_max'))}]"
+                f" N, yaw {q.get('yaw', '—')}",
             )
         )
         for k, w in enumerate(q.get("winches") or []):
             rows.append(
                 (
                     f"winch {k + 1} ({tag})",
-                    _e(
-                        f"mass {_fmt(w.get('mass'))} kg, drum radius {_fmt(w.get('drum_radius'))}"
-                        f" m, offset {_fmt(w.get('offset'))} m, RotZ {_fmt(w.get('rot_z'))}°, "
-                        f"exit {w.get('exit', '—')}, torque ≤ {_fmt(w.get('torque_max'))} N·m"
-                    ),
+                    f"mass {_fmt(w.get('mass'))} kg, drum radius {_fmt(w.get('drum_radius'))}"
+                    f" m, offset {_fmt(w.get('offset'))} m, RotZ {_fmt(w.get('rot_z'))}°, "
+                    f"exit {w.get('exit', '—')}, torque ≤ {_fmt(w.get('torque_max'))} N·m",
                 )
             )
     if cables:
         rows.append(
             (
                 "cables (azimuth / inclination / length)",
-                _e(
-                    "; ".join(
-                        f"{k + 1}: {_fmt(c.get('azimuth'))}° / {_fmt(c.get('inclination'))}° / "
-                        f"{_fmt(c.get('length'))} m"
-                        for k, c in enumerate(cables)
-                    )
+                "; ".join(
+                    f"{k + 1}: {_fmt(c.get('azimuth'))}° / {_fmt(c.get('inclination'))}° / "
+                    f"{_fmt(c.get('length'))} m"
+                    for k, c in enumerate(cables)
                 ),
             )
         )
-    rows.append(("minimum tension", _e(f"{_fmt(system.get('tension_min'))} N")))
+    rows.append(("minimum tension", f"{_fmt(system.get('tension_min'))} N"))
     task = system.get("task") or {}
     if task.get("external_wrench") is not None:
-        rows.append(("external wrench set", _e(_fmt(task.get("external_wrench")))))
-    return _kv(rows)
+        rows.append(("external wrench set", _fmt(task.get("external_wrench"))))
+    return rows
 
 
-def _study_summary(study: dict, data: dict) -> str:
-    rows: list[tuple[str, str]] = []
+def _points(cols: Columns, archs: list[str]) -> int:
+    """Design points: rows / architectures (a run stores every point once per architecture)."""
+    a = max(len(archs), 1)
+    if cols.rows % a == 0:
+        return cols.rows // a
+    return len(cols.column_grid("point")) if "point" in cols else cols.rows  # pragma: no cover
+
+
+def _study_section(study: dict, cols: Columns, archs: list[str]) -> dict[str, Any]:
+    rows: list[tuple[str, Any]] = []
     if study.get("system"):
-        rows.append(("system config", f"<code>{_e(study['system'])}</code>"))
+        rows.append(("system config", _code(study["system"])))
     if study.get("set"):
-        rows.append(
-            (
-                "fixed overrides",
-                "<br>".join(
-                    f"<code>{_e(k)}</code> = {_e(_fmt(v))}" for k, v in study["set"].items()
-                ),
-            )
-        )
-    arch = data.get("architecture")
-    archs = list(dict.fromkeys(arch.astype(str).tolist())) if arch is not None else []
+        parts = [Markup("{} = {}").format(_code(k), _fmt(v)) for k, v in study["set"].items()]
+        rows.append(("fixed overrides", Markup("<br>").join(parts)))
     compare = study.get("compare") or archs
-    rows.append(("architectures", _e(", ".join(str(a).upper() for a in compare))))
+    rows.append(("architectures", ", ".join(str(a).upper() for a in compare)))
     if study.get("metrics"):
-        rows.append(("metrics", _e(", ".join(map(str, study["metrics"])))))
-    npoints = len(np.unique(data["point"])) if "point" in data else len(next(iter(data.values())))
-    rows.append(("design points × architectures", _e(f"{npoints} × {len(archs) or 1} rows")))
+        rows.append(("metrics", ", ".join(map(str, study["metrics"]))))
+    rows.append(
+        ("design points × architectures", f"{_points(cols, archs)} × {len(archs) or 1} rows")
+    )
     if study.get("zip"):
-        rows.append(("zipped axes", _e("; ".join(" + ".join(g) for g in study["zip"]))))
-    table = _kv(rows)
+        rows.append(("zipped axes", "; ".join(" + ".join(g) for g in study["zip"])))
     axes = list((study.get("sweep") or {}).keys())
     arows = []
     for key in axes:
         try:
-            cols = plots.axis_columns(data.keys(), key)
+            names = plots.axis_columns(cols.keys(), key)
         except KeyError:
-            arows.append([f"<code>{_e(key)}</code>", "—", "not in results", ""])
+            arows.append([_code(key), "—", "not in results", ""])
             continue
-        if len(cols) == 1:
-            v = data[cols[0]]
-            u = np.unique(v)
+        g = cols.grid(names)
+        n = len(g)
+        if len(names) == 1:
+            vals = g.values
             try:
                 sc = plots.axis_scale(key)
-                rng = f"{_fmt(float(u.min()) * sc)} … {_fmt(float(u.max()) * sc)}"
+                rng = f"{_fmt(float(vals[0]) * sc)} … {_fmt(float(vals[-1]) * sc)}"
             except (TypeError, ValueError):
-                rng = ", ".join(map(str, u[:6]))
-            n = u.size
+                rng = ", ".join(map(str, vals[:6]))
         else:
-            stacked = np.column_stack([data[c].astype(float) for c in cols])
-            u = np.unique(stacked, axis=0)
-            n = len(u)
-            rng = "; ".join(_fmt(list(r)) for r in u[:6]) + (" …" if n > 6 else "")
-        arows.append([f"<code>{_e(key)}</code>", _e(plots.axis_label(key)), str(n), _e(rng)])
-    if arows:
-        table += _table(["sweep axis", "quantity", "values", "range"], arows)
-    return table
+            rng = "; ".join(_fmt(list(r)) for r in g.values[:6]) + (" …" if n > 6 else "")
+        arows.append([_code(key), plots.axis_label(key), str(n), rng])
+    return {"rows": rows, "axes": arows}
 
 
-def _overview(data: dict) -> str:
-    if "architecture" not in data:
-        return ""
-    arch = data["architecture"].astype(str)
-    status = data["status"].astype(str) if "status" in data else np.full(arch.size, "ok")
-    gcol = "capacity_margin_N" if "capacity_margin_N" in data else None
+def _overview(cols: Columns) -> dict[str, Any] | None:
+    if "architecture" not in cols:
+        return None
+    sc = plots.status_counts(cols)
+    statuses = sc["statuses"]
+    best: dict[str, str] = {}
+    if "capacity_margin_N" in cols:
+        arch, archs = plots.arch_codes(cols)
+        g = cols.numeric("capacity_margin_N")
+        ok = np.isfinite(g) & cols.admissible()
+        top = np.full(len(archs), -np.inf)
+        np.maximum.at(top, arch[ok], g[ok])
+        best = {
+            a: (f"{_fmt(float(t))} N" if np.isfinite(t) else "—")
+            for a, t in zip(archs, top, strict=True)
+        }
     rows = []
-    for a in dict.fromkeys(arch.tolist()):
-        sel = arch == a
-        n = int(sel.sum())
-        ok = int((status[sel] == "ok").sum())
-        inf = int((status[sel] == "infeasible").sum())
-        err = int((status[sel] == "error").sum())
-        best = "—"
-        if gcol:
-            g = np.asarray(data[gcol], float)
-            gs = np.where(sel & np.isfinite(g), g, -np.inf)
-            if np.isfinite(gs).any():
-                best = f"{_fmt(float(gs.max()))} N"
-        rows.append([_e(a.upper()), str(n), str(ok), str(inf), str(err), _e(best)])
-    return _table(["architecture", "designs", "ok", "infeasible", "error", "best γ"], rows)
+    for a in sc["architectures"]:
+        c = sc["counts"][a]
+        rows.append([a.upper(), str(sum(c.values())), *(str(c[s]) for s in statuses)])
+        rows[-1].append(best.get(a, "—"))
+    return {"headers": ["architecture", "designs", *statuses, "best γ"], "rows": rows}
 
 
-def _best_tables(data: dict, study: dict) -> str:
-    if "capacity_margin_N" not in data:
-        return "<p>The run did not record the capacity margin; no ranking.</p>"
-    axes = [k for k in (study.get("sweep") or {}) if _has_axis(data, k)]
-    g = np.asarray(data["capacity_margin_N"], float)
-    n = g.size
-    arch = data["architecture"].astype(str) if "architecture" in data else np.full(n, "design")
-    extra = [c for c in ("reciprocal_manipulability", "manipulability") if c in data] + [
-        c for c in data if c.startswith("wrench_volume")
+def _best_tables(cols: Columns, study: dict) -> dict[str, Any]:
+    if "capacity_margin_N" not in cols:
+        return {"missing": True, "tables": []}
+    axes = [k for k in (study.get("sweep") or {}) if _has_axis(cols, k)]
+    g = cols.numeric("capacity_margin_N")
+    arch, archs = plots.arch_codes(cols)
+    extra = [c for c in ("reciprocal_manipulability", "manipulability") if c in cols] + [
+        c for c in cols.keys() if c.startswith("wrench_volume")
     ]
-    limcols = sorted(
-        (c for c in data if re.fullmatch(r"limit_hi\[\d+\]", c)),
-        key=lambda c: int(c[9:-1]),
-    )
-    parts = []
-    for a in dict.fromkeys(arch.tolist()):
-        idx = np.flatnonzero((arch == a) & np.isfinite(g))
-        head = ["rank", "point", *(_axis_header(k, data) for k in axes), "γ [N]", "status"]
-        head += [_e(plots.metric_label(c)) for c in extra]
+    limcols = _limit_columns(cols)
+    admissible = cols.admissible()
+    n_excluded = int(np.count_nonzero(~admissible))
+    tables = []
+    for ai, a in enumerate(archs):
+        head: list[Any] = ["rank", "point", *(_axis_header(k, cols) for k in axes), "γ [N]"]
+        head += ["status", *(plots.metric_label(c) for c in extra)]
         if limcols:
             head.append("limit setting t̄ (per cable)")
+        idx = np.flatnonzero((arch == ai) & np.isfinite(g) & admissible)
+        total = int(np.count_nonzero(arch == ai))
         if idx.size == 0:
-            parts.append(f"<h3>{_e(a.upper())}</h3><p>No design with a computed γ.</p>")
+            tables.append({"arch": a.upper(), "empty": True})
             continue
-        order = idx[np.argsort(-g[idx], kind="stable")][:TOP_N]
+        k = min(TOP_N, idx.size)
+        part = idx[np.argpartition(-g[idx], k - 1)[:k]] if idx.size > k else idx
+        order = part[np.lexsort((part, -g[part]))]  # by γ, ties by row (stable)
         rows = []
         for rank, r in enumerate(order, start=1):
-            status = str(data["status"][r]) if "status" in data else "ok"
-            cells = [str(rank), _e(_fmt(data["point"][r])) if "point" in data else str(r)]
-            cells += [_e(_axis_value(data, k, r)) for k in axes]
-            cls = "ok" if status == "ok" else "bad"
-            cells += [f'<span class="{cls}">{_e(_fmt(g[r]))}</span>', _e(status)]
-            cells += [_e(_fmt(data[c][r])) for c in extra]
+            r = int(r)
+            status = cols.value("status", r) if "status" in cols else "ok"
+            cells: list[Any] = [str(rank), _fmt(cols.value("point", r)) if "point" in cols else r]
+            cells += [_axis_value(cols, key, r) for key in axes]
+            cells += [_span(_fmt(g[r]), cls="ok" if status == "ok" else "bad"), status]
+            cells += [_fmt(cols.value(c, r)) for c in extra]
             if limcols:
-                cells.append(_e(_limits_text([data[c][r] for c in limcols])))
+                cells.append(_limits_text([cols.value(c, r) for c in limcols]))
             rows.append(cells)
-        total = int((arch == a).sum())
-        parts.append(
-            f"<h3>{_e(a.upper())} — top {len(order)} of {total} designs by γ</h3>"
-            + _table(head, rows, "best")
+        tables.append(
+            {
+                "arch": a.upper(),
+                "empty": False,
+                "heading": f"{a.upper()} — top {len(order)} of {total} designs by γ",
+                "headers": head,
+                "rows": rows,
+            }
         )
-    return "".join(parts)
+    return {"missing": False, "tables": tables, "excluded": n_excluded}
 
 
-def _has_axis(data: dict, key: str) -> bool:
-    try:
-        plots.axis_columns(data.keys(), key)
-        return True
-    except KeyError:
-        return False
-
-
-def _limits_section(data: dict, study_name: str, figdir: Path) -> tuple[str, _Fig | None]:
-    cnt = plots.limit_counts(data)
+def _limits_section(cols: Columns, study_name: str, figdir: Path) -> dict[str, Any]:
+    cnt = plots.limit_counts(cols)
     archs = cnt["architectures"]
-    parts = []
-    if cnt["not_ok"] == 0:
-        parts.append(f"<p>All {cnt['rows']} designs are feasible (γ ≥ 0).</p>")
-    else:
-        parts.append(
-            f"<p>{cnt['not_ok']} of {cnt['rows']} rows (design × architecture) are not "
-            "feasible. Why, per architecture:</p>"
-        )
-        rows = [
-            [_e(r), *(str(v.get(a, 0)) for a in archs), str(sum(v.values()))]
+    out: dict[str, Any] = {"rows": cnt["rows"], "not_ok": cnt["not_ok"], "fig": None}
+    out["reasons"] = {
+        "headers": ["reason", *(a.upper() for a in archs), "total"],
+        "rows": [
+            [r, *(str(v.get(a, 0)) for a in archs), str(sum(v.values()))]
             for r, v in cnt["reasons"].items()
-        ]
-        parts.append(_table(["reason", *(_e(a.upper()) for a in archs), "total"], rows))
-    if cnt["limits"]:
-        scope = "infeasible designs" if cnt["limits_scope"] == "infeasible" else "all designs"
-        parts.append(
-            f"<p>What sets the upper tension bound t̄ of each cable ({scope}; counted per "
-            "design and cable):</p>"
-        )
-        rows = [
-            [_e(k.replace("_", " ")), *(str(v.get(a, 0)) for a in archs), str(sum(v.values()))]
+        ],
+    }
+    out["scope"] = "infeasible designs" if cnt["limits_scope"] == "infeasible" else "all designs"
+    out["limits"] = {
+        "headers": ["binding limit", *(a.upper() for a in archs), "total"],
+        "rows": [
+            [k.replace("_", " "), *(str(v.get(a, 0)) for a in archs), str(sum(v.values()))]
             for k, v in cnt["limits"].items()
-        ]
-        parts.append(_table(["binding limit", *(_e(a.upper()) for a in archs), "total"], rows))
-    fig_entry = None
+        ],
+    }
     if cnt["not_ok"] or cnt["limits"]:
-        fig = plots.limits_plot(data, study=study_name)
+        fig = plots.limits_plot(cols, study=study_name, counts=cnt)
         png, files = _save(figdir, "limits", fig)
-        fig_entry = _Fig(
+        out["fig"] = _Fig(
             "limits",
             "What limits the designs",
             "(a) Number of infeasible designs per reason, per architecture. (b) The limit that "
@@ -580,12 +606,10 @@ def _limits_section(data: dict, study_name: str, figdir: Path) -> tuple[str, _Fi
             png,
             files=files,
         )
-    return "".join(parts), fig_entry
+    return out
 
 
-def _designs_section(run: Path, designs: dict) -> str:
-    if not designs:
-        return "<p>No designs were exported (study key <code>designs</code>).</p>"
+def _designs_section(run: Path, designs: dict) -> dict[str, Any]:
     rows = []
     for key in sorted(designs):
         d = designs[key]
@@ -594,29 +618,28 @@ def _designs_section(run: Path, designs: dict) -> str:
             zip(d.get("tension_lo") or [], d.get("tension_hi") or [], strict=False)
         )
         where = d.get("sweep") or d.get("values") or d.get("sweep_values") or {}
-        at = "<br>".join(
-            f'<span title="{_e(k)}">{_e(plots.format_value(k, _tuple(v)))}</span>'
-            for k, v in where.items()
+        at = Markup("<br>").join(
+            _span(plots.format_value(k, _tuple(v)), title=k) for k, v in where.items()
         )
-        links = [f'<a href="designs/{_e(key)}.json">json</a>']
+        links = [Markup('<a href="designs/{}.json">json</a>').format(key)]
         for ext in ("ply", "glb"):
             if (run / "meshes" / f"{key}.{ext}").is_file():
-                links.append(f'<a href="meshes/{_e(key)}.{ext}">{ext}</a>')
+                links.append(Markup('<a href="meshes/{0}.{1}">{1}</a>').format(key, ext))
         rows.append(
             [
-                _e(label or key),
-                _e(str(d.get("architecture", arch)).upper()),
+                label or key,
+                str(d.get("architecture", arch)).upper(),
                 at or "—",
-                _e(_fmt(d.get("capacity_margin"))),
-                _e(d.get("status", "—")),
-                _e(d.get("reason") or ""),
-                _e("; ".join(_fmt(list(b)) for b in bounds)),
-                _e(_limits_text(d.get("limits") or [])),
-                " ".join(links),
+                _fmt(d.get("capacity_margin")),
+                d.get("status", "—"),
+                d.get("reason") or "",
+                "; ".join(_fmt(list(b)) for b in bounds),
+                _limits_text(d.get("limits") or []),
+                Markup(" ").join(links),
             ]
         )
-    return _table(
-        [
+    return {
+        "headers": [
             "label",
             "architecture",
             "sweep values",
@@ -627,8 +650,8 @@ def _designs_section(run: Path, designs: dict) -> str:
             "binding limits",
             "files",
         ],
-        rows,
-    )
+        "rows": rows,
+    }
 
 
 def _tuple(v: Any) -> Any:
@@ -653,9 +676,9 @@ def _find(prov: dict, *patterns: str) -> Any:
     return None
 
 
-def _provenance_section(prov: dict) -> str:
+def _provenance_section(prov: dict) -> dict[str, Any] | None:
     if not prov:
-        return "<p>No <code>provenance.json</code> in the run directory.</p>"
+        return None
     wall = _find(prov, r"wall")
     pps = _find(prov, r"per_s", r"points_per")
     pts = _find(prov, r"^points$", r"(^|\.)points$", r"n_points")
@@ -674,7 +697,6 @@ def _provenance_section(prov: dict) -> str:
         summary.append(s)
     if rev is not None:
         summary.append(f"git revision {rev}")
-    head = f"<p>{_e('; '.join(summary))}.</p>" if summary else ""
     key_rows = []
     v: Any  # a provenance value (what _find and _flatten give)
     for label, pats in (
@@ -699,23 +721,17 @@ def _provenance_section(prov: dict) -> str:
         if isinstance(v, list):
             v = " ".join(map(str, v))
         if v is not None:
-            key_rows.append((label, f"<code>{_e(_fmt(v) if not isinstance(v, str) else v)}</code>"))
+            key_rows.append((label, _code(_fmt(v) if not isinstance(v, str) else v)))
     rows = []
     for k, v in _flatten(prov):
         if isinstance(v, list):
             v = " ".join(map(str, v)) if all(not isinstance(x, (list, dict)) for x in v) else v
-        rows.append((k, f"<code>{_e(_fmt(v) if not isinstance(v, str) else v)}</code>"))
-    return (
-        head
-        + _kv(key_rows)
-        + f"<details><summary>All {len(rows)} fields of provenance.json</summary>"
-        + _kv(rows)
-        + "</details>"
-    )
+        rows.append((k, _code(_fmt(v) if not isinstance(v, str) else v)))
+    return {"summary": "; ".join(summary), "key_rows": key_rows, "rows": rows}
 
 
-def _files_section(run: Path, figs: list[_Fig]) -> str:
-    items = []
+def _files_section(run: Path, figs: list[_Fig], explorer: bool) -> list[dict[str, Any]]:
+    items: list[dict[str, Any]] = []
     for name, what in (
         ("results.parquet", "tidy results table (pandas.read_parquet)"),
         ("study.yaml", "resolved study"),
@@ -723,94 +739,50 @@ def _files_section(run: Path, figs: list[_Fig]) -> str:
         ("provenance.json", "provenance"),
     ):
         if (run / name).is_file():
-            items.append(f'<li><a href="{name}">{name}</a> — {_e(what)}</li>')
+            items.append({"label": None, "links": [(name, name)], "what": what})
+    if explorer:
+        items.append(
+            {
+                "label": None,
+                "links": [("explore.html", "explore.html")],
+                "what": "interactive explorer (plotly)",
+            }
+        )
     svgs = [f for fig in figs for f in fig.files if f.endswith(".svg")]
     if svgs:
-        links = ", ".join(f'<a href="{_e(f)}">{_e(Path(f).name)}</a>' for f in svgs)
-        items.append(f"<li>figures (SVG): {links}</li>")
-    return "<ul>" + "".join(items) + "</ul>"
-
-
-def _figure_html(k: int, f: _Fig) -> str:
-    if f.png is None:
-        return (
-            f'<figure class="failed" id="{_e(f.name)}"><p><strong>Figure {k}</strong> '
-            f"({_e(f.title)}) could not be drawn: <code>{_e(f.error)}</code></p></figure>"
+        items.append(
+            {"label": "figures (SVG)", "links": [(f, Path(f).name) for f in svgs], "what": ""}
         )
-    b64 = base64.b64encode(f.png).decode("ascii")
-    svg = next((x for x in f.files if x.endswith(".svg")), None)
-    link = f' <a href="{_e(svg)}">SVG</a>' if svg else ""
-    return (
-        f'<figure id="{_e(f.name)}"><img src="data:image/png;base64,{b64}" '
-        f'alt="{_e(f.title)}"><figcaption><strong>Figure {k}.</strong> {_e(f.title)}. '
-        f"{f.caption}{link}</figcaption></figure>"
-    )
+    return items
 
 
-_CSS = """
-:root { --fg: #1d232a; --muted: #5b6673; --line: #d9dee4; --accent: #1f5f99; --bg: #fff; }
-* { box-sizing: border-box; }
-body { margin: 0; background: #f4f6f8; color: var(--fg);
-  font: 15px/1.5 system-ui, -apple-system, "Segoe UI", Roboto, "DejaVu Sans", sans-serif; }
-main { max-width: 1100px; margin: 0 auto; padding: 1.5rem 2rem 3rem; background: var(--bg); }
-h1 { font-size: 1.7rem; margin: 0.2rem 0 0.3rem; }
-h2 { font-size: 1.25rem; margin-top: 2.2rem; padding-bottom: 0.2rem;
-  border-bottom: 2px solid var(--line); }
-h3 { font-size: 1.02rem; margin: 1.3rem 0 0.4rem; }
-p.lead { font-size: 1.05rem; margin-top: 0; }
-.meta { color: var(--muted); font-size: 0.88rem; }
-nav ol { columns: 2; font-size: 0.92rem; padding-left: 1.2rem; }
-a { color: var(--accent); }
-code { font: 0.85em/1.3 ui-monospace, "DejaVu Sans Mono", monospace; background: #f1f3f5;
-  padding: 0 0.2em; border-radius: 3px; word-break: break-all; }
-table { border-collapse: collapse; margin: 0.5rem 0 1rem; font-size: 0.88rem; width: 100%; }
-th, td { border-bottom: 1px solid var(--line); padding: 0.3rem 0.5rem; text-align: left;
-  vertical-align: top; }
-thead th { background: #eef1f4; font-weight: 600; }
-table.kv th { width: 24%; color: var(--muted); font-weight: 600; }
-table.best td:nth-child(n+3) { font-variant-numeric: tabular-nums; }
-.ok { color: #1b7a35; font-weight: 600; } .bad { color: #b3261e; font-weight: 600; }
-figure { margin: 1.2rem 0 2rem; }
-figure img { display: block; max-width: 100%; height: auto; margin: 0 auto;
-  border: 1px solid var(--line); }
-figcaption { font-size: 0.9rem; color: #333; margin-top: 0.45rem; }
-details summary { cursor: pointer; color: var(--accent); margin: 0.4rem 0; }
-figure.failed { border-left: 4px solid #b3261e; padding-left: 0.8rem; }
-footer { margin-top: 2.5rem; color: var(--muted); font-size: 0.82rem; }
-"""
+def _built_time(prov: dict) -> str:
+    """When the results were made (the run's end time): the page never carries its build
+    time, so rebuilding it from the same run directory gives the same bytes."""
+    end = _find(prov, r"^end_time$", r"^end$", r"end")
+    return str(end) if end is not None else ""
 
-# Counts decoded images and fetched resources; read by the headless-browser test.
-_SCRIPT = """
-window.addEventListener("load", function () {
-  var imgs = document.images, ok = 0;
-  for (var i = 0; i < imgs.length; i++) {
-    if (imgs[i].complete && imgs[i].naturalWidth > 0) { ok++; }
-  }
-  var fetched = performance.getEntriesByType("resource").filter(function (e) {
-    return e.name.indexOf("data:") !== 0;
-  });
-  document.body.dataset.imagesOk = String(ok);
-  document.body.dataset.imagesTotal = String(imgs.length);
-  document.body.dataset.fetched = String(fetched.length);
-  document.body.dataset.ready = "1";
-});
-"""
 
-_CSP = (
-    "default-src 'none'; img-src data:; style-src 'unsafe-inline'; "
-    "script-src 'unsafe-inline'; base-uri 'none'; form-action 'none'"
-)
+def _prefetch(cols: Columns, study: dict) -> None:
+    """Read the columns every report needs in one pass over the file."""
+    want = ["architecture", "status", "reason", "capacity_margin_N"]
+    want += ["manipulability", "reciprocal_manipulability", *_limit_columns(cols)]
+    for key in study.get("sweep") or {}:
+        if _has_axis(cols, key):
+            want += plots.axis_columns(cols.keys(), key)
+    cols.prefetch(want)
 
 
 # --------------------------------------------------------------------------------------
 # entry point
 # --------------------------------------------------------------------------------------
-def build_report(run_dir: str | Path) -> Path:
-    """Draw the figures and write ``report.html`` of a run directory; returns its path.
+def build_report(run_dir: str | Path, *, explorer: bool = True) -> Path:
+    """Draw the figures and write ``report.html`` (and ``explore.html``) of a run directory;
+    returns the report's path.
 
-    Reads only the stored files (no model evaluation).  Figures whose declaration cannot be
-    drawn (unknown axis, missing design) appear in the report as a one-line error instead
-    of aborting it.
+    Reads only the stored files (no model evaluation), and of ``results.parquet`` only the
+    columns it shows.  Figures whose declaration cannot be drawn (unknown axis, missing
+    design) appear in the report as a one-line error instead of aborting it.
 
     Raises
     ------
@@ -826,78 +798,56 @@ def build_report(run_dir: str | Path) -> Path:
     study = _yaml(run / "study.yaml")
     system = _yaml(run / "system.yaml")
     prov = _json(run / "provenance.json")
-    data = read_results(results)
-    if not data or len(next(iter(data.values()))) == 0:
+    cols = Columns(results)
+    if not cols.names or cols.rows == 0:
         raise RunError(f"{results}: the results table is empty")
+    _prefetch(cols, study)
     designs = {}
     for p in sorted((run / "designs").glob("*.json")) if (run / "designs").is_dir() else []:
         designs[p.stem] = _json(p)
     name = str(study.get("name") or run.name)
     desc = str(study.get("description") or "")
+    _, archs = plots.arch_codes(cols)
 
-    figs = _make_figures(run, study, data, designs)
-    limits_html, limits_fig = _limits_section(data, name, run / "figures")
-    all_figs = [*figs, *([limits_fig] if limits_fig else [])]
+    figs = _make_figures(run, study, cols, designs)
+    limits = _limits_section(cols, name, run / "figures")
+    all_figs = [*figs, *([limits["fig"]] if limits["fig"] else [])]
 
     from ..base.version import __version__
 
     version = _find(prov, r"vacts_design", r"package.*version") or __version__
-    now = _dt.datetime.now(_dt.UTC).strftime("%Y-%m-%d %H:%M UTC")
-    fig_html = "".join(_figure_html(k, f) for k, f in enumerate(figs, start=1))
-    lim_fig_html = _figure_html(len(figs) + 1, limits_fig) if limits_fig else ""
+    if explorer:
+        from .explore import build_explorer
+
+        build_explorer(run, cols=cols, study=study, designs=designs, version=str(version))
     sections = [
-        (
-            "study",
-            "Study and system",
-            _study_summary(study, data) + "<h3>System</h3>" + _system_summary(system),
-        ),
-        ("overview", "Results at a glance", _overview(data)),
-        ("best", "Best designs", _best_tables(data, study)),
-        ("figures", "Figures", fig_html or "<p>The study declares no plots.</p>"),
-        ("limits", "What limits the infeasible designs", limits_html + lim_fig_html),
-        ("designs", "Exported designs", _designs_section(run, designs)),
-        ("provenance", "Provenance", _provenance_section(prov)),
-        ("files", "Files", _files_section(run, all_figs)),
+        ("study", "Study and system"),
+        ("overview", "Results at a glance"),
+        ("best", "Best designs"),
+        ("figures", "Figures"),
+        ("limits", "What limits the infeasible designs"),
+        ("designs", "Exported designs"),
+        ("provenance", "Provenance"),
+        ("files", "Files"),
     ]
-    toc = "".join(f'<li><a href="#{sid}">{_e(title)}</a></li>' for sid, title, _ in sections)
-    body = "".join(
-        f'<section id="{sid}"><h2>{_e(title)}</h2>{content}</section>'
-        for sid, title, content in sections
-    )
-    doc = f"""<!DOCTYPE html>
-<html lang="en">
-<head>
-<meta charset="utf-8">
-<meta http-equiv="Content-Security-Policy" content="{_CSP}">
-<meta name="viewport" content="width=device-width, initial-scale=1">
-<meta name="generator" content="vacts_design {_e(version)}">
-<title>{_e(name)} — vacts_design report</title>
-<style>{_CSS}</style>
-</head>
-<body>
-<main>
-<p class="meta">vacts_design study report</p>
-<h1>{_e(name)}</h1>
-<p class="lead">{_e(desc)}</p>
-<p class="meta">Run directory <code>{_e(run.resolve().name)}</code> · report built {now}
-from the stored results (no recomputation) · vacts_design {_e(version)}</p>
-<nav><ol>{toc}</ol></nav>
-{body}
-<footer>Generated by <code>vacts report</code>. Model: Li, Erskine, Caro, Chriette,
-“Design and Control of a Variable Aerial Cable Towed System”, IEEE RA-L 2020.</footer>
-</main>
-<script>{_SCRIPT}</script>
-</body>
-</html>
-"""
-    out = run / "report.html"
-    fd, tmp = tempfile.mkstemp(prefix=".report-", suffix=".html", dir=run)
-    try:
-        with os.fdopen(fd, "w", encoding="utf-8") as fh:
-            fh.write(doc)
-        os.chmod(tmp, 0o644)
-        os.replace(tmp, out)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
-    return out
+    context = {
+        "title": name,
+        "kind": "study report",
+        "version": str(version),
+        "lead": desc,
+        "sections": sections,
+        "run_name": run.resolve().name,
+        "built": _built_time(prov),
+        "explorer": explorer,
+        "study": _study_section(study, cols, archs),
+        "system": _system_rows(system),
+        "overview": _overview(cols),
+        "best": _best_tables(cols, study),
+        "figures": figs,
+        "limits": limits,
+        "designs": _designs_section(run, designs) if designs else None,
+        "provenance": _provenance_section(prov),
+        "files": _files_section(run, all_figs, explorer),
+        "excluded": EXCLUDED,
+    }
+    return write_page(run / "report.html", render("report.html.j2", context))

@@ -60,6 +60,7 @@ __all__ = [
     "MAX_AXIS_VALUES",
     "MAX_POINTS",
     "METRICS",
+    "REDUCTIONS",
     "SLUG",
     "STUDY_SCHEMA",
     "Axis",
@@ -81,6 +82,9 @@ METRICS = (
 #: Metrics recorded when a study does not say.
 DEFAULT_METRICS = ("capacity_margin", "tension_bounds", "limits", "manipulability")
 ARCHITECTURES = ("acts", "vacts")
+#: How a line plot or heatmap reduces the sweep axes it does not show (``reduce``; default
+#: the best design, ``max`` — ``min`` for 1/w_s); ``slice`` fixes them (``at``).
+REDUCTIONS = ("max", "min", "mean", "slice")
 #: A safe name: study names become directory names, design labels file names.
 SLUG = r"^[a-z0-9][a-z0-9_.-]*$"
 _SLUG_RE = re.compile(SLUG)
@@ -143,6 +147,19 @@ _PLOT = {
         },
         "xscale": {"enum": ["linear", "log"]},
         "yscale": {"enum": ["linear", "log"]},
+        "reduce": {
+            "enum": list(REDUCTIONS),
+            "x-expected": "max, min, mean or slice (how the other sweep axes are reduced)",
+        },
+        "at": {
+            "type": "object",
+            "minProperties": 1,
+            "x-expected": "a non-empty mapping of sweep axes to values (for reduce: slice)",
+        },
+        "list": {
+            "type": "boolean",
+            "x-expected": "true or false (a table of the design behind each point)",
+        },
     },
 }
 STUDY_SCHEMA: dict = {
@@ -988,6 +1005,11 @@ def _build_plots(
                     "an architecture of compare (" + ", ".join(compare) + ")",
                     arch,
                 )
+        if kind in ("line", "heatmap"):
+            _check_reduction(p, axes, raw.get("zip") or [], source, where)
+        elif any(k in p for k in ("reduce", "at", "list")):
+            extra = next(k for k in ("reduce", "at", "list") if k in p)
+            raise StudyError(source, f"{where}.{extra}", "no reduction on a spaces plot", p[extra])
         if kind == "spaces" and p["design"] not in labels:
             raise StudyError(
                 source,
@@ -997,6 +1019,43 @@ def _build_plots(
             )
         plots.append(p)
     return plots
+
+
+def _check_reduction(p: dict, axes: list[Axis], zips: list, source: str, where: str) -> None:
+    """``reduce: slice`` needs ``at`` with a value of every hidden axis (the sweep axes the
+    plot does not show, other than those zipped with a shown one); ``at`` only with slice."""
+    reduce = p.get("reduce")
+    at = p.get("at")
+    if at is not None and reduce != "slice":
+        raise StudyError(source, f"{where}.at", "no 'at' unless reduce: slice", at)
+    if reduce != "slice":
+        return
+    shown = [p["x"], *([p["y"]] if p["type"] == "heatmap" else []), *(p.get("hue") or [])]
+    shown_axes = [a for a in (_axis_key_lookup(axes, k) for k in shown) if a is not None]
+    dims = {a.dim for a in shown_axes}
+    hidden = [a for a in axes if a not in shown_axes and a.dim not in dims]
+    given: dict[str, Any] = {}
+    for key, value in (at or {}).items():
+        a = _axis_key_lookup(axes, key)
+        if a is None:
+            raise StudyError(source, f"{where}.at", _one_of([x.key for x in axes]), key)
+        if a not in hidden:
+            raise StudyError(
+                source,
+                f"{where}.at.{key}",
+                "an axis the plot does not show (" + ", ".join(x.key for x in hidden) + ")",
+                key,
+            )
+        _check_value_for(a, value, source, f"{where}.at.{key}")
+        given[a.key] = value
+    missing = [a.key for a in hidden if a.key not in given]
+    if missing:
+        raise StudyError(
+            source,
+            f"{where}.at",
+            "a value of every axis the plot does not show (missing: " + ", ".join(missing) + ")",
+            at,
+        )
 
 
 def load_study(path: str | os.PathLike) -> Study:

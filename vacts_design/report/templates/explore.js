@@ -1,0 +1,298 @@
+// The explorer's plots (explore.html.j2): parallel coordinates with brushing, a scatter of
+// any two columns, the wrench sets of the exported designs.  Opened with #selftest, the page
+// brushes its first parallel-coordinates axis and records the counts on <body>.
+(function () {
+  "use strict";
+  var body = document.body;
+  var el = document.getElementById("explorer-data");
+  var D = JSON.parse(el.textContent);
+  var cols = D.columns;
+  var n = D.shown;
+  var byName = {};
+  cols.forEach(function (c) { byName[c.name] = c; });
+  body.dataset.rows = String(D.rows);
+  body.dataset.shown = String(n);
+  body.dataset.errors = String((window.vactsErrors || []).length);
+  var webgl = (function () {
+    try {
+      var c = document.createElement("canvas");
+      return !!(c.getContext("webgl") || c.getContext("experimental-webgl"));
+    } catch (e) { return false; }
+  })();
+  body.dataset.webgl = webgl ? "1" : "0";
+  var expected = Number(el.dataset.plots);
+  if (!webgl) {
+    document.getElementById("nowebgl").style.display = "block";
+    expected = cols.length ? 1 : 0;
+  }
+  body.dataset.plotsExpected = String(expected);
+  var config = { displaylogo: false, responsive: true };
+  var RED_BLUE = [[0, "#b2182b"], [0.5, "#f2f2f2"], [1, "#2166ac"]];
+  var plots = [];
+  var pending = [];
+
+  function range(v) {
+    var lo = Infinity, hi = -Infinity, nulls = false;
+    for (var i = 0; i < v.length; i++) {
+      var x = v[i];
+      if (x === null) { nulls = true; continue; }
+      if (x < lo) { lo = x; }
+      if (x > hi) { hi = x; }
+    }
+    if (lo === Infinity) { lo = 0; hi = 1; }
+    return { lo: lo, hi: hi, nulls: nulls };
+  }
+  function filled(c) {  // nulls (not computable) drawn below the axis minimum
+    var r = range(c.values);
+    if (!r.nulls) { return { values: c.values, lo: r.lo, hi: r.hi }; }
+    var fill = r.lo - 0.05 * ((r.hi - r.lo) || 1);
+    return {
+      values: c.values.map(function (x) { return x === null ? fill : x; }),
+      lo: fill, hi: r.hi
+    };
+  }
+  function text(c, i) {
+    var x = c.values[i];
+    if (x === null) { return "—"; }
+    return c.ticks ? c.ticks[x] : String(Number(x.toPrecision(5)));
+  }
+
+  // ---- parallel coordinates -----------------------------------------------------------
+  var pc = document.getElementById("parcoords");
+  var dims = cols.map(function (c) {
+    var f = filled(c);
+    var d = { label: c.short || c.label, values: f.values };
+    if (c.ticks) {
+      d.tickvals = c.ticks.map(function (_, i) { return i; });
+      d.ticktext = c.ticks;
+      d.range = [-0.2, c.ticks.length - 0.8];
+    } else if (f.lo === f.hi) {
+      d.range = [f.lo - 1, f.hi + 1];
+    }
+    return d;
+  });
+  var colour = D.colour ? filled(byName[D.colour]) : null;
+  function inside(values, cr) {
+    if (!cr || !cr.length) { return null; }
+    var ranges = Array.isArray(cr[0]) ? cr : [cr];
+    return function (i) {
+      var x = values[i];
+      for (var k = 0; k < ranges.length; k++) {
+        if (x >= ranges[k][0] && x <= ranges[k][1]) { return true; }
+      }
+      return false;
+    };
+  }
+  function selectedRows() {
+    if (!pc.data) { return null; }
+    var tests = [];
+    pc.data[0].dimensions.forEach(function (d) {
+      var t = inside(d.values, d.constraintrange);
+      if (t) { tests.push(t); }
+    });
+    if (!tests.length) { return null; }
+    var out = [];
+    for (var i = 0; i < n; i++) {
+      var ok = true;
+      for (var k = 0; k < tests.length && ok; k++) { ok = tests[k](i); }
+      if (ok) { out.push(i); }
+    }
+    return out;
+  }
+  function showSelection() {
+    var sel = selectedRows();
+    var k = sel === null ? n : sel.length;
+    document.getElementById("selection").textContent =
+      (sel === null ? "No brush: all " : k + " of ") + n + " designs shown" +
+      (sel === null ? "." : " are inside the brushes.");
+    body.dataset.selected = String(k);
+    var sp = document.getElementById("scatterplot");
+    if (sp.data) {
+      Plotly.restyle(sp, { selectedpoints: [sel] }, [0]);
+    }
+    return k;
+  }
+  if (webgl && cols.length) {
+    var line = { color: "#1f5f99" };
+    if (colour) {
+      var lo = colour.lo, hi = colour.hi;
+      line = {
+        color: colour.values, colorscale: RED_BLUE, showscale: true,
+        cmin: Math.min(lo, -Math.abs(hi) * 1e-3), cmax: Math.max(hi, Math.abs(lo) * 1e-3),
+        cmid: 0, colorbar: { title: { text: byName[D.colour].label } }
+      };
+    }
+    pending.push(Plotly.newPlot(pc, [{ type: "parcoords", line: line, dimensions: dims,
+      labelangle: -20, labelside: "top" }],
+      { margin: { l: 80, r: 60, t: 70, b: 30 } }, config).then(function () {
+      plots.push(pc);
+      pc.on("plotly_restyle", showSelection);
+    }));
+  }
+
+  // ---- scatter ------------------------------------------------------------------------
+  var sx = document.getElementById("sx"), sy = document.getElementById("sy"),
+    sc = document.getElementById("sc");
+  cols.forEach(function (c) {
+    [sx, sy, sc].forEach(function (s) {
+      var o = document.createElement("option");
+      o.value = c.name;
+      o.textContent = c.label;
+      s.appendChild(o);
+    });
+  });
+  var axisCols = cols.filter(function (c) { return c.kind === "axis"; });
+  if (cols.length) {
+    sx.value = (axisCols[0] || cols[0]).name;
+    sy.value = D.colour || cols[cols.length - 1].name;
+    sc.value = byName.status ? "status" : (axisCols[1] || cols[0]).name;
+  }
+  var hoverCols = axisCols.concat(cols.filter(function (c) {
+    return c.kind === "architecture" || c.kind === "status" || c.name === D.colour;
+  }));
+  var custom = [];
+  for (var i = 0; i < n; i++) {
+    custom.push(hoverCols.map(function (c) { return text(c, i); }));
+  }
+  var hover = hoverCols.map(function (c, k) {
+    return c.label + ": %{customdata[" + k + "]}";
+  }).join("<br>") + "<extra></extra>";
+  function scatterTrace() {
+    var cx = byName[sx.value], cy = byName[sy.value], cc = byName[sc.value];
+    var marker = {
+      size: 5, color: cc.values.map(function (x) { return x === null ? NaN : x; }),
+      showscale: true, colorbar: { title: { text: cc.label } },
+      colorscale: cc.name === D.colour ? RED_BLUE : "Viridis"
+    };
+    if (cc.ticks) {
+      marker.colorbar.tickvals = cc.ticks.map(function (_, i) { return i; });
+      marker.colorbar.ticktext = cc.ticks;
+      marker.cmin = 0;
+      marker.cmax = Math.max(cc.ticks.length - 1, 1);
+    }
+    var sel = selectedRows();
+    return {
+      type: webgl ? "scattergl" : "scatter", mode: "markers", x: cx.values, y: cy.values,
+      marker: marker, customdata: custom, hovertemplate: hover, selectedpoints: sel,
+      unselected: { marker: { opacity: 0.08 } }
+    };
+  }
+  function scatterLayout() {
+    var cx = byName[sx.value], cy = byName[sy.value];
+    function ax(c) {
+      var a = { title: { text: c.label }, zeroline: false };
+      if (c.ticks) {
+        a.tickvals = c.ticks.map(function (_, i) { return i; });
+        a.ticktext = c.ticks;
+      }
+      return a;
+    }
+    return { xaxis: ax(cx), yaxis: ax(cy), margin: { t: 20 }, hovermode: "closest" };
+  }
+  var sp = document.getElementById("scatterplot");
+  if (cols.length) {
+    pending.push(Plotly.newPlot(sp, [scatterTrace()], scatterLayout(), config).then(function () {
+      plots.push(sp);
+    }));
+    [sx, sy, sc].forEach(function (s) {
+      s.addEventListener("change", function () {
+        Plotly.react(sp, [scatterTrace()], scatterLayout(), config);
+      });
+    });
+  }
+
+  // ---- wrench sets --------------------------------------------------------------------
+  function sphere(c, r) {
+    var x = [], y = [], z = [], I = [], J = [], K = [], nu = 24, nv = 12;
+    for (var a = 0; a <= nv; a++) {
+      var v = Math.PI * a / nv;
+      for (var b = 0; b < nu; b++) {
+        var u = 2 * Math.PI * b / nu;
+        x.push(c[0] + r * Math.cos(u) * Math.sin(v));
+        y.push(c[1] + r * Math.sin(u) * Math.sin(v));
+        z.push(c[2] + r * Math.cos(v));
+      }
+    }
+    for (var a2 = 0; a2 < nv; a2++) {
+      for (var b2 = 0; b2 < nu; b2++) {
+        var p = a2 * nu + b2, q = a2 * nu + (b2 + 1) % nu;
+        I.push(p, q); J.push(p + nu, q + nu); K.push(q, p + nu);
+      }
+    }
+    return { x: x, y: y, z: z, i: I, j: J, k: K };
+  }
+  var holder = document.getElementById("wrenchsets");
+  if (holder && webgl) {
+    D.designs.forEach(function (group) {
+      var row = document.createElement("div");
+      row.className = "pair";
+      holder.appendChild(row);
+      group.forEach(function (w) {
+        var box = document.createElement("div");
+        var h = document.createElement("h3");
+        h.textContent = "design '" + w.label + "' — " + w.architecture +
+          (w.gamma === null ? "" : ", γ = " + Number(w.gamma.toPrecision(4)) + " N") +
+          (w.projection ? " (force projection)" : "") + (w.note ? " — " + w.note : "");
+        var div = document.createElement("div");
+        div.className = "plot wrench-plot";
+        box.appendChild(h);
+        box.appendChild(div);
+        row.appendChild(box);
+        var traces = [];
+        if (w.i.length) {
+          traces.push({ type: "mesh3d", x: w.x, y: w.y, z: w.z, i: w.i, j: w.j, k: w.k,
+            color: "#9467bd", opacity: 0.3, flatshading: true, name: "W_a", showlegend: true,
+            hoverinfo: "skip" });
+        } else if (w.x.length) {
+          traces.push({ type: "scatter3d", mode: "markers", x: w.x, y: w.y, z: w.z,
+            marker: { size: 2, color: "#9467bd" }, name: "W_a corners (flat)" });
+        }
+        var t = w.task;
+        var tx = [], ty = [], tz = [];
+        for (var k = 0; k + 2 < t.length; k += 3) { tx.push(t[k]); ty.push(t[k + 1]); tz.push(t[k + 2]); }
+        traces.push({ type: "scatter3d", mode: "markers", x: tx, y: ty, z: tz,
+          marker: { size: 4, color: "#000" }, name: "task wrench" });
+        if (w.gamma !== null && w.centre && w.gamma !== 0) {
+          var s = sphere(w.centre, Math.abs(w.gamma));
+          traces.push({ type: "mesh3d", x: s.x, y: s.y, z: s.z, i: s.i, j: s.j, k: s.k,
+            color: w.gamma > 0 ? "#2ca02c" : "#d62728", opacity: 0.25, showlegend: true,
+            name: "γ ball, |γ| = " + Number(Math.abs(w.gamma).toPrecision(3)) + " N",
+            hoverinfo: "skip" });
+        }
+        var scene = { aspectmode: "data",
+          xaxis: { title: { text: "f_x [N]" } }, yaxis: { title: { text: "f_y [N]" } },
+          zaxis: { title: { text: "f_z [N]" } } };
+        pending.push(Plotly.newPlot(div, traces, { scene: scene, margin: { l: 0, r: 0, t: 10, b: 0 },
+          legend: { x: 0, y: 1 } }, config).then(function () { plots.push(div); }));
+      });
+    });
+  }
+
+  // ---- when drawn: count the plots, run the self-test ---------------------------------
+  function drawn(div) {
+    var svg = div.querySelector("svg.main-svg");
+    if (!svg || !svg.childNodes.length) { return false; }
+    var canvases = div.querySelectorAll("canvas");
+    if (!canvases.length) { return div.querySelectorAll(".trace, .point").length > 0; }
+    for (var k = 0; k < canvases.length; k++) {
+      if (canvases[k].width > 0 && canvases[k].height > 0) { return true; }
+    }
+    return false;
+  }
+  Promise.all(pending).then(function () {
+    body.dataset.plots = String(plots.filter(drawn).length);
+    showSelection();
+    if (location.hash === "#selftest" && webgl && cols.length) {
+      body.dataset.selectedBefore = body.dataset.selected;
+      var v = dims[0].values, r = range(v);
+      var mid = r.lo + 0.5 * (r.hi - r.lo);
+      return Plotly.restyle(pc, { "dimensions[0].constraintrange": [[r.lo, mid]] }, [0])
+        .then(function () { body.dataset.selectedAfter = String(showSelection()); });
+    }
+  }).catch(function (e) {
+    console.error("explorer: " + (e && e.message ? e.message : e));
+  }).then(function () {
+    body.dataset.errors = String((window.vactsErrors || []).length);
+    body.dataset.explorerReady = "1";
+  });
+})();

@@ -47,9 +47,14 @@ def page_requests(netlog: Path) -> list[str]:
     return urls
 
 
-def open_in_chromium(chromium: str, page: Path, tmp: Path) -> tuple[dict[str, str], list[str]]:
+def open_in_chromium(
+    chromium: str, page: Path, tmp: Path, fragment: str = "", budget_ms: int = 5000
+) -> tuple[dict[str, str], list[str]]:
     """Load ``page`` in headless Chromium with no network: the ``data-*`` attributes of its
-    ``<body>`` after the page's scripts ran, and the URLs the page requested."""
+    ``<body>`` after the page's scripts ran, and the URLs the page requested.
+
+    ``fragment`` is appended to the URL (``#selftest``); ``budget_ms`` is the virtual time
+    the page gets."""
     tmp.mkdir(parents=True, exist_ok=True)
     netlog = tmp / "netlog.json"
     cmd = [
@@ -65,9 +70,9 @@ def open_in_chromium(chromium: str, page: Path, tmp: Path) -> tuple[dict[str, st
         f"--user-data-dir={tmp / 'profile'}",
         "--host-resolver-rules=MAP * ~NOTFOUND",  # nothing can leave the machine anyway
         f"--log-net-log={netlog}",
-        "--virtual-time-budget=5000",
+        f"--virtual-time-budget={budget_ms}",
         "--dump-dom",
-        page.resolve().as_uri(),
+        page.resolve().as_uri() + fragment,
     ]
     proc = subprocess.run(cmd, capture_output=True, text=True, timeout=120)
     assert proc.returncode == 0, proc.stderr[-2000:]
@@ -75,3 +80,27 @@ def open_in_chromium(chromium: str, page: Path, tmp: Path) -> tuple[dict[str, st
     assert body, proc.stdout[:500]
     attrs = dict(re.findall(r"data-([a-z-]+)=\"([^\"]*)\"", body.group(1)))
     return attrs, page_requests(netlog) if netlog.is_file() else []
+
+
+def screenshot_in_chromium(
+    chromium: str, page: Path, out: Path, tmp: Path, size: tuple[int, int] = (1200, 900)
+) -> Path:
+    """A PNG screenshot of ``page`` (headless Chromium, no network) written to ``out``."""
+    tmp.mkdir(parents=True, exist_ok=True)
+    cmd = [
+        chromium,
+        "--headless",
+        "--no-sandbox",
+        "--disable-gpu",
+        "--no-first-run",
+        "--hide-scrollbars",
+        f"--user-data-dir={tmp / 'profile'}",
+        "--host-resolver-rules=MAP * ~NOTFOUND",
+        "--virtual-time-budget=8000",
+        f"--window-size={size[0]},{size[1]}",
+        f"--screenshot={out}",
+        page.resolve().as_uri(),
+    ]
+    proc = subprocess.run(cmd, capture_output=True, text=True, timeout=120)
+    assert proc.returncode == 0 and out.is_file(), proc.stderr[-2000:]
+    return out

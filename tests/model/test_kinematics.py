@@ -11,6 +11,7 @@ import pytest
 from hypothesis import assume, given, settings
 from hypothesis import strategies as st
 
+import vacts_design.model.kinematics as kin
 from vacts_design.base.errors import ConfigError, VactsError
 from vacts_design.model.geometry import (
     cable_direction,
@@ -476,3 +477,107 @@ def test_manipulability_is_batched_and_isolates_nan_designs():
     th = np.deg2rad(np.linspace(10, 80, 8))[:, None]
     w = inverse_manipulability(TABLE2_AZ, th, 1.0, [0, 1, 2], 3)
     assert w.shape == (8,) and np.all(np.isfinite(w))
+
+
+# --------------------------------------------------------------------------------------------
+# w_s from Gram determinants (issue 13) against the SVD reference
+# --------------------------------------------------------------------------------------------
+near_singular = st.one_of(
+    st.floats(np.deg2rad(5.0), np.deg2rad(85.0)),
+    st.floats(1e-9, 1e-3),  # nearly vertical cables
+    st.floats(np.pi / 2 - 1e-3, np.pi / 2 - 1e-9),  # nearly horizontal
+)
+
+
+@settings(max_examples=150, deadline=None)
+@given(
+    phi=angles3,
+    theta=st.lists(near_singular, min_size=3, max_size=3),
+    l=len3,
+    pair=st.floats(0.0, 1e-4),
+    arch=st.sampled_from(["acts", "vacts"]),
+    rigid=st.booleans(),
+)
+def test_determinant_manipulability_equals_the_svd_reference(phi, theta, l, pair, arch, rigid):
+    """Random configurations, near-singular ones included (vertical, horizontal, two cables
+    almost in one vertical plane): equal to 1e-10 relative, or within the SVD's own error
+    ~κ(A)·eps where A is so ill-conditioned that the reference is the less accurate one
+    (see the exact-arithmetic test below)."""
+    phi, theta, l = map(np.asarray, (phi, theta, l))
+    phi = phi.copy()
+    phi[1] = phi[0] + pair if pair > 0 else phi[1]
+    kw = {}
+    if rigid:
+        kw = {"attachments": 0.2 * np.array([[1.0, 0, 0], [-0.5, 0.8, 0.1], [-0.5, -0.8, -0.1]])}
+    ref = manipulability(phi, theta, l, [0, 1, 2], 3, arch, method="svd", **kw)
+    got = manipulability(phi, theta, l, [0, 1, 2], 3, arch, **kw)
+    A = forward_jacobian(phi, theta, l, None, kw.get("attachments"), angular=rigid,
+                         length_rates=False)  # fmt: skip
+    kappa = np.linalg.cond(A) if not rigid else 1.0  # rigid, 3 cables: A is wide, well posed
+    np.testing.assert_allclose(got, ref, rtol=max(1e-10, 100 * kappa * np.finfo(float).eps))
+
+
+def _exact_det(A) -> float:
+    """det of a float matrix in exact rational arithmetic (Gaussian elimination)."""
+    from fractions import Fraction
+
+    M = [[Fraction(float(x)) for x in row] for row in A]
+    n, det = len(M), Fraction(1)
+    for c in range(n):
+        p = next(r for r in range(c, n) if M[r][c] != 0)
+        if p != c:
+            M[c], M[p], det = M[p], M[c], -det
+        det *= M[c][c]
+        for r in range(c + 1, n):
+            f = M[r][c] / M[c][c]
+            if f:
+                M[r] = [a - f * b for a, b in zip(M[r], M[c], strict=True)]
+    return float(det)
+
+
+@pytest.mark.parametrize("theta1", [1e-3, 1e-6, 1e-9])
+def test_near_vertical_cable_the_determinant_is_exact_where_the_svd_drifts(theta1):
+    """ACTS, one cable per multirotor: B = I, so w_s = 1/|det A| exactly.  A nearly vertical
+    cable makes A ill-conditioned (a column ~ sin θ): the Gram determinants stay exact (the
+    conditioning comes from a column scale, which LU does not mind) while the SVD's smallest
+    singular value carries an error ~ eps·σ_max, ~1e-8 relative at θ = 1e-9 rad."""
+    phi, theta, l = np.array([0.0, 0.0, 1.0]), np.array([1.0, theta1, 1.0]), np.ones(3)
+    A = forward_jacobian(phi, theta, l, angular=False, length_rates=False)
+    exact = 1.0 / abs(_exact_det(A))
+    got = manipulability(phi, theta, l, [0, 1, 2], 3, "acts")
+    ref = manipulability(phi, theta, l, [0, 1, 2], 3, "acts", method="svd")
+    np.testing.assert_allclose(got, exact, rtol=1e-13)
+    np.testing.assert_allclose(ref, exact, rtol=100 * np.linalg.cond(A) * np.finfo(float).eps)
+
+
+def test_determinant_path_is_taken_and_falls_back_where_it_must():
+    rng = np.random.default_rng(7)
+    B = 2000
+    phi = rng.uniform(-np.pi, np.pi, (B, 3))
+    theta = rng.uniform(0.2, 1.4, (B, 3))
+    theta[:10] = 1e-8  # nearly vertical: the Gram matrices are ill-conditioned
+    l = np.ones((B, 3))
+    A = forward_jacobian(phi, theta, l, angular=False, length_rates=False)
+    Bm = inverse_jacobian([0, 1, 2], 3)
+    w = np.concatenate([np.ones((B, 3)), np.repeat(l, 2, axis=-1)], axis=-1)
+    calls = []
+    real = kin.manipulability_index
+
+    def spy(J, rtol=kin.DEFAULT_RANK_RTOL):
+        calls.append(J.shape[0])
+        return real(J, rtol)
+
+    kin.manipulability_index = spy
+    try:
+        got = kin.manipulability_gram(A, Bm, w)
+    finally:
+        kin.manipulability_index = real
+    assert calls and calls[0] < 100  # only the ill-conditioned designs went to the SVD
+    ref = manipulability(phi, theta, l, [0, 1, 2], 3, method="svd")
+    np.testing.assert_allclose(got, ref, rtol=1e-10)
+    # two cables on one multirotor: B Bᵀ loses rank, every design goes to the SVD
+    got = manipulability(phi[:50], theta[:50], l[:50], [0, 1, 1], 2)
+    ref = manipulability(phi[:50], theta[:50], l[:50], [0, 1, 1], 2, method="svd")
+    np.testing.assert_allclose(got, ref, rtol=1e-10)
+    with pytest.raises(ConfigError, match=r"method: expected 'det' or 'svd', got 'qr'"):
+        manipulability(phi[:1], theta[:1], l[:1], [0, 1, 2], 3, method="qr")

@@ -12,6 +12,7 @@ import sys
 import types
 from pathlib import Path
 
+import numpy as np
 import pytest
 import yaml
 
@@ -114,7 +115,6 @@ def test_best_designs_table(html_text, run_dir):
     first = re.search(r"<tbody><tr>(.*?)</tr>", tables[0], re.S).group(1)
     cells = re.findall(r"<td>(.*?)</td>", first)
     assert cells[0] == "1" and cells[2] == "50" and "4.412" in cells[5] and cells[6] == "ok"
-    import numpy as np
 
     g = np.asarray(data["capacity_margin_N"], float)
     acts = np.asarray(data["architecture"]).astype(str) == "acts"
@@ -335,3 +335,114 @@ def test_shipped_study_reports_from_a_real_run(name, tmp_path):
     if name == "inclination":
         # the figure caption carries the optimum: the paper's ACTS optimum at 50°, γ ≈ 4.41 N
         assert "ACTS: γ* = 4.41 N at 50°" in text
+
+
+# --------------------------------------------------------------------------------------
+# reductions, excluded designs, byte-stable rebuilds (issue 13)
+# --------------------------------------------------------------------------------------
+def _section(text: str, sid: str) -> str:
+    return text.split(f'<section id="{sid}">')[1].split("</section>")[0]
+
+
+def _figure(text: str, name: str) -> str:
+    return text.split(f'<figure id="{name}">')[1].split("</figure>")[0]
+
+
+def test_captions_name_every_reduction(html_text):
+    line = _figure(html_text, "01-line-capacity_margin-vs-inclination")
+    # x = inclination, one curve per architecture: drum radius and winch offset are hidden
+    assert "Hidden axes reduced (best): best over drum radius, winch offset" in line
+    assert "only admissible designs (status ≠ excluded) count" in line
+    heat = _figure(html_text, "04-heatmap-capacity_margin-drum_radius-inclination-vacts")
+    assert "best over winch offset" in heat
+
+
+def test_slice_names_the_grid_values_and_lists_its_designs(light_run, tmp_path):
+    run = tmp_path / "copy"
+    shutil.copytree(light_run, run)
+    study = yaml.safe_load((run / "study.yaml").read_text())
+    study["plots"] = [
+        {
+            "type": "line",
+            "x": fab.INCL,
+            "y": "capacity_margin",
+            "hue": "architecture",
+            "reduce": "slice",
+            "at": {fab.RADIUS: 0.021, fab.OFFSET: [0.02, 0, 0]},
+            "list": True,
+        },
+        {"type": "line", "x": fab.INCL, "y": "capacity_margin", "reduce": "mean"},
+    ]
+    (run / "study.yaml").write_text(yaml.safe_dump(study, allow_unicode=True))
+    text = build_report(run).read_text()
+    assert "could not be drawn" not in text
+    fig = _figure(text, "01-line-capacity_margin-vs-inclination")
+    assert "slice at drum radius = 20 mm (nearest grid value to 21 mm)" in fig
+    assert "offset = [0.02, 0, 0] m" in fig
+    assert "mean over drum radius, winch offset" in _figure(
+        text, "02-line-capacity_margin-vs-inclination"
+    )
+    table = text.split('id="01-line-capacity_margin-vs-inclination-designs"')[1]
+    table = table.split("</details>")[0]
+    rows = re.findall(r"<tr><td>(.*?)</td></tr>", table)
+    assert len(rows) == 2 * 17  # one design per point: 17 inclinations × 2 architectures
+    data = read_results(run / "results.parquet")
+    for row in rows:
+        cells = row.split("</td><td>")
+        arch, x, value, point = cells[0], float(cells[1]), float(cells[2]), int(cells[3])
+        assert cells[5] == "20" and cells[6] == "[0.02, 0, 0]"  # the slice, every row
+        i = int(
+            np.flatnonzero((data["point"] == point) & (data["architecture"] == arch.lower()))[0]
+        )
+        assert data[fab.INCL][i] == x
+        assert float(f"{data['capacity_margin_N'][i]:.4g}") == value
+
+
+def test_excluded_designs_are_counted_never_picked(tmp_path):
+    """Rows with status 'excluded' (issue 12's constraints) keep their numbers, are counted
+    under their own status, and are never the best design of a table, curve or cell."""
+
+    def exclude(th, r, off, arch):
+        return th == 50 and arch == "acts"
+
+    run = fab.make_run_dir(
+        tmp_path / "excl",
+        plots=[dict(fab.STUDY["plots"][0], list=True), fab.STUDY["plots"][3]],
+        exclude=exclude,
+    )
+    cols, _ = fab.results(exclude)
+    st = [s for s, a in zip(cols["status"], cols["architecture"], strict=True) if a == "acts"]
+    want = [str(len(st)), *(str(st.count(s)) for s in ("ok", "infeasible", "error", "excluded"))]
+    assert want[-1] == "8"
+    text = build_report(run).read_text()
+    overview = _section(text, "overview")
+    assert "<th>excluded</th>" in overview
+    acts = re.search(r"<tr><td>ACTS</td>(.*?)</tr>", overview).group(1)
+    assert re.findall(r"<td>(.*?)</td>", acts)[:5] == want
+    best = _section(text, "best")
+    assert "8 rows with status excluded" in best
+    first = re.search(r"<tbody><tr>(.*?)</tr>", best, re.S).group(1)
+    assert re.findall(r"<td>(.*?)</td>", first)[2] in ("45", "55")  # not the excluded 50°
+    assert "excluded" not in re.findall(r"<td>(.*?)</td>", first)
+    line = _figure(text, "01-line-capacity_margin-vs-inclination")
+    assert "ACTS: γ* = 4.41 N at 50°" not in line and "ACTS: γ* = " in line
+    listing = text.split('id="01-line-capacity_margin-vs-inclination-designs"')[1]
+    listing = listing.split("</details>")[0]
+    assert "<td>excluded</td>" not in listing
+    assert "excluded: breaks a constraint of the study" in _section(text, "limits")
+
+
+def test_rebuilding_gives_the_same_bytes(light_run, tmp_path):
+    run = tmp_path / "copy"
+    shutil.copytree(light_run, run)
+
+    def snapshot():
+        files = [run / "report.html", run / "explore.html", *sorted((run / "figures").iterdir())]
+        return {p.name: p.read_bytes() for p in files}
+
+    build_report(run)
+    first = snapshot()
+    build_report(run)
+    assert snapshot() == first
+    assert "report built from the stored results" in first["report.html"].decode()
+    assert "2024-01-01T00:00:01.5+00:00" in first["report.html"].decode()  # the run's end

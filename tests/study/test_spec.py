@@ -328,3 +328,76 @@ def test_cli_validate_study(tmp_path):
     assert bad.returncode == 2
     lines = bad.stderr.strip().splitlines()
     assert len(lines) == 1 and str(p) in lines[0] and f"sweep['{R}']" in lines[0]
+
+
+# --------------------------------------------------------------------------------------
+# plot reductions (issue 13): reduce, at, list
+# --------------------------------------------------------------------------------------
+_AXES3 = {
+    "cables[*].inclination": [40, 50],
+    "quadrotors[*].winches[0].drum_radius": [0.01, 0.02],
+    "quadrotors[*].winches[0].rot_z": [0, 90],
+}
+
+
+def _line(**kw):
+    return {"type": "line", "x": "cables[*].inclination", "y": "capacity_margin", **kw}
+
+
+def test_reduction_keys_are_accepted(tmp_path):
+    at = {"quadrotors[*].winches[0].drum_radius": 0.021, "quadrotors[*].winches[0].rot_z": 90}
+    plots = [
+        _line(reduce="mean", list=True),
+        _line(reduce="slice", at=at),
+        _line(reduce="slice", hue="quadrotors[*].winches[0].rot_z", at={
+            "quadrotors[*].winches[0].drum_radius": 0.02}),
+        {"type": "heatmap", "x": "cables[*].inclination", "z": "capacity_margin",
+         "y": "quadrotors[*].winches[0].drum_radius", "reduce": "min"},
+    ]  # fmt: skip
+    s = load_study(write_study(tmp_path, {"sweep": _AXES3, "plots": plots}))
+    assert [p.get("reduce") for p in s.plots] == ["mean", "slice", "slice", "min"]
+
+
+@pytest.mark.parametrize(
+    ("plot", "where", "expected"),
+    [
+        (_line(reduce="median"), "plots[0].reduce", "max, min, mean or slice"),
+        (_line(at={"cables[*].inclination": 40}), "plots[0].at", "no 'at' unless reduce: slice"),
+        (
+            _line(reduce="slice", at={"quadrotors[*].winches[0].drum_radius": 0.02}),
+            "plots[0].at",
+            "a value of every axis the plot does not show (missing: "
+            "quadrotors[*].winches[0].rot_z)",
+        ),
+        (
+            _line(reduce="slice", at={"cables[*].inclination": 40}),
+            "plots[0].at.cables[*].inclination",
+            "an axis the plot does not show",
+        ),
+        (
+            _line(reduce="slice", at={"cables[*].length": 1}),
+            "plots[0].at",
+            "a sweep axis (one of cables[*].inclination",
+        ),
+        (
+            _line(
+                reduce="slice",
+                at={
+                    "quadrotors[*].winches[0].drum_radius": "big",
+                    "quadrotors[*].winches[0].rot_z": 0,
+                },
+            ),
+            "plots[0].at.quadrotors[*].winches[0].drum_radius",
+            "a finite number",
+        ),
+        (_line(list="yes"), "plots[0].list", "true or false"),
+        ({"type": "spaces", "design": "d", "reduce": "max"}, "plots[0].reduce", "no reduction"),
+    ],
+)
+def test_reduction_errors_name_the_key(tmp_path, plot, where, expected):
+    doc = {"sweep": _AXES3, "plots": [plot], "designs": [{"label": "d", "select": "best"}]}
+    with pytest.raises(StudyError) as err:
+        load_study(write_study(tmp_path, doc))
+    msg = str(err.value)
+    assert msg.startswith(f"{tmp_path / 'study.yaml'}: {where}: expected "), msg
+    assert expected in msg and "\n" not in msg

@@ -484,7 +484,8 @@ def _reduction(
     elif how == "slice":
         how = best
     red, arg = reduce_groups(gkey, G, values, how, rows)
-    has = np.bincount(gkey if mask.all() else gkey[mask], minlength=G) > 0
+    # a group of excluded rows only is left out (a gap), not drawn as "not computable"
+    has = np.bincount(gkey if rows.all() else gkey[rows], minlength=G) > 0
     return red, arg, has, how, phrase
 
 

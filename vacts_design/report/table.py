@@ -398,6 +398,8 @@ def reduce_groups(
     several rows: the first).  NaN values (not computable) are skipped; a group without a
     finite value gives NaN and row −1.  ``rows`` restricts the reduction (admissible rows).
     """
+    if how not in REDUCTIONS:
+        raise ValueError(f"unknown reduction {how!r} (expected one of {', '.join(REDUCTIONS)})")
     n = values.shape[0]
     ok = np.isfinite(values)
     if rows is not None:
@@ -438,4 +440,4 @@ def reduce_groups(
         arg = np.where(have, first, -1)
         out = np.where(have, values[np.where(have, first, 0)], np.nan)
         return out, arg
-    raise ValueError(f"unknown reduction {how!r} (expected one of {', '.join(REDUCTIONS)})")
+    raise AssertionError(how)  # pragma: no cover - checked above

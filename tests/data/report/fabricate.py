@@ -128,8 +128,12 @@ STUDY = {
 }
 
 
-def results() -> tuple[dict[str, list], dict[str, dict]]:
-    """Tidy columns (STUDIES.md layout) and the exported designs keyed by LABEL-ARCH."""
+def results(exclude=None) -> tuple[dict[str, list], dict[str, dict]]:
+    """Tidy columns (STUDIES.md layout) and the exported designs keyed by LABEL-ARCH.
+
+    ``exclude(theta, radius, offset, arch) -> bool`` marks rows ``excluded`` (a constraint
+    of the study broken: the numbers stay, the status and reason say so), as issue 12's
+    constraints do."""
     cols: dict[str, list] = {}
     designs = {}
     grid = list(
@@ -138,6 +142,9 @@ def results() -> tuple[dict[str, list], dict[str, dict]]:
     for point, (th, r, off) in enumerate(grid):
         for arch in ("acts", "vacts"):
             row = evaluate(th, r, off, arch)
+            if exclude is not None and exclude(th, r, off, arch):
+                row.update(status="excluded", feasible=False)
+                row["reason"] = "excluded: breaks a constraint of the study"
             flat = {"point": point, INCL: float(th), RADIUS: r}
             flat.update({f"{OFFSET}[{k}]": float(v) for k, v in enumerate(off)})
             flat.update({k: v for k, v in row.items() if not k.startswith("_")})
@@ -193,10 +200,11 @@ def design_json(row: dict, th, r, off) -> dict:
     }
 
 
-def make_run_dir(root: Path, plots: list | None = None) -> Path:
+def make_run_dir(root: Path, plots: list | None = None, exclude=None) -> Path:
     """Write a complete fabricated run directory under ``root`` and return it.
 
-    ``plots`` replaces the study's plot declarations (tests that only need one figure).
+    ``plots`` replaces the study's plot declarations (tests that only need one figure);
+    ``exclude`` marks rows ``excluded`` (see :func:`results`).
     """
     run = Path(root)
     (run / "designs").mkdir(parents=True, exist_ok=True)
@@ -208,7 +216,7 @@ def make_run_dir(root: Path, plots: list | None = None) -> Path:
     (run / "study.yaml").write_text(yaml.safe_dump(study, sort_keys=False, allow_unicode=True))
     system = yaml.safe_load((REPO / "configs" / "vacts_table2.yaml").read_text())
     (run / "system.yaml").write_text(yaml.safe_dump(system, sort_keys=False))
-    cols, designs = results()
+    cols, designs = results(exclude)
     table = pa.table(cols)
     pq.write_table(table, run / "results.parquet")
     for name, d in designs.items():

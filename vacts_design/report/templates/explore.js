@@ -27,7 +27,11 @@
   }
   body.dataset.plotsExpected = String(expected);
   var config = { displaylogo: false, responsive: true };
-  var RED_BLUE = [[0, "#b2182b"], [0.5, "#f2f2f2"], [1, "#2166ac"]];
+  function centred(lo, hi) {  // white at γ = 0, red below, blue above
+    if (!(lo < 0 && hi > 0)) { return hi <= 0 ? [[0, "#b2182b"], [1, "#f2f2f2"]] : [[0, "#f2f2f2"], [1, "#2166ac"]]; }
+    var f = -lo / (hi - lo);
+    return [[0, "#b2182b"], [f, "#f2f2f2"], [1, "#2166ac"]];
+  }
   var plots = [];
   var pending = [];
 
@@ -115,11 +119,9 @@
   if (webgl && cols.length) {
     var line = { color: "#1f5f99" };
     if (colour) {
-      var lo = colour.lo, hi = colour.hi;
       line = {
-        color: colour.values, colorscale: RED_BLUE, showscale: true,
-        cmin: Math.min(lo, -Math.abs(hi) * 1e-3), cmax: Math.max(hi, Math.abs(lo) * 1e-3),
-        cmid: 0, colorbar: { title: { text: byName[D.colour].label } }
+        color: colour.values, colorscale: centred(colour.lo, colour.hi), showscale: true,
+        cmin: colour.lo, cmax: colour.hi, colorbar: { title: { text: byName[D.colour].label } }
       };
     }
     pending.push(Plotly.newPlot(pc, [{ type: "parcoords", line: line, dimensions: dims,
@@ -162,7 +164,7 @@
     var marker = {
       size: 5, color: cc.values.map(function (x) { return x === null ? NaN : x; }),
       showscale: true, colorbar: { title: { text: cc.label } },
-      colorscale: cc.name === D.colour ? RED_BLUE : "Viridis"
+      colorscale: cc.name === D.colour ? centred(filled(cc).lo, filled(cc).hi) : "Viridis"
     };
     if (cc.ticks) {
       marker.colorbar.tickvals = cc.ticks.map(function (_, i) { return i; });

@@ -1,0 +1,156 @@
+"""explore.html: the sample, the data it embeds, and the page in headless Chromium."""
+
+from __future__ import annotations
+
+import importlib.util
+import json
+import os
+import re
+import shutil
+
+import numpy as np
+import pytest
+
+from tests.support import DATA, ROOT, open_in_chromium, screenshot_in_chromium
+from vacts_design.report.explore import (
+    SAMPLE_ROWS,
+    STATUS_ROWS,
+    TOP_ROWS,
+    build_explorer,
+    sample_rows,
+)
+from vacts_design.report.html import build_report
+from vacts_design.report.table import Columns
+
+
+def _load_fabricate():
+    spec = importlib.util.spec_from_file_location(
+        "report_fabricate", DATA / "report" / "fabricate.py"
+    )
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    return mod
+
+
+fab = _load_fabricate()
+
+
+@pytest.fixture(scope="module")
+def run(tmp_path_factory):
+    run = fab.make_run_dir(tmp_path_factory.mktemp("explore") / "fixture-study", plots=[])
+    build_report(run)
+    return run
+
+
+def _data(page) -> dict:
+    text = page.read_text(encoding="utf-8")
+    block = re.search(r'<script type="application/json" id="explorer-data"[^>]*>(.*?)</script>',
+                      text, re.S)  # fmt: skip
+    return json.loads(block.group(1))
+
+
+def test_large_runs_are_sampled_deterministically_with_the_best_and_every_status():
+    rng = np.random.default_rng(5)
+    n = 60_000
+    status = np.where(rng.random(n) < 0.5, "ok", "infeasible").astype(object)
+    status[[7, 40_000]] = "error"  # two rare rows
+    status[123] = "excluded"
+    g = rng.normal(size=n)
+    g[123] = 99.0  # the largest γ, but excluded: not among the best
+    arch = np.where(np.arange(n) % 2 == 0, "acts", "vacts").astype(object)
+    cols = Columns({"capacity_margin_N": g, "status": status, "architecture": arch})
+    rows, how = sample_rows(cols)
+    again, _ = sample_rows(
+        Columns({"capacity_margin_N": g, "status": status, "architecture": arch})
+    )
+    np.testing.assert_array_equal(rows, again)
+    assert rows.size == SAMPLE_ROWS and np.all(np.diff(rows) > 0)
+    for a in ("acts", "vacts"):  # the best admissible designs of each architecture
+        ok = np.flatnonzero((arch == a) & (status != "excluded"))
+        top = ok[np.argsort(-g[ok])[:TOP_ROWS]]
+        assert np.isin(top, rows).all()
+    assert {7, 40_000, 123} <= set(rows.tolist())  # every status is there
+    assert f"{SAMPLE_ROWS:,} of the {n:,} rows" in how and "seed 0" in how
+    assert f"up to {STATUS_ROWS} rows of each status" in how
+    small, text = sample_rows(Columns({"capacity_margin_N": g[:100]}))
+    assert small.tolist() == list(range(100)) and text.startswith("all 100 rows")
+
+
+def test_explorer_embeds_its_columns_and_designs(run):
+    page = run / "explore.html"
+    assert page.is_file()
+    assert '<a href="explore.html">interactive explorer</a>' in (run / "report.html").read_text()
+    data = _data(page)
+    assert data["rows"] == data["shown"] == 272
+    names = [c["name"] for c in data["columns"]]
+    assert names[:4] == [fab.INCL, fab.RADIUS, f"{fab.OFFSET}[0]", "architecture"]
+    assert {"status", "capacity_margin_N", "tension_max_N[0]", "manipulability"} <= set(names)
+    status = next(c for c in data["columns"] if c["name"] == "status")
+    assert status["ticks"] == ["infeasible", "ok"]
+    assert len(status["values"]) == 272
+    radius = next(c for c in data["columns"] if c["name"] == fab.RADIUS)
+    assert sorted(set(radius["values"])) == [10.0, 20.0, 30.0, 50.0]  # mm, as labelled
+    (group,) = data["designs"]
+    assert [w["architecture"] for w in group] == ["ACTS", "VACTS"]  # side by side
+    acts = group[0]
+    assert len(acts["i"]) == 12  # the parallelepiped of three cables: 6 faces, 12 triangles
+    assert acts["gamma"] == pytest.approx(4.412, abs=1e-3)
+    assert acts["task"] == pytest.approx([0, 0, 9.81])
+    # W_a's corners are W t over the box corners of t
+    d = json.loads((run / "designs" / "nominal-acts.json").read_text())
+    W, hi = np.asarray(d["W"]), np.asarray(d["tension_hi"])
+    corners = np.array(sorted(tuple(W @ (hi * np.array(b))) for b in np.ndindex(2, 2, 2)))
+    got = np.array(sorted(zip(*(acts[k] for k in "xyz"), strict=True)))
+    np.testing.assert_allclose(got, corners, atol=1e-3)  # 6 significant digits embedded
+
+
+def test_explorer_fetches_nothing_and_is_rebuilt_alone(run, tmp_path):
+    text = (run / "explore.html").read_text()
+    assert not re.search(r"<script[^>]*\bsrc=", text) and not re.search(r"<link\b", text)
+    csp = re.search(r'http-equiv="Content-Security-Policy" content="([^"]*)"', text).group(1)
+    assert "default-src &#39;none&#39;" in csp and "connect-src" not in csp
+    assert "plotly.js v" in text[:300_000]  # embedded, not fetched
+    copy = tmp_path / "copy"
+    shutil.copytree(run, copy)
+    (copy / "explore.html").unlink()
+    assert build_explorer(copy).read_bytes() == (run / "explore.html").read_bytes()
+
+
+@pytest.mark.timeout(300)
+def test_explorer_in_headless_chromium(chromium, run, tmp_path):
+    page = run / "explore.html"
+    attrs, requests = open_in_chromium(chromium, page, tmp_path / "page", fragment="#selftest")
+    assert attrs.get("explorer-ready") == "1", attrs
+    assert attrs["errors"] == "0", attrs.get("error-text")
+    assert attrs["webgl"] == "1"
+    # parallel coordinates, scatter, and the two wrench sets drawn (non-empty svg + canvas)
+    assert attrs["plots-expected"] == "4" and attrs["plots"] == "4"
+    assert attrs["fetched"] == "0"
+    assert [u for u in requests if not u.startswith(("file:", "data:"))] == []
+    # the brush on the first axis highlights fewer lines
+    assert attrs["selected-before"] == "272"
+    assert 0 < int(attrs["selected-after"]) < 272
+
+    # what a person sees (VACTS_UPDATE_SCREENSHOT=1 writes the README's docs/img/explorer.png)
+    from PIL import Image
+
+    shot = screenshot_in_chromium(chromium, page, tmp_path / "explorer.png", tmp_path / "shot",
+                                  (1100, 1250))  # fmt: skip
+    with Image.open(shot) as im:
+        assert im.size == (1100, 1250)
+        small = np.asarray(im.convert("RGB").resize((110, 125))).reshape(-1, 3)
+        assert len(np.unique(small, axis=0)) > 50  # drawn plots, not a blank page
+        if os.environ.get("VACTS_UPDATE_SCREENSHOT") == "1":
+            dest = ROOT / "docs" / "img" / "explorer.png"
+            dest.parent.mkdir(parents=True, exist_ok=True)
+            im.convert("P", palette=Image.Palette.ADAPTIVE, colors=96).save(dest, optimize=True)
+
+    # control: without plotly.js the same checks fail (an error, no plot, no brush)
+    control = tmp_path / "control.html"
+    text = page.read_text()
+    start = text.index("<script>\n/**\n* plotly.js")
+    end = text.index("</script>", start)
+    control.write_text(text[:start] + "<script>" + text[end:])
+    attrs, _ = open_in_chromium(chromium, control, tmp_path / "control", fragment="#selftest")
+    assert int(attrs["errors"]) >= 1 and "Plotly" in attrs["error-text"]
+    assert attrs.get("plots", "0") == "0" and "selected-after" not in attrs

@@ -1,0 +1,122 @@
+"""The results table on integer codes: columns on demand, grid codes, reductions (brute force)."""
+
+from __future__ import annotations
+
+import numpy as np
+import pyarrow as pa
+import pyarrow.parquet as pq
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from vacts_design.base.errors import RunError
+from vacts_design.report.table import Columns, dense_codes, reduce_groups
+
+
+def _write(tmp_path, table: pa.Table, row_group_size: int | None = None):
+    path = tmp_path / "results.parquet"
+    pq.write_table(table, path, row_group_size=row_group_size)
+    return path
+
+
+def test_columns_read_only_what_is_asked_and_code_text(tmp_path):
+    status = ["ok", "infeasible", "ok", "excluded", "error", "ok"]
+    # two row groups whose dictionaries differ in content and order
+    t1 = pa.table(
+        {
+            "x": [0.3, 0.1, 0.2],
+            "status": pa.array(status[:3]).dictionary_encode(),
+            "g": [1.0, None, 3.0],
+        }
+    )
+    t2 = pa.table(
+        {
+            "x": [0.1, 0.3, 0.2],
+            "status": pa.array(status[3:]).dictionary_encode(),
+            "g": [4.0, 5.0, 6.0],
+        }
+    )
+    path = tmp_path / "results.parquet"
+    with pq.ParquetWriter(path, t1.schema) as w:
+        w.write_table(t1)
+        w.write_table(t2)
+    cols = Columns(path)
+    assert cols.rows == 6 and list(cols) == ["x", "status", "g"] and "g" in cols
+    c = cols.coded("status")
+    assert list(c.labels) == sorted(set(status))  # one code per label across row groups
+    assert [c.labels[k] for k in c.codes] == status
+    assert set(cols._coded) == {"status"} and not cols._numeric  # nothing else read
+    g = cols.numeric("g")
+    assert np.isnan(g[1]) and g[5] == 6.0
+    grid = cols.column_grid("x")
+    assert grid.values == [0.1, 0.2, 0.3]
+    assert [grid.values[k] for k in grid.codes] == [0.3, 0.1, 0.2, 0.1, 0.3, 0.2]
+    np.testing.assert_array_equal(cols.admissible(), [True, True, True, False, True, True])
+    # one cell of a column not read yet: from its row group only
+    fresh = Columns(path)
+    assert fresh.value("status", 4) == "error" and fresh.value("x", 5) == 0.2
+    assert not fresh._coded and not fresh._numeric
+    # the same answers from an in-memory mapping
+    mem = Columns({"x": np.asarray(cols["x"]), "status": np.asarray(status, dtype=object)})
+    assert mem.column_grid("x").values == grid.values
+    np.testing.assert_array_equal(mem.admissible(), cols.admissible())
+
+
+def test_vector_axis_grid_and_bad_file(tmp_path):
+    a = [0.0, 0.02, 0.0, 0.02, 0.0]
+    b = [0.0, 0.0, 0.01, 0.0, 0.0]
+    path = _write(tmp_path, pa.table({"off[0]": a, "off[1]": b}))
+    g = Columns(path).grid(["off[0]", "off[1]"])
+    assert g.values == [(0.0, 0.0), (0.0, 0.01), (0.02, 0.0)]
+    assert [g.values[k] for k in g.codes] == list(zip(a, b, strict=True))
+    bad = tmp_path / "bad.parquet"
+    bad.write_bytes(b"not parquet")
+    with pytest.raises(RunError, match=r"bad\.parquet: cannot read the results table"):
+        Columns(bad)
+
+
+def test_dense_codes():
+    new, old = dense_codes(np.array([7, 3, 7, 9]), 10)
+    assert new.tolist() == [1, 0, 1, 2] and old.tolist() == [3, 7, 9]
+
+
+def _brute(key, n_groups, values, how, rows):
+    out, arg = np.full(n_groups, np.nan), np.full(n_groups, -1)
+    for gk in range(n_groups):
+        sel = [i for i in range(len(values)) if key[i] == gk and rows[i] and np.isfinite(values[i])]
+        if not sel:
+            continue
+        v = values[sel]
+        if how == "mean":
+            out[gk] = v.mean()
+            continue
+        best = v.max() if how == "max" else v.min() if how == "min" else v[0]
+        out[gk] = best
+        arg[gk] = next(i for i in sel if values[i] == best) if how != "slice" else sel[0]
+    return out, arg
+
+
+@settings(max_examples=60, deadline=None)
+@given(
+    st.lists(
+        st.tuples(
+            st.integers(0, 5),
+            st.one_of(st.floats(-10, 10), st.just(float("nan")), st.sampled_from([1.0, 2.0])),
+            st.booleans(),
+        ),
+        min_size=1,
+        max_size=60,
+    ),
+    st.sampled_from(["max", "min", "mean", "slice"]),
+)
+def test_reduce_groups_is_the_brute_force_reduction(items, how):
+    key = np.array([k for k, _, _ in items], dtype=np.int64)
+    values = np.array([v for _, v, _ in items], dtype=float)
+    rows = np.array([r for _, _, r in items])
+    got, arg = reduce_groups(key, 6, values, how, rows)
+    want, warg = _brute(key, 6, values, how, rows)
+    np.testing.assert_allclose(got, want, rtol=1e-12, atol=1e-12)
+    if how != "mean":
+        np.testing.assert_array_equal(arg, warg)  # ties: the first row
+    with pytest.raises(ValueError, match="unknown reduction 'median'"):
+        reduce_groups(key, 6, values, "median")

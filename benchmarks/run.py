@@ -676,6 +676,12 @@ def benchmark(mode: str, args, log) -> dict[str, Any]:
         doc["profile"] = m.data
         shutil.rmtree(OUT / "profile", ignore_errors=True)
 
+    # reports at scale, w_s by determinant (issue 13; benchmarks/report.py) ----------------
+    if want("report"):
+        from benchmarks.report import report_rows
+
+        rows.extend(Row(**r) for r in report_rows(mode, args.jobs, args.repeat, args.skip_1e7, log))
+
     doc["load_end"] = load_average()
     doc["rows"] = [asdict(r) for r in rows]
     doc["checks"] = checks
@@ -777,7 +783,7 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--baseline-points", type=int, default=None, help="LP baseline sample size")
     p.add_argument("--no-pycapacity", action="store_true", help="compare with the numpy reference")
     p.add_argument(
-        "--only", help="comma list: e2e,baseline,margin,rigid,linearity,crossval,profile"
+        "--only", help="comma list: e2e,baseline,margin,rigid,linearity,crossval,profile,report"
     )
     p.add_argument(
         "--keep", action="store_true", help="keep run directories in benchmarks/out/runs"

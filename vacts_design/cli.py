@@ -205,6 +205,9 @@ def _cmd_run(args) -> int:
     report = Path(run_dir) / "report.html"
     if report.exists():
         print(f"report:  {report}")
+    explorer = Path(run_dir) / "explore.html"
+    if explorer.exists() and not args.no_report:
+        print(f"explore: {explorer}")
     return 0
 
 
@@ -213,6 +216,7 @@ def _cmd_report(args) -> int:
 
     path = build_report(args.run_dir)
     print(f"report: {path}")
+    print(f"explore: {path.parent / 'explore.html'}")
     return 0
 
 

@@ -440,9 +440,31 @@ def test_rebuilding_gives_the_same_bytes(light_run, tmp_path):
         files = [run / "report.html", run / "explore.html", *sorted((run / "figures").iterdir())]
         return {p.name: p.read_bytes() for p in files}
 
-    build_report(run)
+    build_report(run, jobs=1)
     first = snapshot()
-    build_report(run)
+    build_report(run, jobs=3)  # figures drawn in forked children: the same files
     assert snapshot() == first
     assert "report built from the stored results" in first["report.html"].decode()
     assert "2024-01-01T00:00:01.5+00:00" in first["report.html"].decode()  # the run's end
+
+
+def test_a_failing_figure_child_is_redone_in_the_parent(light_run, tmp_path, monkeypatch):
+    import os
+
+    from vacts_design.report import figures
+    from vacts_design.report import html as report_html
+
+    run = tmp_path / "copy"
+    shutil.copytree(light_run, run)
+    parent = os.getpid()
+    real = figures.save_figure
+
+    def flaky(fig, base):
+        if os.getpid() != parent:
+            os._exit(3)  # a child that dies without writing anything
+        return real(fig, base)
+
+    monkeypatch.setattr(report_html.plots, "save_figure", flaky)
+    text = build_report(run, jobs=2).read_text()
+    assert len(_imgs(text)) == 2 and "could not be drawn" not in text
+    assert all(p.stat().st_size > 0 for p in (run / "figures").iterdir())

@@ -7,7 +7,11 @@ run directory holds.  No pyplot (no global figure registry); the style is applie
 :func:`matplotlib.rc_context`, so nothing leaks into the caller's matplotlib state.
 
 Each returned figure carries ``fig.vacts_notes``: a list of short sentences (optima,
-aggregations, infeasible counts) that the report puts in the caption.
+reductions, infeasible counts) that the report puts in the caption, ``fig.vacts_reduction``
+(how the sweep axes the figure does not show were reduced, e.g. "best over drum radius,
+winch RotZ", also drawn on the figure) and ``fig.vacts_argmax`` (the design behind each
+point).  Aggregations run on integer codes (:mod:`vacts_design.report.table`): a table of
+10^7 rows costs a few ``bincount`` passes, never a string per row.
 """
 
 from __future__ import annotations

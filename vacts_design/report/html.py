@@ -235,9 +235,64 @@ def _canonical_axes(spec: dict, axes: list[str]) -> dict:
     return out
 
 
+class _Saver:
+    """Writes figures (PNG + SVG) in forked child processes while the report goes on.
+
+    Drawing and encoding a figure is most of a report's time and runs on one core; after a
+    sweep the others are idle.  With ``jobs`` > 1 and ``os.fork`` (Linux), up to ``jobs - 1``
+    children each save one figure (copy-on-write: they share the parent's memory) while the
+    parent builds the next; :meth:`finish` waits for them and reads the PNG bytes.  A child
+    that fails is retried in the parent, so the files are the same either way (byte-stable).
+    """
+
+    def __init__(self, jobs: int):
+        self.jobs = jobs if hasattr(os, "fork") else 1
+        self.children: dict[int, tuple[Any, Path]] = {}
+
+    def save(self, fig: Any, base: Path) -> None:
+        self._reap(block=False)  # children done: their slots are free
+        if self.jobs > 1 and len(self.children) < self.jobs - 1:
+            pid = os.fork()
+            if pid == 0:  # pragma: no cover - the child (coverage does not follow forks)
+                code = 1
+                try:
+                    plots.save_figure(fig, base)
+                    code = 0
+                finally:
+                    os._exit(code)
+            self.children[pid] = (fig, base)
+            return
+        plots.save_figure(fig, base)
+
+    def _reap(self, block: bool) -> None:
+        """Collect finished children (only ours: never ``waitpid(-1)``, which could take a
+        worker of the study runner's pool); ``block``: wait for the oldest."""
+        for pid in list(self.children):
+            done, status = os.waitpid(pid, 0 if block else os.WNOHANG)
+            if done == 0:  # still drawing
+                continue
+            fig, base = self.children.pop(pid)
+            if os.waitstatus_to_exitcode(status) != 0:
+                plots.save_figure(fig, base)  # the child failed: the same figure, here
+            if block:
+                return
+
+    def finish(self) -> None:
+        while self.children:
+            self._reap(block=True)
+
+
+_SAVER: _Saver | None = None
+
+
 def _save(figdir: Path, base: str, fig) -> tuple[bytes, list[str]]:
-    png, svg = plots.save_figure(fig, figdir / base)
-    return png.read_bytes(), [f"figures/{png.name}", f"figures/{svg.name}"]
+    """Save a figure (now or in a child, see :class:`_Saver`); its PNG bytes are read once
+    every figure is written (``b""`` until then)."""
+    if _SAVER is None:
+        png, svg = plots.save_figure(fig, figdir / base)
+        return png.read_bytes(), [f"figures/{png.name}", f"figures/{svg.name}"]
+    _SAVER.save(fig, figdir / base)
+    return b"", [f"figures/{base}.png", f"figures/{base}.svg"]
 
 
 def _notes(fig) -> str:
@@ -776,9 +831,21 @@ def _prefetch(cols: Columns, study: dict) -> None:
 # --------------------------------------------------------------------------------------
 # entry point
 # --------------------------------------------------------------------------------------
-def build_report(run_dir: str | Path, *, explorer: bool = True) -> Path:
+def _jobs(jobs: int | None) -> int:
+    if jobs is not None:
+        return max(1, int(jobs))
+    try:
+        return min(len(os.sched_getaffinity(0)), 4)
+    except AttributeError:  # pragma: no cover - not Linux
+        return 1
+
+
+def build_report(run_dir: str | Path, *, explorer: bool = True, jobs: int | None = None) -> Path:
     """Draw the figures and write ``report.html`` (and ``explore.html``) of a run directory;
     returns the report's path.
+
+    ``jobs``: processes that draw figures at once (default: the CPUs this process may use,
+    at most 4; 1: all in this process).
 
     Reads only the stored files (no model evaluation), and of ``results.parquet`` only the
     columns it shows.  Figures whose declaration cannot be drawn (unknown axis, missing
@@ -809,9 +876,18 @@ def build_report(run_dir: str | Path, *, explorer: bool = True) -> Path:
     desc = str(study.get("description") or "")
     _, archs = plots.arch_codes(cols)
 
-    figs = _make_figures(run, study, cols, designs)
-    limits = _limits_section(cols, name, run / "figures")
+    global _SAVER
+    _SAVER = _Saver(_jobs(jobs))
+    try:
+        figs = _make_figures(run, study, cols, designs)
+        limits = _limits_section(cols, name, run / "figures")
+    finally:
+        _SAVER.finish()
+        _SAVER = None
     all_figs = [*figs, *([limits["fig"]] if limits["fig"] else [])]
+    for f in all_figs:
+        if f.png == b"":
+            f.png = (run / f.files[0]).read_bytes()
 
     from ..base.version import __version__
 

@@ -790,7 +790,9 @@ def _reusable(plan: Plan, run: RunDirectory) -> tuple[dict[int, dict], dict[int,
     return done, rejected
 
 
-def _maybe_report(run_dir: Path) -> None:
+def _maybe_report(run_dir: Path, jobs: int = 1) -> None:
+    """Figures, ``report.html`` and ``explore.html`` of the run (figures drawn by up to
+    ``jobs`` processes: the run's own CPUs, idle once the sweep is done)."""
     try:
         from ..report.html import build_report
     except ModuleNotFoundError as exc:
@@ -798,7 +800,7 @@ def _maybe_report(run_dir: Path) -> None:
             return
         raise
     try:
-        build_report(run_dir)
+        build_report(run_dir, jobs=jobs)
     except VactsError:
         raise
     except Exception as exc:
@@ -1001,5 +1003,5 @@ def run_study(
                 file=sys.stderr,
             )
         if report:
-            _maybe_report(run.root)
+            _maybe_report(run.root, jobs)
     return run.root

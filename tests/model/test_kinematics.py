@@ -500,9 +500,12 @@ near_singular = st.one_of(
 )
 def test_determinant_manipulability_equals_the_svd_reference(phi, theta, l, pair, arch, rigid):
     """Random configurations, near-singular ones included (vertical, horizontal, two cables
-    almost in one vertical plane): equal to 1e-10 relative, or within the SVD's own error
-    ~κ(A)·eps where A is so ill-conditioned that the reference is the less accurate one
-    (see the exact-arithmetic test below)."""
+    almost in one vertical plane): equal to the SVD reference to 1e-10 relative, or within
+    the SVD's own error ~κ(A)·eps.  Where κ(J_norm) passes 1/rtol = 1e10 the reference
+    counts singular values ≤ 1e-10·σ_max as zero and drops them, the determinant keeps them
+    (J_norm still has full rank): there, unless A is singular enough for the determinant
+    path to hand the design to the SVD too, the ACTS value is checked against 1/|det A| in
+    exact arithmetic (w_s of a square A⁻¹ with B = I)."""
     phi, theta, l = map(np.asarray, (phi, theta, l))
     phi = phi.copy()
     phi[1] = phi[0] + pair if pair > 0 else phi[1]
@@ -513,8 +516,17 @@ def test_determinant_manipulability_equals_the_svd_reference(phi, theta, l, pair
     got = manipulability(phi, theta, l, [0, 1, 2], 3, arch, **kw)
     A = forward_jacobian(phi, theta, l, None, kw.get("attachments"), angular=rigid,
                          length_rates=False)  # fmt: skip
-    kappa = np.linalg.cond(A) if not rigid else 1.0  # rigid, 3 cables: A is wide, well posed
-    np.testing.assert_allclose(got, ref, rtol=max(1e-10, 100 * kappa * np.finfo(float).eps))
+    Bm = inverse_jacobian([0, 1, 2], 3) if arch == "acts" else inverse_jacobian_vacts(
+        cable_direction(phi, theta), [0, 1, 2], 3)  # fmt: skip
+    s = np.linalg.svd(normalized_jacobian(jacobian(A, Bm), l, angular=rigid), compute_uv=False)
+    if s[-1] > 1e-9 * s[0] or rigid:  # the reference keeps every singular value
+        kappa = np.linalg.cond(A) if not rigid else 1.0  # rigid, 3 cables: A is wide
+        np.testing.assert_allclose(got, ref, rtol=max(1e-10, 100 * kappa * np.finfo(float).eps))
+    elif got != ref:  # the reference truncates; the determinant kept every singular value
+        assert np.isfinite(got) and got > 0
+        if arch == "acts":  # the exact value instead
+            exact = np.prod(np.repeat(l, 2)) / abs(_exact_det(A))
+            np.testing.assert_allclose(got, exact, rtol=1e-12)
 
 
 def _exact_det(A) -> float:

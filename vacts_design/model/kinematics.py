@@ -718,7 +718,8 @@ def manipulability(
         ``det``: :func:`manipulability_gram`, the product of the singular values from two
         small Gram determinants (no SVD; designs whose Gram matrices are ill-conditioned
         fall back to the SVD).  ``svd``: the reference, ``J = A⁺B`` by SVD and the singular
-        values of ``J_norm`` (:func:`manipulability_index`).  Both agree to ~1e-12 relative.
+        values of ``J_norm`` (:func:`manipulability_index`).  Both agree to 1e-10 relative
+        (tested) except where ``κ(J_norm) > 1/rtol``: see :func:`manipulability_gram`.
 
     Returns
     -------
@@ -794,7 +795,16 @@ def manipulability_gram(
     where one of the Gram matrices is singular or ill-conditioned (Hadamard ratio below
     :data:`GRAM_RATIO_MIN`: near-singular configurations, two cables on one multirotor so
     that ``M`` loses rank) are computed by the SVD reference (:func:`manipulability_index`
-    of :func:`jacobian`), so the result equals it to ~1e-12 relative everywhere.
+    of :func:`jacobian`).
+
+    What it returns near a singularity: the determinants are exact where the conditioning
+    comes from the scale of a column (a nearly vertical cable, whose azimuth column of A is
+    ~sin θ), where the SVD's smallest singular value carries an error ~eps·σ_max.  Where
+    ``κ(J_norm)`` exceeds ``1/rtol`` (1e10) the SVD reference counts the singular values
+    below ``rtol·σ_max`` as zero and drops them from the product (the discontinuity of
+    :func:`manipulability_index`), while this function keeps them: ``J_norm`` still has full
+    rank, and the value is the product of all its singular values (the tests check it in
+    exact rational arithmetic).
 
     Parameters
     ----------

@@ -74,6 +74,39 @@ def _sorted_codes(codes: NDArray, labels: Sequence[Any]) -> tuple[NDArray[np.int
     return sorted_codes, [labels[i] for i in order]
 
 
+_NUMPY_OF = {
+    "double": np.float64,
+    "float": np.float32,
+    "int64": np.int64,
+    "int32": np.int32,
+    "int16": np.int16,
+    "int8": np.int8,
+    "uint32": np.uint32,
+    "uint8": np.uint8,
+}
+
+
+def _numpy(arr: Any) -> NDArray:
+    """An Arrow array (or chunked array) of numbers as numpy, from its data buffer.
+
+    ``Array.to_numpy`` imports pandas on first use (~0.8 s of a report); a primitive array
+    without nulls is its buffer."""
+    import pyarrow as pa
+
+    if isinstance(arr, pa.ChunkedArray):
+        parts = [_numpy(c) for c in arr.chunks]
+        if not parts:
+            return np.empty(0, _NUMPY_OF.get(str(arr.type), np.float64))
+        return parts[0] if len(parts) == 1 else np.concatenate(parts)
+    dtype = _NUMPY_OF.get(str(arr.type))
+    if dtype is None or arr.null_count:
+        return np.asarray(arr.to_numpy(zero_copy_only=False))
+    buf = arr.buffers()[1]
+    return np.frombuffer(
+        buf, dtype=dtype, count=len(arr), offset=arr.offset * np.dtype(dtype).itemsize
+    )
+
+
 def _py(v: Any) -> Any:
     return v.item() if isinstance(v, np.generic) else v
 
@@ -191,7 +224,7 @@ class Columns(Mapping[str, Any]):
 
             if col.null_count:
                 col = pc.fill_null(pc.cast(col, pa.float64()), float("nan"))
-            out = np.asarray(col.to_numpy(), dtype=np.float64)
+            out = np.asarray(_numpy(col), dtype=np.float64)
             del col
             self._arrays.pop(name, None)  # one copy of a column in memory, not two
         self._numeric[name] = out
@@ -223,7 +256,7 @@ class Columns(Mapping[str, Any]):
             if idx.null_count:  # a null label: the empty text
                 dictionary.append("")
                 idx = pc.fill_null(idx, pa.scalar(len(dictionary) - 1, idx.type))
-            codes = np.asarray(idx.to_numpy(), dtype=np.int64)
+            codes = np.asarray(_numpy(idx), dtype=np.int64)
             # equal labels of several chunks' dictionaries become one code
             uniq = sorted(set(dictionary))
             pos = {v: i for i, v in enumerate(uniq)}
@@ -245,6 +278,9 @@ class Columns(Mapping[str, Any]):
             groups = self.memo["row_groups"] = np.concatenate([[0], np.cumsum(sizes)])
         g = int(np.searchsorted(groups, row, side="right") - 1)
         cache = self.memo.setdefault(key, {})
+        if g not in cache and len(cache) >= 8:  # cells all over the file: the column, once
+            self.prefetch([name])
+            return self.value(name, row)
         if g not in cache:
             try:
                 cache[g] = self._file.read_row_group(g, columns=[name]).column(0)
@@ -291,9 +327,12 @@ class Columns(Mapping[str, Any]):
 
             v = self.numeric(name)
             # a hash table: no sort of the rows
-            enc = cast(pa.DictionaryArray, pc.dictionary_encode(pa.array(v)))
-            codes = np.asarray(enc.indices.to_numpy(), dtype=np.int32)
-            vals = enc.dictionary.to_numpy()
+            v = np.ascontiguousarray(v)  # as Arrow without a copy (pa.array imports pandas)
+            buf = pa.py_buffer(v)  # type: ignore[arg-type]  # pyarrow-stubs: numpy buffers
+            arrow = pa.Array.from_buffers(pa.float64(), len(v), [None, buf])
+            enc = cast(pa.DictionaryArray, pc.dictionary_encode(arrow))
+            codes = np.asarray(_numpy(enc.indices), dtype=np.int32)
+            vals = _numpy(enc.dictionary)
             del enc
             codes, labels = _sorted_codes(codes, [float(x) for x in vals])
             grid = Grid(codes, labels)

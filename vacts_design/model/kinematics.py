@@ -716,10 +716,10 @@ def manipulability(
         Relative rank tolerance, see :func:`manipulability_index`.
     method : {'det', 'svd'}, default 'det'
         ``det``: :func:`manipulability_gram`, the product of the singular values from two
-        small Gram determinants (no SVD; designs whose Gram matrices are ill-conditioned
-        fall back to the SVD).  ``svd``: the reference, ``J = A⁺B`` by SVD and the singular
+        small Gram determinants (batched QR, no SVD; designs close to rank deficiency fall
+        back to the SVD).  ``svd``: the reference, ``J = A⁺B`` by SVD and the singular
         values of ``J_norm`` (:func:`manipulability_index`).  Both agree to 1e-10 relative
-        (tested) except where ``κ(J_norm) > 1/rtol``: see :func:`manipulability_gram`.
+        (tested; to ~κ(A)·eps, the reference's own error, when A is ill-conditioned).
 
     Returns
     -------
@@ -761,19 +761,21 @@ def _task_weights(length: _Array, *, angular: bool) -> _Array:
     return np.concatenate([np.ones((*length.shape[:-1], n_lead)), w_cables], axis=-1)
 
 
-#: Designs whose Gram matrices have a Hadamard ratio ``det(G) / Π G_ii`` below this go to
-#: the SVD (the determinant of an ill-conditioned Gram matrix loses ~κ(G)·eps relative).
-GRAM_RATIO_MIN: float = 1e-6
+#: Designs where a triangular factor has ``min |R_ii| < GRAM_RATIO_MIN · max |R_ii|`` (close
+#: to rank deficiency) go to the SVD reference, rank tolerance included.
+GRAM_RATIO_MIN: float = 1e-7
 
 
-def _gram_logdet(G: _Array) -> tuple[_Array, NDArray[np.bool_]]:
-    """``log det G`` of SPD matrices (batched LU) and a mask of the well-conditioned ones."""
-    sign, logdet = np.linalg.slogdet(G)
-    diag = np.diagonal(G, axis1=-2, axis2=-1)
+def _log_gram_det(X: _Array) -> tuple[_Array, NDArray[np.bool_]]:
+    """``log sqrt(det(XᵀX))`` of tall matrices X (..., r, c), r ≥ c, from the ``R`` of a
+    batched QR (``det(XᵀX) = Π R_ii²``: no Gram matrix is formed, so the error grows with
+    κ(X), not κ(X)²), and a mask of the designs far from rank deficiency."""
+    R = np.linalg.qr(X, mode="r")
+    d = np.abs(np.diagonal(R, axis1=-2, axis2=-1))
     with np.errstate(divide="ignore", invalid="ignore"):
-        log_diag = np.sum(np.log(diag), axis=-1)
-        good = (sign > 0) & np.isfinite(logdet) & (logdet - log_diag > np.log(GRAM_RATIO_MIN))
-    return logdet, good
+        log_d = np.sum(np.log(d), axis=-1)
+        good = np.isfinite(log_d) & (np.min(d, axis=-1) > GRAM_RATIO_MIN * np.max(d, axis=-1))
+    return log_d, good
 
 
 def manipulability_gram(
@@ -785,26 +787,24 @@ def manipulability_gram(
     ``sqrt(pdet(J_norm J_normᵀ))``.  With ``D = diag(weights)`` (k × k), ``M = B Bᵀ``:
 
     - ``A`` (3m × k) of full column rank (point mass, or a rigid body with m ≥ 6 cables):
-      ``A⁺ = (AᵀA)⁻¹Aᵀ``, ``J_norm`` has full row rank when ``AᵀMA`` is invertible, and
-      ``w_s = Π w_i · sqrt(det(Aᵀ M A)) / det(AᵀA)``;
+      ``A⁺ = (AᵀA)⁻¹Aᵀ``, ``J_norm`` has full row rank when ``AᵀMA = (BᵀA)ᵀ(BᵀA)`` is
+      invertible, and ``w_s = Π w_i · sqrt(det((BᵀA)ᵀ BᵀA)) / det(AᵀA)``;
     - ``A`` of full row rank (a rigid body with fewer than six cables): ``J_norm`` has rank
-      3m and ``w_s = sqrt(det(A D² Aᵀ) · det(M)) / det(AAᵀ)``
+      3m and ``w_s = sqrt(det(A D² Aᵀ) · det(BBᵀ)) / det(AAᵀ)``
       (``pdet(P Q Qᵀ Pᵀ) = det(PᵀP) det(QQᵀ)`` with ``P = DAᵀ``, ``Q = (AAᵀ)⁻¹B``).
 
-    Two or three batched LU factorisations of k × k matrices instead of two SVDs.  Designs
-    where one of the Gram matrices is singular or ill-conditioned (Hadamard ratio below
-    :data:`GRAM_RATIO_MIN`: near-singular configurations, two cables on one multirotor so
-    that ``M`` loses rank) are computed by the SVD reference (:func:`manipulability_index`
-    of :func:`jacobian`).
-
-    What it returns near a singularity: the determinants are exact where the conditioning
-    comes from the scale of a column (a nearly vertical cable, whose azimuth column of A is
-    ~sin θ), where the SVD's smallest singular value carries an error ~eps·σ_max.  Where
-    ``κ(J_norm)`` exceeds ``1/rtol`` (1e10) the SVD reference counts the singular values
-    below ``rtol·σ_max`` as zero and drops them from the product (the discontinuity of
-    :func:`manipulability_index`), while this function keeps them: ``J_norm`` still has full
-    rank, and the value is the product of all its singular values (the tests check it in
-    exact rational arithmetic).
+    Each Gram determinant is the squared product of the diagonal of a batched QR factor (two
+    or three small QRs instead of two SVDs).  Designs close to rank deficiency (a factor with
+    ``min |R_ii| < GRAM_RATIO_MIN · max |R_ii|``: near-singular configurations, a cable
+    within ~1e-7 rad of vertical, two cables on one multirotor so that ``BBᵀ`` loses rank)
+    are computed by the SVD reference (:func:`manipulability_index` of :func:`jacobian`),
+    its rank tolerance included; elsewhere the two agree to ~κ(A)·eps (tested: 1e-10).
+    What it returns where they differ: a QR without pivoting does not reveal every
+    near-singularity, so a design with ``κ(J_norm)`` above the reference's ``1/rtol`` (1e10)
+    can stay on this path; the reference then counts the singular values below
+    ``rtol·σ_max`` as zero and drops them from the product (the discontinuity of
+    :func:`manipulability_index`), while this keeps them — ``J_norm`` still has full rank —
+    and gives the product of all of them (checked in exact rational arithmetic).
 
     Parameters
     ----------
@@ -826,31 +826,36 @@ def manipulability_gram(
     B = _f(B)
     w = _f(weights)
     rows, k = A.shape[-2:]
+    p = B.shape[-1]
     batch = np.broadcast_shapes(A.shape[:-2], B.shape[:-2], w.shape[:-1])
     A = np.broadcast_to(A, (*batch, rows, k))
-    M = B @ np.swapaxes(B, -1, -2)
-    M = np.broadcast_to(M, (*batch, rows, rows))
-    At = np.swapaxes(A, -1, -2)
+    Bb = np.broadcast_to(B, (*batch, rows, p))
+    wb = np.broadcast_to(w, (*batch, k))
+    bad_input = ~(np.all(np.isfinite(A), axis=(-2, -1)) & np.all(np.isfinite(wb), axis=-1))
+    bad_input |= ~np.all(np.isfinite(Bb), axis=(-2, -1))
+    clean = np.where(bad_input[..., None, None], 0.0, A) if np.any(bad_input) else A
+    At = np.swapaxes(clean, -1, -2)
     with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
-        if rows >= k:
-            ld_g, ok_g = _gram_logdet(At @ A)
-            ld_h, ok_h = _gram_logdet(At @ M @ A)
-            log_w = np.sum(np.log(np.abs(np.broadcast_to(w, (*batch, k)))), axis=-1)
-            out = np.exp(log_w + 0.5 * ld_h - ld_g)
-            good = ok_g & ok_h & np.isfinite(out)
-        else:
-            Aw = A * np.broadcast_to(w, (*batch, k))[..., None, :]
-            ld_g, ok_g = _gram_logdet(A @ At)
-            ld_p, ok_p = _gram_logdet(Aw @ np.swapaxes(Aw, -1, -2))
-            ld_m, ok_m = _gram_logdet(M)
-            out = np.exp(0.5 * (ld_p + ld_m) - ld_g)
-            good = ok_g & ok_p & ok_m & np.isfinite(out)
+        if rows >= k and p >= k:
+            ld_a, ok_a = _log_gram_det(clean)
+            ld_c, ok_c = _log_gram_det(np.swapaxes(Bb, -1, -2) @ clean)
+            log_w = np.sum(np.log(np.abs(wb)), axis=-1)
+            out = np.exp(log_w + ld_c - 2.0 * ld_a)
+            good = ok_a & ok_c & np.isfinite(out)
+        elif rows < k and p >= rows:
+            ld_a, ok_a = _log_gram_det(At)
+            ld_p, ok_p = _log_gram_det(wb[..., :, None] * At)
+            ld_b, ok_b = _log_gram_det(np.swapaxes(Bb, -1, -2))
+            out = np.exp(ld_p + ld_b - 2.0 * ld_a)
+            good = ok_a & ok_p & ok_b & np.isfinite(out)
+        else:  # J_norm cannot have full rank: the SVD decides the rank
+            out = np.full(batch, np.nan)
+            good = np.zeros(batch, bool)
+    good &= ~bad_input
     if np.all(good):
         return out
     out = np.array(out, dtype=float)
     bad = ~good
-    Bb = np.broadcast_to(B, (*batch, *B.shape[-2:]))
-    wb = np.broadcast_to(w, (*batch, k))
     J = jacobian(A[bad], Bb[bad])
     out[bad] = manipulability_index(wb[bad][..., :, None] * J, rtol)
     return out

@@ -109,6 +109,7 @@ def test_explorer_fetches_nothing_and_is_rebuilt_alone(run, tmp_path):
     assert not re.search(r"<script[^>]*\bsrc=", text) and not re.search(r"<link\b", text)
     csp = re.search(r'http-equiv="Content-Security-Policy" content="([^"]*)"', text).group(1)
     assert "default-src &#39;none&#39;" in csp and "connect-src" not in csp
+    assert "unsafe-eval" not in csp
     assert "plotly.js v" in text[:300_000]  # embedded, not fetched
     copy = tmp_path / "copy"
     shutil.copytree(run, copy)

@@ -16,8 +16,9 @@ script ``templates/explore.js``, plotly.js embedded inline from the ``plotly`` p
 Large runs are shown through a deterministic sample of at most :data:`SAMPLE_ROWS` rows that
 always holds the best designs by γ of each architecture and rows of every status (the page
 says how it was drawn).  Nothing is fetched: the page's Content-Security-Policy
-(:data:`EXPLORER_CSP`) allows inline scripts, ``eval`` (plotly's WebGL plots compile their
-draw calls with ``new Function``) and ``data:``/``blob:`` images only.  Opened with
+(:data:`EXPLORER_CSP`) allows inline scripts and styles and ``data:``/``blob:`` images only
+(no ``eval``: plotly.js's one ``new Function`` is a guarded fallback for ``globalThis``,
+and its WebGL plots draw without it).  Opened with
 ``#selftest`` the page brushes its first parallel-coordinates axis and records what changed
 on ``<body>`` (``data-selected-before`` / ``data-selected-after``; ``data-errors`` counts
 console errors and uncaught exceptions), which the headless-browser test reads.
@@ -51,10 +52,11 @@ SEED = 0
 #: Largest number of cables whose wrench set is drawn (2^m box corners).
 MAX_CABLES_3D = 12
 
-#: The explorer's policy: still no network; inline scripts plus ``eval`` for plotly's WebGL.
+#: The explorer's policy: the house one (no network), plus ``blob:`` images (plotly's
+#: "download plot as PNG").
 EXPLORER_CSP = (
     "default-src 'none'; img-src data: blob:; style-src 'unsafe-inline'; "
-    "script-src 'unsafe-inline' 'unsafe-eval'; base-uri 'none'; form-action 'none'"
+    "script-src 'unsafe-inline'; base-uri 'none'; form-action 'none'"
 )
 
 

@@ -149,11 +149,13 @@ def _human(res, path: str, elapsed: float) -> str:
 
 
 def _cmd_point(args) -> int:
-    from .model.pipeline import evaluate_batch
+    from .model.pipeline import METRICS, evaluate_batch
 
     data = _load_with_sets(args.config, args.sets)
     t0 = time.perf_counter()
-    res = evaluate_batch(data, size=1, architecture=args.architecture, source=args.config)
+    res = evaluate_batch(
+        data, size=1, architecture=args.architecture, metrics=METRICS, source=args.config
+    )
     elapsed = time.perf_counter() - t0
     if args.json:
         out = res.point(0)
@@ -203,6 +205,9 @@ def _cmd_run(args) -> int:
     report = Path(run_dir) / "report.html"
     if report.exists():
         print(f"report:  {report}")
+    explorer = Path(run_dir) / "explore.html"
+    if explorer.exists() and not args.no_report:
+        print(f"explore: {explorer}")
     return 0
 
 
@@ -211,6 +216,7 @@ def _cmd_report(args) -> int:
 
     path = build_report(args.run_dir)
     print(f"report: {path}")
+    print(f"explore: {path.parent / 'explore.html'}")
     return 0
 
 

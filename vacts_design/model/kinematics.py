@@ -47,6 +47,7 @@ from .geometry import cable_direction, cable_direction_derivative, skew
 
 __all__ = [
     "DEFAULT_RANK_RTOL",
+    "GRAM_RATIO_MIN",
     "forward_jacobian",
     "inverse_jacobian",
     "inverse_jacobian_vacts",
@@ -54,6 +55,7 @@ __all__ = [
     "jacobian",
     "loop_closure_residual",
     "manipulability",
+    "manipulability_gram",
     "manipulability_index",
     "multirotor_positions",
     "normalized_jacobian",
@@ -683,6 +685,7 @@ def manipulability(
     R_p: ArrayLike | None = None,
     *,
     rtol: float = DEFAULT_RANK_RTOL,
+    method: str = "det",
 ) -> _Array:
     """Manipulability index ``w_s`` (eqs. 34-35) of an ACTS or a VACTS.
 
@@ -711,6 +714,12 @@ def manipulability(
         Payload orientation (default identity).
     rtol : float, default 1e-10
         Relative rank tolerance, see :func:`manipulability_index`.
+    method : {'det', 'svd'}, default 'det'
+        ``det``: :func:`manipulability_gram`, the product of the singular values from two
+        small Gram determinants (batched QR, no SVD; designs close to rank deficiency fall
+        back to the SVD).  ``svd``: the reference, ``J = A⁺B`` by SVD and the singular
+        values of ``J_norm`` (:func:`manipulability_index`).  Both agree to 1e-10 relative
+        (tested; to ~κ(A)·eps, the reference's own error, when A is ill-conditioned).
 
     Returns
     -------
@@ -736,9 +745,120 @@ def manipulability(
         B = inverse_jacobian_vacts(u_world, quadrotor_of_cable, n)
     if B.shape[-2] != A.shape[-2]:
         raise _bad("quadrotor_of_cable", f"{A.shape[-2] // 3} cables", B.shape[-2] // 3)
-    J = jacobian(A, B)
-    J_norm = normalized_jacobian(J, l, angular=rigid)
-    return manipulability_index(J_norm, rtol)
+    if method == "svd":
+        J = jacobian(A, B)
+        J_norm = normalized_jacobian(J, l, angular=rigid)
+        return manipulability_index(J_norm, rtol)
+    if method != "det":
+        raise _bad("method", "'det' or 'svd'", method)
+    return manipulability_gram(A, B, _task_weights(l, angular=rigid), rtol=rtol)
+
+
+def _task_weights(length: _Array, *, angular: bool) -> _Array:
+    """The diagonal of ``diag(1, 1, 1, l_1, l_1, …)`` of eq. (35) (point mass or rigid body)."""
+    n_lead = 6 if angular else 3
+    w_cables = np.repeat(length, 2, axis=-1)
+    return np.concatenate([np.ones((*length.shape[:-1], n_lead)), w_cables], axis=-1)
+
+
+#: Designs where a triangular factor has ``min |R_ii| < GRAM_RATIO_MIN · max |R_ii|`` (close
+#: to rank deficiency) go to the SVD reference, rank tolerance included.
+GRAM_RATIO_MIN: float = 1e-7
+
+
+def _log_gram_det(X: _Array) -> tuple[_Array, NDArray[np.bool_]]:
+    """``log sqrt(det(XᵀX))`` of tall matrices X (..., r, c), r ≥ c, from the ``R`` of a
+    batched QR (``det(XᵀX) = Π R_ii²``: no Gram matrix is formed, so the error grows with
+    κ(X), not κ(X)²), and a mask of the designs far from rank deficiency."""
+    R = np.linalg.qr(X, mode="r")
+    d = np.abs(np.diagonal(R, axis1=-2, axis2=-1))
+    with np.errstate(divide="ignore", invalid="ignore"):
+        log_d = np.sum(np.log(d), axis=-1)
+        good = np.isfinite(log_d) & (np.min(d, axis=-1) > GRAM_RATIO_MIN * np.max(d, axis=-1))
+    return log_d, good
+
+
+def manipulability_gram(
+    A: ArrayLike, B: ArrayLike, weights: ArrayLike, *, rtol: float = DEFAULT_RANK_RTOL
+) -> _Array:
+    """``w_s`` of eq. (34) for ``J_norm = diag(weights) A⁺ B`` from Gram determinants.
+
+    The product of the non-zero singular values of ``J_norm`` is
+    ``sqrt(pdet(J_norm J_normᵀ))``.  With ``D = diag(weights)`` (k × k), ``M = B Bᵀ``:
+
+    - ``A`` (3m × k) of full column rank (point mass, or a rigid body with m ≥ 6 cables):
+      ``A⁺ = (AᵀA)⁻¹Aᵀ``, ``J_norm`` has full row rank when ``AᵀMA = (BᵀA)ᵀ(BᵀA)`` is
+      invertible, and ``w_s = Π w_i · sqrt(det((BᵀA)ᵀ BᵀA)) / det(AᵀA)``;
+    - ``A`` of full row rank (a rigid body with fewer than six cables): ``J_norm`` has rank
+      3m and ``w_s = sqrt(det(A D² Aᵀ) · det(BBᵀ)) / det(AAᵀ)``
+      (``pdet(P Q Qᵀ Pᵀ) = det(PᵀP) det(QQᵀ)`` with ``P = DAᵀ``, ``Q = (AAᵀ)⁻¹B``).
+
+    Each Gram determinant is the squared product of the diagonal of a batched QR factor (two
+    or three small QRs instead of two SVDs).  Designs close to rank deficiency (a factor with
+    ``min |R_ii| < GRAM_RATIO_MIN · max |R_ii|``: near-singular configurations, a cable
+    within ~1e-7 rad of vertical, two cables on one multirotor so that ``BBᵀ`` loses rank)
+    are computed by the SVD reference (:func:`manipulability_index` of :func:`jacobian`),
+    its rank tolerance included; elsewhere the two agree to ~κ(A)·eps (tested: 1e-10).
+    What it returns where they differ: a QR without pivoting does not reveal every
+    near-singularity, so a design with ``κ(J_norm)`` above the reference's ``1/rtol`` (1e10)
+    can stay on this path; the reference then counts the singular values below
+    ``rtol·σ_max`` as zero and drops them from the product (the discontinuity of
+    :func:`manipulability_index`), while this keeps them — ``J_norm`` still has full rank —
+    and gives the product of all of them (checked in exact rational arithmetic).
+
+    Parameters
+    ----------
+    A : array_like, shape (..., 3m, k)
+        Forward Jacobian (:func:`forward_jacobian`).
+    B : array_like, shape (..., 3m, p)
+        Inverse Jacobian (:func:`inverse_jacobian` or :func:`inverse_jacobian_vacts`).
+    weights : array_like, shape (..., k)
+        Diagonal of the normalisation of eq. (35).
+    rtol : float
+        Rank tolerance of the SVD fallback (:func:`manipulability_index`).
+
+    Returns
+    -------
+    ndarray, shape (...)
+        NaN for designs with non-finite entries.
+    """
+    A = _f(A)
+    B = _f(B)
+    w = _f(weights)
+    rows, k = A.shape[-2:]
+    p = B.shape[-1]
+    batch = np.broadcast_shapes(A.shape[:-2], B.shape[:-2], w.shape[:-1])
+    A = np.broadcast_to(A, (*batch, rows, k))
+    Bb = np.broadcast_to(B, (*batch, rows, p))
+    wb = np.broadcast_to(w, (*batch, k))
+    bad_input = ~(np.all(np.isfinite(A), axis=(-2, -1)) & np.all(np.isfinite(wb), axis=-1))
+    bad_input |= ~np.all(np.isfinite(Bb), axis=(-2, -1))
+    clean = np.where(bad_input[..., None, None], 0.0, A) if np.any(bad_input) else A
+    At = np.swapaxes(clean, -1, -2)
+    with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
+        if rows >= k and p >= k:
+            ld_a, ok_a = _log_gram_det(clean)
+            ld_c, ok_c = _log_gram_det(np.swapaxes(Bb, -1, -2) @ clean)
+            log_w = np.sum(np.log(np.abs(wb)), axis=-1)
+            out = np.exp(log_w + ld_c - 2.0 * ld_a)
+            good = ok_a & ok_c & np.isfinite(out)
+        elif rows < k and p >= rows:
+            ld_a, ok_a = _log_gram_det(At)
+            ld_p, ok_p = _log_gram_det(wb[..., :, None] * At)
+            ld_b, ok_b = _log_gram_det(np.swapaxes(Bb, -1, -2))
+            out = np.exp(ld_p + ld_b - 2.0 * ld_a)
+            good = ok_a & ok_p & ok_b & np.isfinite(out)
+        else:  # J_norm cannot have full rank: the SVD decides the rank
+            out = np.full(batch, np.nan)
+            good = np.zeros(batch, bool)
+    good &= ~bad_input
+    if np.all(good):
+        return out
+    out = np.array(out, dtype=float)
+    bad = ~good
+    J = jacobian(A[bad], Bb[bad])
+    out[bad] = manipulability_index(wb[bad][..., :, None] * J, rtol)
+    return out
 
 
 def inverse_manipulability(

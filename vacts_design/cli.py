@@ -98,6 +98,8 @@ def _human(res, path: str, elapsed: float) -> str:
         f"{sysb.n_cables} cables, {kind} {sysb.payload_mass[0]:.3f} kg"
     )
     verdict = "feasible" if d["feasible"] else d["status"]
+    if d["status"] == "excluded":
+        verdict = "excluded" + (", γ ≥ 0" if d["feasible"] else "")
     lines.append(
         f"capacity margin γ = {_fmt(d['capacity_margin'])} N  [{verdict}]"
         + (f"  — {d['reason']}" if d["reason"] else "")
@@ -143,17 +145,40 @@ def _human(res, path: str, elapsed: float) -> str:
             f"      [{_fmt(tw[0], '.2f')}, {_fmt(tw[1], '.2f')}]"
             f"      {_fmt(q['thrust_at_max_tension_N'], '.2f')}"
         )
+    if "geometry" in d:
+        lines.append("")
+        lines.extend(_geometry_lines(d["geometry"]))
     lines.append("")
     lines.append(f"({elapsed * 1e3:.0f} ms)")
     return "\n".join(lines)
 
 
+def _geometry_lines(g: dict) -> list[str]:
+    """The formation in its environment (SPEC §5) for ``vacts point``."""
+    verdict = "fits" if g["fits"] else g["exclusion"]
+    lines = [
+        f"environment: {verdict}",
+        f"  extent  width_x = {_fmt(g['width_x'])} m   width_y = {_fmt(g['width_y'])} m"
+        f"   height = {_fmt(g['height'])} m",
+        f"  clearance_min = {_fmt(g['clearance_min'])} m (smallest gap between two spheres)"
+        f"   environment_margin = {_fmt(g['environment_margin'])} m (to the nearest wall)",
+        "  multirotor  centre x, y, z [m]           radius [m]",
+    ]
+    for j, (c, r) in enumerate(zip(g["multirotor_centres"], g["multirotor_radii"], strict=True)):
+        lines.append(f"  {j + 1:>10}  [{c[0]:7.3f}, {c[1]:7.3f}, {c[2]:7.3f}]   {r:.3f}")
+    return lines
+
+
 def _cmd_point(args) -> int:
-    from .model.pipeline import evaluate_batch
+    from .model.pipeline import METRICS, evaluate_batch
 
     data = _load_with_sets(args.config, args.sets)
+    # the formation's geometry is printed for a config with an environment (SPEC §5)
+    metrics = [m for m in METRICS if m != "geometry" or data.get("environment") is not None]
     t0 = time.perf_counter()
-    res = evaluate_batch(data, size=1, architecture=args.architecture, source=args.config)
+    res = evaluate_batch(
+        data, size=1, architecture=args.architecture, source=args.config, metrics=metrics
+    )
     elapsed = time.perf_counter() - t0
     if args.json:
         out = res.point(0)

@@ -153,8 +153,10 @@ def test_defaults_are_filled(tmp_path):
                         "guide_point": [0.0, 0.0, -0.064],
                         "wind": 1,
                         "torque_max": 0.5886,
+                        "length_range": [0.3, 1.5],
                     }
                 ],
+                "radius": None,
                 "propellers": None,
             }
         ],
@@ -170,6 +172,7 @@ def test_defaults_are_filled(tmp_path):
         ],
         "task": {"external_wrench": None},
         "moment_scale": 1.0,
+        "environment": None,
     }
     # types: floats for quantities, ints for indices
     assert isinstance(s["cables"][0]["azimuth"], float)

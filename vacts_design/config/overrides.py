@@ -23,7 +23,7 @@ from .paths import (
     paths_overlap,
     set_path,
 )
-from .schema import validate_system
+from .schema import validate_system, with_environment
 from .yamlio import parse_yaml_value
 
 __all__ = ["apply_overrides", "iter_overrides", "override_system", "parse_set_argument"]
@@ -156,6 +156,7 @@ def override_system(
     touched: list[tuple[str, list[str]]] = []
     for path, value, text in items:
         where = f"{source} ({_label([text], label)})"
+        current = with_environment(current, path)
         concrete = expand_path(current, path, source=where, missing_ok=True)
         current = set_path(current, path, value, source=where)
         touched.append((text, concrete))

@@ -43,11 +43,16 @@ from ..base.errors import ConfigError, Prose, one_line
 from .paths import MAX_DEPTH, format_path, tree_copy
 
 __all__ = [
+    "DEFAULT_ENVIRONMENT",
+    "DEFAULT_LENGTH_RANGE",
     "MAX_MAGNITUDE",
+    "PROPELLER_RADIUS",
     "SYSTEM_SCHEMA",
+    "default_environment",
     "leaf_paths",
     "payload_dimension",
     "validate_system",
+    "with_environment",
 ]
 
 #: Largest absolute value of any number in a config (SI units; guards the model against overflow).
@@ -77,6 +82,15 @@ def _vec3(default: list | None = None, what: str = "[x, y, z] in m") -> dict:
     return out
 
 
+#: Cable lengths a winch can pay out when its config does not say (m): the prototype's
+#: maneuver of Sec. V spans 1.0-1.4 m; 0.3 m (assumed) keeps the multirotors above the
+#: payload, 1.5 m (assumed) is a drum of a few turns.
+DEFAULT_LENGTH_RANGE = (0.3, 1.5)
+#: Propeller radius (m) added to the arm length when a multirotor's ``radius`` is null: a
+#: 0.16 m (6.3 in) propeller, assumed (the paper gives no propeller size); for the Table II
+#: arm of 0.17 m the sphere has a radius of 0.25 m.
+PROPELLER_RADIUS = 0.08
+
 _WINCH = {
     "type": "object",
     "additionalProperties": False,
@@ -95,7 +109,58 @@ _WINCH = {
             "default": 0.5886,
             "x-expected": "a number > 0 (N m), or null for no limit",
         },
+        "length_range": {
+            "type": "array",
+            "items": {"type": "number", "exclusiveMinimum": 0},
+            "minItems": 2,
+            "maxItems": 2,
+            "default": list(DEFAULT_LENGTH_RANGE),
+            "x-expected": "[shortest, longest] cable the winch can pay out (m, both > 0)",
+            "description": "cable lengths the winch can hold (VACTS only; SPEC §5 fits)",
+        },
     },
+}
+
+_BOUND = {
+    "anyOf": [
+        {"type": "null"},
+        {
+            "type": "array",
+            "minItems": 2,
+            "maxItems": 2,
+            "items": {"type": ["number", "null"]},
+        },
+    ],
+    "default": None,
+    "x-expected": "null (unbounded) or [lower, upper] in m (either may be null)",
+}
+
+_ENVIRONMENT = {
+    "type": ["object", "null"],
+    "additionalProperties": False,
+    "default": None,
+    "x-expected": "null (free space) or a mapping {payload_position, bounds, clearance}",
+    "properties": {
+        "payload_position": _vec3([0.0, 0.0, 0.0], "[x, y, z] (payload, world frame, m)"),
+        "bounds": {
+            "type": "object",
+            "additionalProperties": False,
+            "default": {},
+            "x-expected": "a mapping {x: [lo, hi], y: [lo, hi], z: [lo, hi]} (null: unbounded)",
+            "properties": {"x": _BOUND, "y": _BOUND, "z": _BOUND},
+        },
+        "clearance": _num(
+            0.1, minimum=0, description="smallest gap between two multirotor spheres (m)"
+        ),
+    },
+}
+
+#: The free space an absent ``environment`` stands for (what ``--set environment.KEY=...``
+#: starts from): no walls, the payload at the origin, 0.1 m between multirotor spheres.
+DEFAULT_ENVIRONMENT: dict = {
+    "payload_position": [0.0, 0.0, 0.0],
+    "bounds": {"x": [None, None], "y": [None, None], "z": [None, None]},
+    "clearance": 0.1,
 }
 
 _PROPELLER = {
@@ -130,6 +195,14 @@ _QUADROTOR = {
             "x-expected": "radial, optimal or a heading in degrees",
         },
         "winches": {"type": "array", "items": _WINCH, "default": []},
+        "radius": {
+            "type": ["number", "null"],
+            "minimum": 0,
+            "default": None,
+            "x-expected": "a number >= 0 (m), or null: arm_length + 0.08 m",
+            "description": "sphere enclosing the multirotor and its propellers, centred on "
+            "the frame origin (SPEC §5); null: the arm length plus PROPELLER_RADIUS",
+        },
         "propellers": {
             "type": ["array", "null"],
             "items": _PROPELLER,
@@ -277,6 +350,7 @@ SYSTEM_SCHEMA: dict = {
             "default": {"external_wrench": None},
         },
         "moment_scale": _num(1.0, exclusiveMinimum=0, description="m"),
+        "environment": _ENVIRONMENT,
     },
 }
 
@@ -665,6 +739,18 @@ def _check_cross(s: dict, raw: Mapping, source: str) -> None:
                         Prose("no cable"),
                     )
 
+    _check_environment(s, source)
+    for j, q in enumerate(quads):
+        for w, spec in enumerate(q["winches"]):
+            lo, hi = spec["length_range"]
+            if lo > hi:
+                raise ConfigError(
+                    source,
+                    f"quadrotors[{j}].winches[{w}].length_range",
+                    "[shortest, longest] with shortest <= longest",
+                    spec["length_range"],
+                )
+
     ew = s["task"]["external_wrench"]
     if ew is not None:
         d = payload_dimension(s)
@@ -697,6 +783,44 @@ def _check_cross(s: dict, raw: Mapping, source: str) -> None:
                         f"external {comp} set)",
                         row,
                     )
+
+
+def _check_environment(s: dict, source: str) -> None:
+    """Bounds of the environment: each axis [lo, hi] (null sides unbounded), lo < hi; a null
+    axis becomes [null, null] (every leaf present, SPEC §5)."""
+    env = s.get("environment")
+    if env is None:
+        return
+    bounds = env["bounds"]
+    for ax in ("x", "y", "z"):
+        pair = bounds.get(ax)
+        if pair is None:
+            bounds[ax] = [None, None]
+            continue
+        lo, hi = pair
+        if lo is not None and hi is not None and not lo < hi:
+            raise ConfigError(
+                source, f"environment.bounds.{ax}", "[lower, upper] with lower < upper", pair
+            )
+    s["environment"]["bounds"] = {ax: bounds[ax] for ax in ("x", "y", "z")}
+
+
+def default_environment() -> dict:
+    """A fresh copy of :data:`DEFAULT_ENVIRONMENT`."""
+    return tree_copy(DEFAULT_ENVIRONMENT)
+
+
+def with_environment(system: Any, path: str) -> Any:
+    """``system`` with the free-space environment filled in when ``path`` sets a key of an
+    absent (null) ``environment`` (``--set environment.bounds.y=[-1, 1]`` starts from
+    :data:`~vacts_design.config.schema.DEFAULT_ENVIRONMENT`); else ``system`` itself."""
+    if (
+        path.startswith("environment.")
+        and isinstance(system, Mapping)
+        and system.get("environment") is None
+    ):
+        return {**system, "environment": default_environment()}
+    return system
 
 
 # --------------------------------------------------------------------------------------
@@ -732,6 +856,12 @@ def validate_system(data: Any, source: str = "<dict>") -> dict:
                   azimuth, inclination, length: 1.0, attachment: 0}]
         task: {external_wrench: None | [[lo, hi]] * d | [[w_1..w_d], ...]}
         moment_scale: 1.0
+        environment: None (free space)
+                  or {payload_position: [0,0,0], bounds: {x: [lo, hi], y: ..., z: ...}
+                      (None for an unbounded side), clearance: 0.1}
+
+    and on every multirotor ``radius: None`` (= arm_length + :data:`PROPELLER_RADIUS`) and on
+    every winch ``length_range: [0.3, 1.5]`` (SPEC §5).
 
     ``yaw`` is 'radial', 'optimal' or a float (deg). The result validates again unchanged.
 

@@ -16,6 +16,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from ..base.coded import Coded
 from ..base.errors import ConfigError
+from .formation import GEOMETRY_METRICS, FormationResult, formation_geometry
 from .geometry import cable_direction
 from .kinematics import manipulability as _manipulability
 from .margin import MarginBatch, MarginResult, _each, capacity_margin, facet_cables
@@ -51,6 +52,7 @@ METRICS = (
     "manipulability",
     "reciprocal_manipulability",
     "wrench_volume",
+    "geometry",
 )
 
 #: Reason templates, indexed by ``reason_code``; ``{k}`` is ``reason_index`` (1-based).
@@ -66,8 +68,10 @@ REASONS = (
 )
 
 
-#: Design statuses (``BatchResult.status``).
-DESIGN_STATUSES = ("ok", "infeasible", "error")
+#: Design statuses (``BatchResult.status``).  ``excluded``: the design breaks a constraint
+#: (it does not fit its environment, SPEC §5, or a study's ``constraints``); its numbers are
+#: kept and its reason says which.
+DESIGN_STATUSES = ("ok", "infeasible", "excluded", "error")
 
 
 @dataclass(frozen=True)
@@ -104,6 +108,10 @@ class BatchResult:
     manipulability: NDArray[np.float64] | None = None
     wrench_volume: NDArray[np.float64] | None = None
     extras: dict[str, Any] = field(default_factory=dict)
+    #: the formation and its room (SPEC §5): with the ``geometry`` metric or an environment
+    geometry: FormationResult | None = None
+    #: why each design is excluded ('' when it is not), or None when none can be
+    exclusion: Coded | None = None
 
     @property
     def size(self) -> int:
@@ -136,6 +144,8 @@ class BatchResult:
                     extra[text] = len(texts)
                     texts.append(text)
                 codes[b] = extra[text]
+        if self.exclusion is not None and np.any(self.exclusion.codes != 0):
+            return _with_exclusions(codes, texts, self.exclusion)
         return Coded(codes, np.array(texts, dtype=object))
 
     def limit_names(self, which: str = "hi") -> NDArray[np.object_]:
@@ -189,6 +199,9 @@ class BatchResult:
         if "wrench_volume" in metrics and self.wrench_volume is not None:
             unit = "N3" if self.system.dim == 3 else "N6"
             cols[f"wrench_volume_{unit}"] = self.wrench_volume
+        if "geometry" in metrics and self.geometry is not None:
+            for name in GEOMETRY_METRICS:
+                cols[name if name == "fits" else f"{name}_m"] = self.geometry.metric(name)
         return cols
 
     def _propellers(self, b: int, j: int) -> list[float] | None:
@@ -271,7 +284,44 @@ class BatchResult:
             "quadrotors": quads,
             "required_wrench": self.required[b].tolist(),
         }
+        if self.geometry is not None:
+            out["geometry"] = _geometry_dict(self.geometry, b, self.system.has_environment)
         return out
+
+
+def _geometry_dict(g: FormationResult, b: int, environment: bool) -> dict[str, Any]:
+    """The formation of design ``b`` (SPEC §5) for :meth:`BatchResult.point`."""
+
+    def num(x) -> float | None:
+        x = float(x)
+        return x if np.isfinite(x) else None
+
+    out: dict[str, Any] = {
+        "environment": environment,
+        **{k: num(g.metric(k)[b]) for k in GEOMETRY_METRICS if k != "fits"},
+        "fits": bool(g.fits[b]),
+        "fit_violation": num(g.fit_violation[b]),
+        "exclusion": str(np.asarray(g.exclusion)[b]),
+        "unit": "m",
+        "payload_position": [float(v) for v in g.payload[b]],
+        "cable_ends": g.cable_end[b].tolist(),
+        "multirotor_centres": g.centre[b].tolist(),
+        "multirotor_radii": g.radius[b].tolist(),
+    }
+    return out
+
+
+def _with_exclusions(codes: NDArray, texts: list[str], exclusion: Coded) -> Coded:
+    """Reasons with the exclusion first: ``excluded: ...`` (``; `` and the design's own
+    reason when it has one)."""
+    n_ex = len(exclusion.labels)
+    key = codes.astype(np.int64) * n_ex + exclusion.codes
+    uniq, inv = np.unique(key, return_inverse=True)
+    out = []
+    for u in uniq.tolist():
+        base, ex = texts[u // n_ex], str(exclusion.labels[u % n_ex])
+        out.append("; ".join(t for t in (ex, base) if t))
+    return Coded(inv.ravel().astype(np.intp), np.array(out, dtype=object))
 
 
 def _facet_dict(d: int, m: int, facet: int) -> dict[str, Any] | None:
@@ -538,6 +588,12 @@ def evaluate_batch(
     volume = None
     if "wrench_volume" in metrics:
         volume = np.where(tension_ok, zonotope_volume(W, lo, hi), np.nan)
+    geometry = exclusion = None
+    if "geometry" in metrics or sysb.has_environment:
+        geometry = formation_geometry(sysb, u_payload, tension.heading)
+    if sysb.has_environment and geometry is not None:  # SPEC §5: fits is a constraint
+        exclusion = geometry.exclusion
+        status = np.where(~geometry.fits & (status != "error"), "excluded", status)
     return BatchResult(
         system=sysb,
         architecture=sysb.architecture,
@@ -552,6 +608,8 @@ def evaluate_batch(
         required=required,
         manipulability=manip,
         wrench_volume=volume,
+        geometry=geometry,
+        exclusion=exclusion,
     )
 
 

@@ -18,7 +18,13 @@ from numpy.typing import ArrayLike, NDArray
 
 from ..base.errors import ConfigError
 from ..config.paths import expand_path, get_path, set_path
-from ..config.schema import MAX_MAGNITUDE, validate_system
+from ..config.schema import (
+    MAX_MAGNITUDE,
+    PROPELLER_RADIUS,
+    default_environment,
+    validate_system,
+    with_environment,
+)
 from .geometry import rpy_matrix
 from .propellers import allocation_matrix, layout_geometry
 from .tension import CableExit, MultirotorStatics
@@ -45,6 +51,9 @@ _RANGES: dict[str, tuple[str, float]] = {
     "exit_offset": ("any", 0.0),
     "torque_max": (">", 0.0),
     "tension_min": (">=", 0.0),
+    "radius": (">=", 0.0),
+    "clearance": (">=", 0.0),
+    "length_range": (">", 0.0),
 }
 
 
@@ -79,6 +88,19 @@ class SystemBatch:
     yaw_mode: tuple[str, ...]
     yaw_angle: NDArray[np.float64]
     external: NDArray[np.float64] | None
+    # the environment geometry (SPEC §5; model.formation)
+    #: payload position, world frame (B, 3), m
+    payload_position: NDArray[np.float64] | None = None
+    #: walls of the free space (B, 3, 2): [lower, upper] per world axis, ±inf = unbounded
+    bounds: NDArray[np.float64] | None = None
+    #: smallest allowed gap between two multirotor spheres (B,), m
+    clearance: NDArray[np.float64] | None = None
+    #: radius of each multirotor's sphere (B, n), m
+    radius: NDArray[np.float64] | None = None
+    #: cable lengths each winch can hold (B, m, 2), m ([0, inf] for the ACTS: fixed cables)
+    length_range: NDArray[np.float64] | None = None
+    #: the config names an environment (then ``fits`` is a constraint of every design)
+    has_environment: bool = False
 
     @property
     def n_multirotors(self) -> int:
@@ -299,6 +321,8 @@ def build_system(
     overrides = dict(overrides or {})
     if architecture is not None:
         overrides["architecture"] = architecture
+    for key in overrides:
+        data = with_environment(data, key)
     data, numeric, size = _split_overrides(data, overrides, size, source)
     data = validate_system(data, source=source)
     _check_ranges(numeric, source)
@@ -425,6 +449,7 @@ def build_system(
         mq_all[:, j] = mq
         mj_all[:, j] = mass
 
+    env = _environment(data, numeric, leaves, cq, cw)
     ext = data["task"]["external_wrench"]  # a box (d, 2) or vertices (V, d): see wrench.py
     ext_arr = None
     if ext is not None:
@@ -454,4 +479,60 @@ def build_system(
         yaw_mode=tuple(yaw_modes),
         yaw_angle=yaw_angles,
         external=ext_arr,
+        **env,
     )
+
+
+def _environment(
+    data: dict, numeric: dict[str, NDArray], leaves: _Leaves, cq: tuple, cw: tuple
+) -> dict[str, Any]:
+    """The environment arrays of :class:`SystemBatch` (SPEC §5): an absent environment is
+    :data:`~vacts_design.config.schema.DEFAULT_ENVIRONMENT` (free space)."""
+    B = leaves.size
+    env = data["environment"]
+    has = env is not None
+    if not has:
+        env = default_environment()
+        pos = np.broadcast_to(np.asarray(env["payload_position"], float), (B, 3))
+        clearance = np.broadcast_to(np.float64(env["clearance"]), (B,))
+    else:
+        pos = leaves.get("environment.payload_position", (3,))
+        clearance = leaves.get("environment.clearance")
+    bounds = np.empty((B, 3, 2))
+    for a, ax in enumerate("xyz"):
+        path = f"environment.bounds.{ax}"
+        pair = env["bounds"][ax]
+        bounds[:, a, 0] = -np.inf if pair[0] is None else pair[0]
+        bounds[:, a, 1] = np.inf if pair[1] is None else pair[1]
+        if path in numeric:
+            bounds[:, a, :] = np.broadcast_to(numeric[path].reshape(-1, 2), (B, 2))
+        for k in range(2):
+            if f"{path}[{k}]" in numeric:
+                bounds[:, a, k] = np.broadcast_to(numeric[f"{path}[{k}]"], (B,))
+    quads = data["quadrotors"]
+    radius = np.empty((B, len(quads)))
+    for j, q in enumerate(quads):
+        pre = f"quadrotors[{j}]"
+        if q["radius"] is not None or f"{pre}.radius" in numeric:
+            radius[:, j] = leaves.get(f"{pre}.radius")
+        elif q["layout"] == "custom":
+            reach = max(float(np.hypot(*p["position"][:2])) for p in q["propellers"])
+            radius[:, j] = reach + PROPELLER_RADIUS
+        else:
+            radius[:, j] = leaves.get(f"{pre}.arm_length") + PROPELLER_RADIUS
+    m = len(cq)
+    length_range = np.empty((B, m, 2))
+    length_range[..., 0] = 0.0
+    length_range[..., 1] = np.inf
+    if data["architecture"] == "vacts":
+        for i in range(m):
+            wp = f"quadrotors[{cq[i]}].winches[{cw[i] or 0}].length_range"
+            length_range[:, i, :] = leaves.get(wp, (2,))
+    return {
+        "payload_position": pos,
+        "bounds": bounds,
+        "clearance": clearance,
+        "radius": radius,
+        "length_range": length_range,
+        "has_environment": has,
+    }

@@ -476,14 +476,16 @@ def _overview(data: dict) -> str:
         ok = int((status[sel] == "ok").sum())
         inf = int((status[sel] == "infeasible").sum())
         err = int((status[sel] == "error").sum())
+        exc = int((status[sel] == "excluded").sum())
         best = "—"
         if gcol:
             g = np.asarray(data[gcol], float)
-            gs = np.where(sel & np.isfinite(g), g, -np.inf)
+            gs = np.where(sel & np.isfinite(g) & (status != "excluded"), g, -np.inf)
             if np.isfinite(gs).any():
                 best = f"{_fmt(float(gs.max()))} N"
-        rows.append([_e(a.upper()), str(n), str(ok), str(inf), str(err), _e(best)])
-    return _table(["architecture", "designs", "ok", "infeasible", "error", "best γ"], rows)
+        rows.append([_e(a.upper()), str(n), str(ok), str(inf), str(exc), str(err), _e(best)])
+    head = ["architecture", "designs", "ok", "infeasible", "excluded", "error"]
+    return _table([*head, "best admissible γ"], rows)
 
 
 def _best_tables(data: dict, study: dict) -> str:

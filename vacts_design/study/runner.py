@@ -38,7 +38,7 @@ import numpy as np
 import pyarrow as pa
 
 from ..base.coded import Coded
-from ..base.errors import ConfigError, RunError, StudyError, VactsError
+from ..base.errors import ConfigError, Prose, RunError, StudyError, VactsError
 from .pool import fork_available, map_shared
 from .spec import Study, load_study
 from .storage import (
@@ -59,7 +59,7 @@ __all__ = ["DEFAULT_CHUNK_SIZE", "chunk_table", "plan_study", "run_study"]
 #: Design points per chunk when neither the study nor the caller says.
 DEFAULT_CHUNK_SIZE = 50_000
 _DICT = pa.dictionary(pa.int32(), pa.string())
-_STATUSES = ("ok", "infeasible", "error")
+_STATUSES = ("ok", "infeasible", "excluded", "error")
 #: Execution backends of :func:`run_study` (``--backend``).
 BACKENDS = ("processes", "loky", "dask")
 
@@ -310,6 +310,7 @@ def _groups(study: Study, idx: dict[str, np.ndarray], n: int) -> list[tuple[Any,
 
 def chunk_table(plan: Plan, k: int) -> tuple[pa.Table, dict]:
     """Evaluate chunk ``k`` of ``plan``: its results table and manifest metadata."""
+    from ..model.constraints import apply_constraints
     from ..model.pipeline import evaluate_batch
 
     t0 = time.perf_counter()
@@ -355,8 +356,11 @@ def chunk_table(plan: Plan, k: int) -> tuple[pa.Table, dict]:
                     metrics=study.metrics,
                     source=study.source,
                 )
+                if study.constraints:
+                    res = apply_constraints(res, study.constraints)
                 cols = res.columns(study.metrics, coded=True)
-                g = np.asarray(res.capacity_margin, dtype=np.float64)
+                # the best *admissible* design: excluded rows do not compete
+                g = np.where(res.status == "excluded", np.nan, res.capacity_margin)
             except ConfigError as err:
                 raise _RemoteConfigError(
                     type(err).__name__, str(err), err.source, err.path, err.expected
@@ -863,6 +867,13 @@ def run_study(
     p0 = time.perf_counter()
     jobs = _check_args(jobs, backend, scheduler, chunk_size)
     study = load_study(study_path)
+    if "optimize" in study.raw:
+        raise StudyError(
+            study.source,
+            "optimize",
+            "a grid study for vacts run (this is an optimisation study: vacts optimize FILE)",
+            Prose("an optimize section"),
+        )
     run = RunDirectory(resolve_run_dir(out, study.name))
     run.create()
     with arrow_system_allocator(), RunLock(run.lock_path, takeover=resume) as lock:
@@ -939,7 +950,7 @@ def run_study(
         p4 = time.perf_counter()
         computed = [manifests[k] for k in pending]
         counts = {
-            arch: {s: sum(m["status"][arch][s] for m in ordered) for s in _STATUSES}
+            arch: {s: sum(m["status"][arch].get(s, 0) for m in ordered) for s in _STATUSES}
             for arch in study.compare
         }
         errors = [e for m in ordered for e in m.get("errors", [])][:5]

@@ -53,6 +53,8 @@ from ..config.schema import (
     schema_validator,
 )
 from ..config.yamlio import load_yaml
+from ..model.constraints import BOOLEAN_METRICS, Constraint, metric_group
+from ..model.formation import GEOMETRY_METRICS
 
 __all__ = [
     "ARCHITECTURES",
@@ -77,6 +79,7 @@ METRICS = (
     "manipulability",
     "reciprocal_manipulability",
     "wrench_volume",
+    "geometry",
 )
 #: Metrics recorded when a study does not say.
 DEFAULT_METRICS = ("capacity_margin", "tension_bounds", "limits", "manipulability")
@@ -145,6 +148,18 @@ _PLOT = {
         "yscale": {"enum": ["linear", "log"]},
     },
 }
+_CONSTRAINT = {
+    "type": "object",
+    "additionalProperties": False,
+    "required": ["metric"],
+    "x-required": {"metric": "key 'metric' (a metric name: capacity_margin, fits, ...)"},
+    "properties": {
+        "metric": {"type": "string", "x-expected": "a metric name (capacity_margin, fits, ...)"},
+        "ge": {"type": ["number", "boolean"], "x-expected": "a number (metric >= it)"},
+        "le": {"type": ["number", "boolean"], "x-expected": "a number (metric <= it)"},
+        "eq": {"type": ["boolean", "number"], "x-expected": "true or false (metric == it)"},
+    },
+}
 STUDY_SCHEMA: dict = {
     "$schema": "https://json-schema.org/draft/2020-12/schema",
     "title": "vacts_design study",
@@ -193,6 +208,15 @@ STUDY_SCHEMA: dict = {
             "x-expected": "a non-empty list of distinct metrics",
         },
         "chunk_size": {"type": "integer", "minimum": 1, "maximum": 10_000_000},
+        "constraints": {
+            "type": "array",
+            "items": _CONSTRAINT,
+            "x-expected": "a list of constraints [{metric: NAME, ge|le|eq: VALUE}, ...]",
+        },
+        "optimize": {
+            "type": "object",
+            "x-expected": "a mapping (variables, objectives, method, budget, seed, ...)",
+        },
         "designs": {"type": "array", "items": _DESIGN},
         "plots": {"type": "array", "items": _PLOT},
     },
@@ -280,10 +304,11 @@ _METRIC_BASES: dict[str, str | None] = {
     "reciprocal_manipulability": "reciprocal_manipulability",
     "wrench_volume": "wrench_volume",
     "feasible": None,
+    **{g: "geometry" for g in GEOMETRY_METRICS},
 }
 _CABLE_BASES = {"tension_min", "tension_max", "limit_hi", "limit_lo"}
 _QUAD_BASES = {"thrust_window_min", "thrust_window_max", "thrust"}
-_METRIC_RE = re.compile(r"^([a-z_]+?)(_N[36]?)?(?:\[(\d+)\])?$")
+_METRIC_RE = re.compile(r"^([a-z_]+?)(_N[36]?|_m)?(?:\[(\d+)\])?$")
 
 
 def metric_base(name: str) -> tuple[str, int | None] | None:
@@ -571,6 +596,8 @@ class Study:
     shape: tuple[int, ...]
     sha256: str
     raw: dict = field(repr=False)
+    #: ``constraints`` of the study (designs that break one are ``excluded``)
+    constraints: tuple[Constraint, ...] = ()
 
     # -- grid ------------------------------------------------------------------------
     @property
@@ -697,6 +724,8 @@ class Study:
             "compare",
             "metrics",
             "chunk_size",
+            "constraints",
+            "optimize",
             "designs",
             "plots",
         ]
@@ -1029,6 +1058,11 @@ def load_study(path: str | os.PathLike) -> Study:
     axes, groups, shape = _build_axes(raw, system, source)
     compare = tuple(raw.get("compare") or (system["architecture"],))
     metrics = tuple(raw.get("metrics") or DEFAULT_METRICS)
+    constraints = _build_constraints(raw, system, source)
+    needed = [metric_group(c.metric) for c in constraints]
+    if system.get("environment") is not None:
+        needed.append("geometry")  # fits is a constraint of every design (SPEC §5)
+    metrics += tuple(dict.fromkeys(g for g in needed if g is not None and g not in metrics))
     designs = _build_designs(raw, axes, source)
     plots = _build_plots(raw, axes, designs, compare, metrics, system, source)
     study = Study(
@@ -1049,9 +1083,88 @@ def load_study(path: str | os.PathLike) -> Study:
         shape=shape,
         sha256=hashlib.sha256(Path(path).read_bytes()).hexdigest(),
         raw=raw,
+        constraints=constraints,
     )
     _check_values(study, build_system)
     return study
+
+
+def _build_constraints(raw: dict, system: dict, source: str) -> tuple[Constraint, ...]:
+    """``constraints: [{metric: NAME, ge|le|eq: VALUE}, ...]`` (ge/le on numbers, eq on the
+    true-or-false metrics fits and feasible)."""
+    return tuple(
+        parse_constraint(c, system, source, f"constraints[{i}]")
+        for i, c in enumerate(raw.get("constraints") or [])
+    )
+
+
+#: Metric names a constraint or an objective may use, for error messages.
+CONSTRAINT_METRICS_TEXT = (
+    "a metric (capacity_margin, tension_min[i], tension_max[i], thrust_window_min[j], "
+    "thrust_window_max[j], thrust[j], manipulability, reciprocal_manipulability, "
+    "wrench_volume, feasible, " + ", ".join(GEOMETRY_METRICS) + ")"
+)
+
+
+def check_metric_name(name: Any, system: dict, source: str, where: str) -> str:
+    """A numeric or boolean metric name a constraint or objective can use (its index in
+    range); StudyError naming ``where`` otherwise.  Returns the name."""
+    try:
+        group = metric_group(name) if isinstance(name, str) else None
+    except KeyError:
+        group = None
+    parsed = metric_base(name) if isinstance(name, str) else None
+    if parsed is None or (group is None and parsed[0] != "feasible"):
+        raise StudyError(source, where, CONSTRAINT_METRICS_TEXT, name)
+    base, index = parsed
+    if base in _CABLE_BASES or base in _QUAD_BASES:
+        n = len(system["cables"]) if base in _CABLE_BASES else len(system["quadrotors"])
+        what = "cable" if base in _CABLE_BASES else "multirotor"
+        if index is None or index >= n:
+            raise StudyError(
+                source, where, f"{base}[i] with a {what} index from 0 to {n - 1}", name
+            )
+    elif index is not None:
+        raise StudyError(source, where, f"{base} without an index", name)
+    return name.strip()
+
+
+def parse_constraint(c: Any, system: dict, source: str, where: str) -> Constraint:
+    """One constraint ``{metric: NAME, ge|le|eq: VALUE}`` (already schema-checked as a mapping
+    with known keys)."""
+    metric = check_metric_name(c.get("metric"), system, source, f"{where}.metric")
+    ops = [k for k in ("ge", "le", "eq") if k in c]
+    if len(ops) != 1:
+        raise StudyError(
+            source,
+            where,
+            "exactly one of ge, le, eq",
+            Prose(", ".join(ops) if ops else "none"),
+        )
+    op = ops[0]
+    value = c[op]
+    base = metric_base(metric)
+    boolean = base is not None and base[0] in BOOLEAN_METRICS
+    if op == "eq":
+        if not boolean:
+            raise StudyError(
+                source,
+                f"{where}.eq",
+                f"ge or le ({metric} is a number; eq applies to "
+                + ", ".join(BOOLEAN_METRICS)
+                + ")",
+                value,
+            )
+        if not isinstance(value, bool):
+            raise StudyError(source, f"{where}.eq", "true or false", value)
+        return Constraint(metric, op, bool(value))
+    if boolean:
+        raise StudyError(
+            source, f"{where}.{op}", f"eq: true or false ({metric} is true or false)", value
+        )
+    if not is_real(value) or not math.isfinite(float(value)):
+        raise StudyError(source, f"{where}.{op}", "a finite number", value)
+    return Constraint(metric, op, float(value))
 
 
 def _extreme_rows(values: NDArray) -> NDArray[np.intp]:

@@ -1,4 +1,4 @@
-"""Command-line interface ``vacts``: point, validate, run, report.
+"""Command-line interface ``vacts``: point, validate, run, report, optimize.
 
 Every error a user can cause ends in one line on stderr and exit code 2 (bad input) or 1
 (could not compute / run failure); no traceback unless ``VACTS_DEBUG=1``.
@@ -74,6 +74,20 @@ def _parser() -> argparse.ArgumentParser:
 
     rep = sub.add_parser("report", help="rebuild figures and report.html of a run directory")
     rep.add_argument("run_dir")
+
+    opt = sub.add_parser(
+        "optimize", help="optimise the designs of a study (differential evolution, NSGA-II, Sobol)"
+    )
+    opt.add_argument("study", help="optimisation study file (YAML, with an optimize section)")
+    opt.add_argument("--out", help="run directory (default results/<study name>)")
+    opt.add_argument(
+        "--resume", action="store_true", help="continue an interrupted run from its checkpoints"
+    )
+    opt.add_argument(
+        "--jobs", "-j", type=int, default=1, help="processes sharing the problems (same results)"
+    )
+    opt.add_argument("-q", "--quiet", action="store_true", help="no progress bar")
+    opt.add_argument("--no-report", action="store_true", help="skip figures and report.html")
     return p
 
 
@@ -196,6 +210,15 @@ def _cmd_validate(args) -> int:
     from .config.yamlio import load_yaml
 
     data = load_yaml(args.file)
+    if isinstance(data, dict) and "optimize" in data:
+        from .optimize.spec import load_optimization
+
+        opt = load_optimization(args.file)
+        print(
+            f"{args.file}: valid optimisation study '{opt.name}' ({len(opt.problems)} "
+            f"optimisations, method {opt.method}, budget {opt.budget} design evaluations each)"
+        )
+        return 0
     if isinstance(data, dict) and ("sweep" in data or "system" in data):
         from .study.spec import load_study
 
@@ -232,10 +255,35 @@ def _cmd_run(args) -> int:
 
 
 def _cmd_report(args) -> int:
+    if (Path(args.run_dir) / "optima.parquet").is_file():
+        from .optimize.report import build_optimization_report
+
+        print(f"report: {build_optimization_report(args.run_dir)}")
+        return 0
     from .report.html import build_report
 
     path = build_report(args.run_dir)
     print(f"report: {path}")
+    return 0
+
+
+def _cmd_optimize(args) -> int:
+    from .optimize.run import run_optimization
+
+    run_dir = run_optimization(
+        args.study,
+        out=args.out,
+        resume=args.resume,
+        jobs=args.jobs,
+        progress=not args.quiet and sys.stderr.isatty(),
+        report=not args.no_report,
+    )
+    print(f"results: {run_dir}")
+    for name in sorted(p.name for p in Path(run_dir).glob("best-*.yaml")):
+        print(f"best:    {Path(run_dir) / name}")
+    report = Path(run_dir) / "report.html"
+    if report.exists():
+        print(f"report:  {report}")
     return 0
 
 
@@ -248,6 +296,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         "validate": _cmd_validate,
         "run": _cmd_run,
         "report": _cmd_report,
+        "optimize": _cmd_optimize,
     }
     debug = os.environ.get("VACTS_DEBUG") == "1"
     try:

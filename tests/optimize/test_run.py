@@ -1,0 +1,232 @@
+"""``vacts optimize``: the run directory, designs that ``vacts point`` reproduces and that
+meet their constraints, the same numbers whatever ``--jobs``, a real kill and ``--resume``,
+the report offline in a browser, the constrained-space study's figures and verdict."""
+
+from __future__ import annotations
+
+import contextlib
+import io
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+import pytest
+import yaml
+
+from tests.support import CONFIGS, STUDIES, open_in_chromium
+from vacts_design.cli import main
+from vacts_design.optimize.engines import nondominated
+from vacts_design.optimize.run import run_optimization
+
+VACTS = CONFIGS / "vacts_table2.yaml"
+CLI = [sys.executable, "-m", "vacts_design.cli"]
+VARIABLES = {
+    "cables[*].inclination": {"bounds": [5, 80]},
+    "cables[0].azimuth": {"bounds": [-60, 60]},
+}
+
+
+def write(tmp_path, name="opt", **doc):
+    doc = {"name": name, "system": str(VACTS), "compare": ["acts", "vacts"], **doc}
+    p = tmp_path / f"{name}.yaml"
+    p.write_text(yaml.safe_dump(doc, sort_keys=False))
+    return p
+
+
+def cli(*args: str) -> tuple[int, str, str]:
+    out, err = io.StringIO(), io.StringIO()
+    with contextlib.redirect_stdout(out), contextlib.redirect_stderr(err):
+        code = main(list(args))
+    return code, out.getvalue(), err.getvalue()
+
+
+@pytest.fixture(scope="module")
+def single_run(tmp_path_factory):
+    tmp = tmp_path_factory.mktemp("single")
+    p = write(
+        tmp,
+        set={"environment.bounds.y": [-0.75, 0.75]},
+        constraints=[{"metric": "clearance_min", "ge": 0.15}],
+        optimize={
+            "variables": VARIABLES,
+            "variables_by_architecture": {"vacts": {"cables[*].length": {"bounds": [0.3, 1.5]}}},
+            "objectives": [{"metric": "capacity_margin", "sense": "max"}],
+            "budget": 300,
+            "seed": 3,
+        },
+    )
+    code, _out, err = cli("optimize", str(p), "--out", str(tmp / "run"), "-q")
+    assert code == 0, err
+    return tmp / "run"
+
+
+def test_run_directory(single_run):
+    run = single_run
+    files = ["optima.parquet", "history.parquet", "sensitivity.parquet", "provenance.json"]
+    files += ["study.yaml", "system.yaml", "best-acts.yaml", "best-vacts.yaml", "report.html"]
+    for name in files:
+        assert (run / name).is_file(), name
+    assert not (run / "run.lock").exists()
+    opt = pd.read_parquet(run / "optima.parquet")
+    assert sorted(opt["architecture"]) == ["acts", "vacts"]
+    assert opt["chosen"].all() and opt["admissible"].all()
+    assert (
+        "cables[*].length" in opt
+        and np.isnan(opt.loc[opt.architecture == "acts", "cables[*].length"]).all()
+    )
+    hist = pd.read_parquet(run / "history.parquet")
+    assert {"problem", "generation", "evaluations", "best", "feasible_fraction", "hypervolume",
+            "phase"} <= set(hist)  # fmt: skip
+    assert (hist.groupby("problem")["evaluations"].max() <= 300).all()
+    assert set(hist["phase"]) == {"de", "polish"}
+    prov = json.loads((run / "provenance.json").read_text())
+    assert prov["seed"] == 3 and prov["method"] == "de" and prov["budget"] == 300
+    assert prov["optimizer_versions"]["pymoo"] and prov["versions"]["scipy"]
+    assert prov["evaluations"] == int(opt["evaluations"].sum())
+    sens = pd.read_parquet(run / "sensitivity.parquet")
+    assert set(sens["variable"]) >= set(VARIABLES)
+    # the sensitivity sweeps pass through the optimum itself
+    for arch, g in opt.set_index("architecture")["capacity_margin_N"].items():
+        assert sens.loc[sens.architecture == arch, "objective_value"].max() >= g - 1e-3
+
+
+def test_vacts_point_reproduces_the_best_designs(single_run):
+    opt = pd.read_parquet(single_run / "optima.parquet").set_index("architecture")
+    for arch in ("acts", "vacts"):
+        code, out, err = cli("point", str(single_run / f"best-{arch}.yaml"), "--json")
+        assert code == 0, err
+        d = json.loads(out)
+        assert abs(d["capacity_margin"] - opt.loc[arch, "capacity_margin_N"]) <= 1e-9
+        assert d["architecture"] == arch
+        geo = d["geometry"]
+        assert geo["fits"] and d["status"] != "excluded"  # fits == true (an environment)
+        assert geo["clearance_min"] >= 0.15  # the study's own constraint
+        assert geo["width_y"] <= 1.5 + 1e-12
+
+
+def test_report_opens_offline(single_run, chromium, tmp_path):
+    attrs, requests = open_in_chromium(chromium, single_run / "report.html", tmp_path)
+    assert attrs.get("ready") == "1"
+    assert int(attrs["images-total"]) >= 2
+    assert attrs["images-ok"] == attrs["images-total"]
+    assert attrs["fetched"] == "0" and not [u for u in requests if not u.startswith("file:")]
+    text = (single_run / "report.html").read_text()
+    assert "Content-Security-Policy" in text and "Convergence" in text
+    code, out, _ = cli("report", str(single_run))
+    assert code == 0 and "report.html" in out
+
+
+def _sweep_study(tmp_path, name="sw", budget=400):
+    return write(
+        tmp_path,
+        name=name,
+        set={"environment.bounds.y": [-1.0, 1.0]},
+        sweep={"environment.bounds.y[1]": [0.55, 0.7, 0.9]},
+        optimize={
+            "variables": VARIABLES,
+            "variables_by_architecture": {"vacts": {"cables[*].length": {"bounds": [0.3, 1.5]}}},
+            "objectives": [{"metric": "capacity_margin"}],
+            "budget": budget,
+            "seed": 11,
+        },
+    )
+
+
+def _numbers(run: Path) -> tuple[pd.DataFrame, pd.DataFrame]:
+    return pd.read_parquet(run / "optima.parquet"), pd.read_parquet(run / "history.parquet")
+
+
+def test_same_numbers_whatever_jobs(tmp_path):
+    p = _sweep_study(tmp_path)
+    one = run_optimization(p, out=tmp_path / "j1", report=False)
+    two = run_optimization(p, out=tmp_path / "j2", jobs=2, report=False)
+    for a, b in zip(_numbers(one), _numbers(two), strict=True):
+        pd.testing.assert_frame_equal(a, b, check_exact=True)
+    assert json.loads((two / "provenance.json").read_text())["jobs"] == 2
+    names = sorted(p.name for p in (one / "best").glob("*.yaml"))
+    assert names == sorted(f"p0000{k}-{a}.yaml" for k in range(3) for a in ("acts", "vacts"))
+
+
+@pytest.mark.slow
+def test_killed_run_resumes_to_the_uninterrupted_result(tmp_path):
+    p = _sweep_study(tmp_path, budget=2500)
+    ref = run_optimization(p, out=tmp_path / "ref", report=False)
+    out = tmp_path / "killed"
+    args = [*CLI, "optimize", str(p), "--out", str(out), "-q", "--no-report"]
+    proc = subprocess.Popen(args, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
+    ck = out / "checkpoints" / "checkpoint-0.pkl"
+    t0 = time.monotonic()
+    while not ck.exists() and time.monotonic() - t0 < 60 and proc.poll() is None:
+        time.sleep(0.02)
+    time.sleep(0.3)  # a few generations in
+    assert proc.poll() is None, "the run ended before it could be killed"
+    os.kill(proc.pid, signal.SIGKILL)
+    proc.wait()
+    assert not (out / "optima.parquet").exists()
+    code, _, err = cli("optimize", str(p), "--out", str(out), "-q")  # without --resume: refused
+    assert code == 1 and "stale lock" in err and "--resume" in err
+    code, _, err = cli("optimize", str(p), "--out", str(out), "-q", "--no-report", "--resume")
+    assert code == 0, err
+    prov = json.loads((out / "provenance.json").read_text())
+    assert prov["resumed"] and prov["problems_resumed"] > 0
+    assert prov["evaluations_this_run"] < prov["evaluations"]
+    for a, b in zip(_numbers(ref), _numbers(out), strict=True):
+        pd.testing.assert_frame_equal(a, b, check_exact=True)
+
+
+def test_pareto_fronts_and_knees(tmp_path):
+    p = write(
+        tmp_path,
+        name="front",
+        optimize={
+            "variables": VARIABLES,
+            "objectives": [{"metric": "capacity_margin"}, {"metric": "width_y", "sense": "min"}],
+            "constraints": [{"metric": "capacity_margin", "ge": 0}],
+            "budget": 400,
+            "population": 4,
+            "seed": 2,
+        },
+    )
+    run = run_optimization(p, out=tmp_path / "run")
+    par = pd.read_parquet(run / "pareto.parquet")
+    for arch, g in par.groupby("architecture"):
+        F = np.column_stack([-g["objective:capacity_margin"], g["objective:width_y"]])
+        assert nondominated(F).all()
+        assert g["admissible"].all() and g["knee"].sum() == 1
+        assert {"violation:capacity_margin >= 0", "active:capacity_margin >= 0"} <= set(g)
+        knee = g[g["knee"]].iloc[0]
+        _code, out, _ = cli("point", str(run / f"best-{arch}.yaml"), "--json")
+        assert abs(json.loads(out)["capacity_margin"] - knee["capacity_margin_N"]) <= 1e-9
+    assert (run / "figures" / f"front-{par['problem'].iloc[0]}.png").is_file()
+
+
+def test_constrained_study_figures_and_verdict(tmp_path):
+    doc = yaml.safe_load((STUDIES / "constrained_width.yaml").read_text())
+    doc["system"] = str(VACTS)
+    doc["sweep"] = {
+        "environment.bounds.y[0]": [-0.5, -1.0],
+        "environment.bounds.y[1]": [0.5, 1.0],
+        "environment.bounds.z[1]": [0.6, 100],
+        "quadrotors[*].winches[0].drum_radius": [0.005],
+    }
+    doc["optimize"]["budget"] = 150
+    doc["optimize"]["fronts"] = doc["optimize"]["fronts"][:1]
+    doc["optimize"]["fronts"][0]["budget"] = 160
+    p = tmp_path / "cw.yaml"
+    p.write_text(yaml.safe_dump(doc, sort_keys=False))
+    run = run_optimization(p, out=tmp_path / "cw")
+    names = {f.stem for f in (run / "figures").glob("*.png")}
+    assert {"gamma-width", "winner-map", "formations", "front-free-20mm", "convergence"} <= names
+    text = (run / "report.html").read_text()
+    assert "What the model says" in text and "of 4 spaces" in text
+    assert "Assumptions that decide it" in text and "clearance between multirotor spheres" in text
+    opt = pd.read_parquet(run / "optima.parquet")
+    assert {"bound:y_upper", "bound:z_upper", "formation"} <= set(opt)
+    # 4 spaces x 2 architectures, and the knee of each architecture's front
+    assert sorted(opt["kind"]) == ["front"] * 2 + ["point"] * 8

@@ -1,0 +1,163 @@
+"""Optimisation study files: validation messages (one line naming the file and the key path,
+before anything is computed) and the problems a study poses."""
+
+from __future__ import annotations
+
+import contextlib
+import io
+
+import pytest
+import yaml
+
+from tests.support import CONFIGS, STUDIES
+from vacts_design.base.errors import StudyError
+from vacts_design.cli import main
+from vacts_design.optimize.spec import load_optimization
+
+TABLE2 = CONFIGS / "vacts_table2.yaml"
+BASE = {
+    "variables": {"cables[*].inclination": {"bounds": [5, 80]}},
+    "objectives": [{"metric": "capacity_margin", "sense": "max"}],
+    "budget": 200,
+}
+
+
+def write(tmp_path, optimize=None, **top):
+    doc = {"name": "t", "system": str(TABLE2), **top, "optimize": {**BASE, **(optimize or {})}}
+    p = tmp_path / "opt.yaml"
+    p.write_text(yaml.safe_dump(doc, sort_keys=False))
+    return p
+
+
+@pytest.mark.parametrize(
+    ("optimize", "top", "where", "expected"),
+    [
+        (
+            {"objectives": [{"metric": "nonsense"}]},
+            {},
+            "optimize.objectives[0].metric",
+            "expected a metric (capacity_margin",
+        ),
+        (
+            {"variables": {"cables[*].inclination": {"bounds": [-5, 80]}}},
+            {},
+            "optimize.variables['cables[*].inclination'].bounds",
+            "expected values the system accepts (cables[0].inclination: numbers in [0, 180]",
+        ),
+        (
+            {"variables": {"cables[*].inclination": {"choices": [40, 50]}}},
+            {},
+            "optimize.variables['cables[*].inclination'].choices",
+            "expected bounds: [lower, upper] (cables[*].inclination is a number key; choices",
+        ),
+        (
+            {"variables": {"quadrotors[*].winches[0].exit": {"bounds": [0, 1]}}},
+            {},
+            "optimize.variables['quadrotors[*].winches[0].exit'].bounds",
+            "use choices",
+        ),
+        (
+            {"constraints": [{"metric": "width_y", "eq": True}]},
+            {},
+            "optimize.constraints[0].eq",
+            "expected ge or le (width_y is a number; eq applies to fits, feasible)",
+        ),
+        (
+            {},
+            {"set": {"cables[*].inclination": 40}},
+            "optimize.variables['cables[*].inclination']",
+            "expected a key path that set does not fix ('cables[*].inclination' is in set)",
+        ),
+        (
+            {"variables": {"cables[0].inclination": {"bounds": [5, 80]}}},
+            {"sweep": {"cables[*].inclination": [30, 40]}},
+            "optimize.variables['cables[0].inclination']",
+            "expected a key path that sweep does not set",
+        ),
+        ({"method": "nsga3"}, {}, "optimize.method", "NSGA-III is not offered"),
+        (
+            {
+                "method": "de",
+                "objectives": [
+                    {"metric": "capacity_margin"},
+                    {"metric": "width_y", "sense": "min"},
+                ],
+            },
+            {},
+            "optimize.method",
+            "de takes one objective",
+        ),
+        ({"method": "nsga2"}, {}, "optimize.method", "nsga2 needs two or more objectives"),
+        ({"budget": 5}, {}, "optimize.budget", "at least 10 design evaluations"),
+        (
+            {"variables": {"cables[*].inclination": {"bounds": [50, 40]}}},
+            {},
+            "optimize.variables['cables[*].inclination'].bounds",
+            "lower < upper",
+        ),
+        (
+            {"variables": {"cables[9].inclination": {"bounds": [5, 80]}}},
+            {},
+            "optimize.variables['cables[9].inclination']",
+            "a key path of the system config",
+        ),
+        ({"popsize": 5}, {}, "optimize.popsize", "one of the keys"),
+    ],
+)
+def test_errors_name_the_file_and_key(tmp_path, optimize, top, where, expected):
+    p = write(tmp_path, optimize, **top)
+    with pytest.raises(StudyError) as err:
+        load_optimization(p)
+    msg = str(err.value)
+    assert msg.startswith(f"{p}: {where}: "), msg
+    assert expected in msg, msg
+    assert "\n" not in msg
+
+
+def test_cli_exit_2_and_validate(tmp_path):
+    bad = write(tmp_path, {"objectives": [{"metric": "nonsense"}]})
+    err = io.StringIO()
+    with contextlib.redirect_stderr(err), contextlib.redirect_stdout(io.StringIO()):
+        assert main(["optimize", str(bad), "-q"]) == 2
+    assert err.getvalue().count("\n") == 1 and "optimize.objectives[0].metric" in err.getvalue()
+    out = io.StringIO()
+    with contextlib.redirect_stdout(out):
+        assert main(["validate", str(STUDIES / "constrained_width.yaml")]) == 0
+    assert "valid optimisation study 'constrained-width'" in out.getvalue()
+
+
+def test_problems_per_architecture_choices_and_twins(tmp_path):
+    p = write(
+        tmp_path,
+        {
+            "variables": {
+                "cables[*].inclination": {"bounds": [5, 80]},
+                "quadrotors[*].winches[0].exit": {"choices": ["drum", "guide"]},
+            },
+            "variables_by_architecture": {"vacts": {"cables[*].length": {"bounds": [0.3, 1.5]}}},
+            "seed": 3,
+        },
+        compare=["acts", "vacts"],
+        sweep={"quadrotors[*].winches[0].drum_radius": [0.01, 0.02]},
+    )
+    opt = load_optimization(p)
+    # 2 points x (acts: 2 combinations + vacts: 2 combinations)
+    assert len(opt.problems) == 8
+    acts = [q for q in opt.problems if q.architecture == "acts"]
+    vacts = [q for q in opt.problems if q.architecture == "vacts"]
+    assert all([v.key for v in q.variables] == ["cables[*].inclination"] for q in acts)
+    assert all(
+        [v.key for v in q.variables] == ["cables[*].inclination", "cables[*].length"] for q in vacts
+    )
+    assert {q.combination["quadrotors[*].winches[0].exit"] for q in vacts} == {"drum", "guide"}
+    guide = next(q for q in vacts if q.combination["quadrotors[*].winches[0].exit"] == "guide")
+    assert guide.system["quadrotors"][1]["winches"][0]["exit"] == "guide"
+    # the ACTS has no winches: its problems at the second drum radius repeat the first
+    assert [q.twin_of for q in acts] == [None, None, "p00000-acts-c0", "p00000-acts-c1"]
+    assert all(q.twin_of is None for q in vacts)
+    seeds = [q.seed for q in opt.problems if q.twin_of is None]
+    assert len(set(seeds)) == len(seeds)
+    assert [q.seed for q in load_optimization(p).problems] == [q.seed for q in opt.problems]
+    # an environment implies fits == true
+    env = write(tmp_path, set={"environment.bounds.y": [-1, 1]})
+    assert [c.text for c in load_optimization(env).constraints] == ["fits == true"]

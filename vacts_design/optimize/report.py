@@ -1,0 +1,555 @@
+"""``report.html`` of an optimisation run, from its stored tables only (``vacts report`` of an
+optimisation run directory rebuilds it).
+
+The page extends the house template (``report/templates/optimize.html.j2``): the study and
+its variables, *what the model says* (constrained-space studies: where each architecture
+keeps the larger γ*, the corridor crossover, and the assumptions that decide it), the best
+designs, the figures (:mod:`vacts_design.optimize.figures`), provenance and files.
+"""
+
+from __future__ import annotations
+
+import datetime as _dt
+import json
+import math
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pyarrow.parquet as pq
+import yaml
+
+from ..base.errors import RunError
+from ..base.version import __version__
+from ..report.figures import axis_label, save_figure
+from ..report.page import Markup, render, write_page
+from . import figures as F
+
+__all__ = ["CORRIDOR_CEILING", "build_optimization_report", "read_rows", "verdict"]
+
+#: A ceiling at least this high above the payload is a corridor (no formation reaches it).
+CORRIDOR_CEILING = 50.0
+_ARCHS = ("acts", "vacts")
+
+
+@dataclass
+class _Fig:
+    name: str
+    title: str
+    caption: str
+    png: bytes | None = None
+    error: str | None = None
+    files: list[str] = field(default_factory=list)
+
+
+def read_rows(path: Path) -> list[dict[str, Any]]:
+    """A Parquet table of the run as a list of rows (none when the file is absent)."""
+    if not path.is_file():
+        return []
+    try:
+        return pq.read_table(path).to_pylist()
+    except Exception as exc:
+        raise RunError(f"{path}: cannot read: {' '.join(str(exc).split())}") from exc
+
+
+def _read(path: Path, kind: str) -> dict:
+    if not path.is_file():
+        return {}
+    try:
+        text = path.read_text(encoding="utf-8")
+        data = yaml.safe_load(text) if kind == "yaml" else json.loads(text)
+    except (OSError, ValueError, yaml.YAMLError) as exc:
+        raise RunError(f"{path}: cannot read: {' '.join(str(exc).split())}") from exc
+    return data if isinstance(data, dict) else {}
+
+
+def _fmt(v: Any, digits: int = 4) -> str:
+    if v is None:
+        return "—"
+    if isinstance(v, bool):
+        return "yes" if v else "no"
+    if isinstance(v, float):
+        if math.isnan(v):
+            return "—"
+        if math.isinf(v):
+            return "∞" if v > 0 else "−∞"
+        return f"{v:.{digits}g}"
+    return str(v)
+
+
+def _h(r: Mapping[str, Any]) -> float:
+    h = F.space_of(r)[1]
+    return math.inf if h >= CORRIDOR_CEILING else h
+
+
+def _space_rows(rows: Sequence[Mapping[str, Any]]) -> list[dict[str, Any]]:
+    """Chosen point rows with ``bound:z_upper`` mapped to inf for corridors."""
+    out = []
+    for r in rows:
+        if not (r.get("chosen") and r.get("kind") == "point"):
+            continue
+        d = dict(r)
+        if F.space_of(d)[1] >= CORRIDOR_CEILING:
+            d["bound:z_upper"] = math.inf
+        out.append(d)
+    return out
+
+
+def _others(study: Mapping[str, Any]) -> list[str]:
+    """Sweep axes that are not walls (their values split the constrained-space figures)."""
+    return [k for k in (study.get("sweep") or {}) if not str(k).startswith("environment.bounds")]
+
+
+def _is_constrained(study: Mapping[str, Any]) -> bool:
+    return any(str(k).startswith("environment.bounds") for k in (study.get("sweep") or {}))
+
+
+def verdict(rows: Sequence[Mapping[str, Any]], others: Sequence[str]) -> list[str]:
+    """Sentences on where each architecture keeps the larger γ* (constrained spaces)."""
+    spaces = _space_rows(rows)
+    out = []
+    keys = sorted({tuple(r.get(k) for k in others) for r in spaces}, key=str)
+    for key in keys:
+        mine = [r for r in spaces if tuple(r.get(k) for k in others) == key]
+        by: dict[tuple[float, float], dict[str, float]] = {}
+        for r in mine:
+            s = (F.space_of(r)[0], _h(r))
+            by.setdefault(s, {})
+            if r["admissible"]:
+                by[s][r["architecture"]] = float(r["capacity_margin_N"])
+        both = {s: g for s, g in by.items() if len(g) == 2}
+        vw = [s for s, g in both.items() if g["vacts"] > g["acts"]]
+        aw = [s for s, g in both.items() if g["acts"] >= g["vacts"]]
+        only_v = [s for s, g in by.items() if set(g) == {"vacts"}]
+        only_a = [s for s, g in by.items() if set(g) == {"acts"}]
+        neither = [s for s, g in by.items() if not g]
+        held = [s for s in vw if both[s]["vacts"] >= 0]
+        sub = F._other_text(others, key) if others else ""
+        head = f"With {sub}: " if sub else ""
+        text = (
+            f"{head}of {len(by)} spaces, both architectures fit in {len(both)}; there the VACTS "
+            f"keeps the larger γ* in {len(vw)} ({len(held)} of them with γ* ≥ 0) and the ACTS "
+            f"in {len(aw)}. Only the VACTS fits in {len(only_v)}, only the ACTS in "
+            f"{len(only_a)}, neither in {len(neither)}."
+        )
+        if vw:
+            gain = max(both[s]["vacts"] - both[s]["acts"] for s in vw)
+            best = max(vw, key=lambda s: both[s]["vacts"] - both[s]["acts"])
+            text += (
+                f" The VACTS's largest lead is {gain:.2f} N (width {best[0]:.2f} m, "
+                + ("no ceiling" if math.isinf(best[1]) else f"ceiling {best[1]:.2f} m")
+                + ")."
+            )
+        if only_v:
+            ok = [s for s in only_v if by[s]["vacts"] >= 0]
+            text += f" Where only the VACTS fits it holds the payload (γ* ≥ 0) in {len(ok)}."
+        corridor = sorted((s[0], g) for s, g in both.items() if math.isinf(s[1]))
+        if corridor:
+            w = np.array([c[0] for c in corridor])
+            d = np.array([c[1]["vacts"] - c[1]["acts"] for c in corridor])
+            xs = F.crossover(w, d)
+            if xs:
+                text += (
+                    " In the corridor the γ*(width) curves cross at "
+                    + ", ".join(f"{x:.2f} m" for x in xs)
+                    + "."
+                )
+            else:
+                lead = "VACTS" if d[0] > 0 else "ACTS"
+                text += (
+                    f" In the corridor the curves do not cross: the {lead} keeps the larger γ* "
+                    f"at every width from {w.min():.2f} to {w.max():.2f} m where both fit."
+                )
+        out.append(text)
+    return out
+
+
+def _assumptions(system: Mapping[str, Any]) -> list[str]:
+    env = system.get("environment") or {}
+    q = (system.get("quadrotors") or [{}])[0]
+    w = (q.get("winches") or [{}])[0]
+    radius = q.get("radius")
+    rtext = (
+        f"{radius:g} m"
+        if isinstance(radius, (int, float))
+        else f"arm {q.get('arm_length', 0.17):g} m + 0.08 m propeller"
+    )
+    return [
+        f"clearance between multirotor spheres: {env.get('clearance', 0.1):g} m "
+        "(a smaller clearance lets both formations narrow; it is what sets the narrowest width)",
+        f"multirotor sphere radius: {rtext} (smaller spheres narrow both formations alike)",
+        f"winch cable range (VACTS): {w.get('length_range', [0.3, 1.5])} m (a shorter minimum "
+        "lets the VACTS keep its inclination under a lower ceiling)",
+        f"drum radius: {1e3 * float(w.get('drum_radius', 0.02)):g} mm (the winch torque and the "
+        "drum exit cost the VACTS thrust; smaller drums cost less)",
+        f"heading policy: yaw {q.get('yaw', 'radial')} (the heading that maximises each "
+        "multirotor's tension bound, yaw: optimal, gives the VACTS more margin)",
+    ]
+
+
+def _figure(run: Path, name: str, heading: str, make, *args, **kw) -> _Fig:
+    try:
+        fig = make(*args, **kw)
+    except Exception as exc:  # one figure must not lose the report
+        return _Fig(name, heading, "", error=f"{type(exc).__name__}: {exc}")
+    png, svg = save_figure(fig, run / "figures" / name)
+    notes = " ".join(
+        n[:1].upper() + n[1:].rstrip(".") + "." for n in getattr(fig, "vacts_notes", [])
+    )
+    files = [f"figures/{png.name}", f"figures/{svg.name}"]
+    return _Fig(name, heading, notes, png.read_bytes(), files=files)
+
+
+def _objectives(study: Mapping[str, Any]) -> list[tuple[str, str]]:
+    opt = study.get("optimize") or {}
+    return [(str(o["metric"]), str(o.get("sense", "max"))) for o in opt.get("objectives") or []]
+
+
+def _figures(run, study, optima, pareto, history, sens) -> list[_Fig]:
+    figdir = run / "figures"
+    figdir.mkdir(exist_ok=True)
+    for old in [*figdir.glob("*.png"), *figdir.glob("*.svg")]:
+        old.unlink()
+    out: list[_Fig] = []
+    objectives = _objectives(study)
+    first = objectives[0][0] if objectives else "capacity_margin"
+    others = _others(study)
+    constrained = _is_constrained(study)
+    if constrained:
+        spaces = _space_rows(optima)
+        if spaces:
+            corridor = any(math.isinf(F.space_of(r)[1]) for r in spaces)
+            ceiling = math.inf if corridor else max(F.space_of(r)[1] for r in spaces)
+            out.append(
+                _figure(
+                    run,
+                    "gamma-width",
+                    "γ* against the corridor width",
+                    F.gamma_width_plot,
+                    spaces,
+                    others,
+                    ceiling=ceiling,
+                )
+            )
+            if len({F.space_of(r)[1] for r in spaces}) > 1:
+                out.append(
+                    _figure(
+                        run,
+                        "winner-map",
+                        "Which architecture keeps the larger γ*",
+                        F.winner_map,
+                        spaces,
+                        others,
+                    )
+                )
+            picks, titles = _three_spaces(spaces, others)
+            if picks:
+                out.append(
+                    _figure(
+                        run,
+                        "formations",
+                        "Optimal designs at three spaces",
+                        F.formation_views,
+                        picks,
+                        titles,
+                    )
+                )
+    fronts: dict[str, list[dict[str, Any]]] = {}
+    for r in pareto:
+        fronts.setdefault(str(r.get("front") or r.get("problem")), []).append(r)
+    if pareto:
+        cols = [k[len("objective:") :] for k in pareto[0] if k.startswith("objective:")]
+        objs = [(c, dict(objectives).get(c, "max")) for c in cols]
+        for ff in (study.get("optimize") or {}).get("fronts") or []:
+            objs = [
+                (str(o["metric"]), str(o.get("sense", "max"))) for o in ff.get("objectives") or []
+            ] or objs
+            break
+        if len(objs) >= 2:
+            for label, rows in fronts.items():
+                overlay = []
+                if constrained and objs[1][0] == "width_y":
+                    key = tuple(rows[0].get(k) for k in others)
+                    overlay = [
+                        r for r in _space_rows(optima)
+                        if math.isinf(F.space_of(r)[1]) and tuple(r.get(k) for k in others) == key
+                    ]  # fmt: skip
+                sub = (
+                    F._other_text(others, tuple(rows[0].get(k) for k in others))
+                    if others and rows[0].get(others[0]) is not None
+                    else ""
+                )
+                title = f"Pareto front '{label}'" + (f" ({sub})" if sub else "")
+                out.append(
+                    _figure(
+                        run,
+                        f"front-{label}",
+                        title,
+                        F.front_plot,
+                        rows,
+                        objs,
+                        overlay=overlay,
+                        title=title,
+                    )
+                )
+    if history:
+        out.append(_figure(run, "convergence", "Convergence", F.convergence_plot, history, first))
+    if sens:
+        out.append(
+            _figure(run, "sensitivity", "Sensitivity around the optimum", F.sensitivity_plot, sens)
+        )
+    return out
+
+
+def _three_spaces(spaces, others):
+    """The optimal ACTS and VACTS designs at three spaces: the widest corridor, the
+    narrowest corridor where both fit, and the lowest ceiling where one fits."""
+    if not spaces:
+        return [], []
+    key = sorted({tuple(r.get(k) for k in others) for r in spaces}, key=str)[0]
+    mine = [r for r in spaces if tuple(r.get(k) for k in others) == key]
+    fits: dict[tuple[float, float], dict[str, Mapping]] = {}
+    for r in mine:
+        if r["admissible"]:
+            fits.setdefault((F.space_of(r)[0], _h(r)), {})[r["architecture"]] = r
+    if not fits:
+        return [], []
+    corridor = sorted(s for s in fits if math.isinf(s[1]))
+    chosen = []
+    if corridor:
+        chosen.append(max(corridor))
+        both = [s for s in corridor if len(fits[s]) == 2]
+        if both and min(both) != chosen[0]:
+            chosen.append(min(both))
+    tunnels = [s for s in fits if not math.isinf(s[1])]
+
+    def lead(s):  # how much more the VACTS keeps than the ACTS (-inf: one of them is missing)
+        g = {a: float(fits[s][a]["capacity_margin_N"]) for a in fits[s]}
+        return g["vacts"] - g["acts"] if len(g) == 2 else -math.inf
+
+    wins = [s for s in tunnels if lead(s) > 0]
+    if wins:
+        chosen.append(max(wins, key=lead))
+    else:
+        held = [
+            s for s in tunnels if any(float(r["capacity_margin_N"]) >= 0 for r in fits[s].values())
+        ]
+        if held:
+            chosen.append(min(held, key=lambda s: (s[1], s[0])))
+    for s in sorted(fits, key=lambda s: (-len(fits[s]), s)):
+        if len(chosen) >= 3:
+            break
+        if s not in chosen:
+            chosen.append(s)
+    picks, titles = [], []
+    for s in chosen[:3]:
+        for arch in _ARCHS:
+            if arch in fits[s]:
+                picks.append(fits[s][arch])
+                titles.append(
+                    f"width {s[0]:.2f} m, "
+                    + ("no ceiling" if math.isinf(s[1]) else f"ceiling {s[1]:.2f} m")
+                )
+    return picks, titles
+
+
+def _variable_rows(study: Mapping[str, Any]) -> list[list[str]]:
+    opt = study.get("optimize") or {}
+    rows = []
+    for key, spec in (opt.get("variables") or {}).items():
+        rows.append([key, "all", _range(spec), _unit(key, spec)])
+    for arch, vs in (opt.get("variables_by_architecture") or {}).items():
+        for key, spec in (vs or {}).items():
+            rows.append([key, str(arch).upper(), _range(spec), _unit(key, spec)])
+    return rows
+
+
+def _range(spec: Mapping[str, Any]) -> str:
+    if "choices" in spec:
+        return "choices: " + ", ".join(map(str, spec["choices"]))
+    lo, hi = spec["bounds"]
+    return f"[{_fmt(float(lo))}, {_fmt(float(hi))}]"
+
+
+def _unit(key: str, spec: Mapping[str, Any]) -> str:
+    if "choices" in spec:
+        return "-"
+    return axis_label(key).rsplit("[", 1)[1].rstrip("]")
+
+
+def _best_table(study, optima) -> tuple[str, list[str], list[list[str]]]:
+    opt = study.get("optimize") or {}
+    keys = list(opt.get("variables") or {}) + [
+        k for vs in (opt.get("variables_by_architecture") or {}).values() for k in (vs or {})
+    ]
+    keys = list(dict.fromkeys(k for k in keys if "choices" not in _spec(opt, k)))
+    chosen = [r for r in optima if r.get("chosen")]
+    constrained = _is_constrained(study)
+    others = _others(study)
+    head = ["problem", "architecture"]
+    if constrained:
+        head += ["width [m]", "ceiling h [m]"] + [axis_label(k) for k in others]
+    head += (
+        ["γ* [N]", "admissible", "status"] + [axis_label(k) for k in keys] + ["width_y [m]", "note"]
+    )
+    rows = []
+    limit = 60
+    for r in chosen[:limit]:
+        cells = [str(r["problem"]), str(r["architecture"]).upper()]
+        if constrained:
+            w, h = F.space_of(r)
+            cells += [_fmt(w), "none" if h >= CORRIDOR_CEILING else _fmt(h)]
+            for k in others:
+                v = r.get(k)
+                scale = 1e3 if axis_label(k).endswith("[mm]") else 1.0
+                cells.append(_fmt(v * scale if isinstance(v, float) else v))
+        cells += [
+            _fmt(r.get("capacity_margin_N")),
+            _fmt(bool(r.get("admissible"))),
+            str(r.get("status")),
+        ]
+        cells += [_fmt(r.get(k)) for k in keys]
+        cells += [_fmt(r.get("width_y_m")), str(r.get("note") or r.get("reason") or "")]
+        rows.append(cells)
+    lead = (
+        f"The best design of each of the {len(chosen)} optimisations (best over the choices"
+        + (f"; the first {limit} shown, all in optima.parquet" if len(chosen) > limit else "")
+        + "). A design is admissible when it meets every constraint; γ* is its capacity margin."
+    )
+    return lead, head, rows
+
+
+def _spec(opt: Mapping[str, Any], key: str) -> Mapping[str, Any]:
+    if key in (opt.get("variables") or {}):
+        return opt["variables"][key]
+    for vs in (opt.get("variables_by_architecture") or {}).values():
+        if key in (vs or {}):
+            return vs[key]
+    return {}
+
+
+def build_optimization_report(run_dir: str | Path) -> Path:
+    """Draw the figures and write ``report.html`` of an optimisation run directory."""
+    run = Path(run_dir)
+    if not (run / "optima.parquet").is_file():
+        raise RunError(f"{run}: not an optimisation run directory (no optima.parquet)")
+    study = _read(run / "study.yaml", "yaml")
+    system = _read(run / "system.yaml", "yaml")
+    prov = _read(run / "provenance.json", "json")
+    optima = read_rows(run / "optima.parquet")
+    pareto = read_rows(run / "pareto.parquet")
+    history = read_rows(run / "history.parquet")
+    sens = read_rows(run / "sensitivity.parquet")
+    figs = _figures(run, study, optima, pareto, history, sens)
+    opt = study.get("optimize") or {}
+    objectives = _objectives(study)
+    constraints = [c for c in (study.get("constraints") or [])] + list(opt.get("constraints") or [])
+    if system.get("environment") is not None:
+        constraints = [{"metric": "fits", "eq": True}, *constraints]
+    ctext = "; ".join(
+        f"{c['metric']} {op} {str(c[k]).lower()}"
+        for c in constraints
+        for k, op in (("ge", "≥"), ("le", "≤"), ("eq", "="))
+        if k in c
+    )
+    study_rows = [
+        ("system config", Markup(f"<code>{Markup.escape(str(study.get('system', '—')))}</code>")),
+        ("architectures", ", ".join(str(a).upper() for a in study.get("compare") or [])),
+        ("method", f"{prov.get('method', opt.get('method', 'auto'))} (seed {opt.get('seed', 0)})"),
+        ("budget", f"{opt.get('budget', '—')} design evaluations per optimisation"),
+        (
+            "optimisations",
+            f"{prov.get('problems', len(optima))} (grid points × architectures × choices)",
+        ),
+        ("evaluations", _fmt(prov.get("evaluations"))),
+    ]
+    if study.get("sweep"):
+        study_rows.append(
+            ("spaces swept", "; ".join(f"{k}: {v}" for k, v in study["sweep"].items()))
+        )
+    if study.get("set"):
+        study_rows.append(
+            ("fixed overrides", "; ".join(f"{k} = {v}" for k, v in study["set"].items()))
+        )
+    lead, best_headers, best_rows = _best_table(study, optima)
+    verdict_text = verdict(optima, _others(study)) if _is_constrained(study) else []
+    files = [
+        (name, what)
+        for name, what in (
+            ("optima.parquet", "the best design of every optimisation"),
+            ("pareto.parquet", "the non-dominated designs of the fronts"),
+            ("history.parquet", "convergence: per optimisation and generation"),
+            ("sensitivity.parquet", "one-at-a-time sensitivity around the optimum"),
+            ("study.yaml", "resolved study"),
+            ("system.yaml", "resolved system config"),
+            ("provenance.json", "provenance"),
+        )
+        if (run / name).is_file()
+    ]
+    files += [
+        (p.name, "a complete system config of the best design (vacts point)")
+        for p in sorted(run.glob("best-*.yaml"))
+    ]
+    if (run / "best").is_dir():
+        files.append(("best/", "complete system configs of the best designs"))
+    files += [(f, "figure (SVG)") for fig in figs for f in fig.files if f.endswith(".svg")]
+    prov_rows = [
+        (k, _fmt(prov.get(k)))
+        for k in (
+            "start_time",
+            "end_time",
+            "wall_time_s",
+            "optimizer_wall_s",
+            "evaluations_per_second",
+            "jobs",
+            "resumed",
+            "fingerprint",
+        )
+        if k in prov
+    ]
+    for k, v in (prov.get("versions") or {}).items():
+        if v:
+            prov_rows.append((f"version {k}", str(v)))
+    for k, v in (prov.get("optimizer_versions") or {}).items():
+        if v:
+            prov_rows.append((f"version {k}", str(v)))
+    git = prov.get("git") or {}
+    if git:
+        prov_rows.append(
+            (
+                "git revision",
+                f"{git.get('revision')}" + (" (uncommitted changes)" if git.get("dirty") else ""),
+            )
+        )
+    text = render(
+        "optimize.html.j2",
+        title=str(study.get("name") or run.name),
+        kind="optimisation report",
+        version=__version__,
+        lead=str(study.get("description") or ""),
+        sections=[
+            ("study", "Study and optimisation"),
+            *([("verdict", "What the model says")] if verdict_text else []),
+            ("best", "Best designs"),
+            ("figures", "Figures"),
+            ("provenance", "Provenance"),
+            ("files", "Files"),
+        ],
+        run_name=run.resolve().name,
+        built=_dt.datetime.now(_dt.UTC).strftime("%Y-%m-%d %H:%M UTC"),
+        study_rows=study_rows,
+        variable_rows=_variable_rows(study),
+        objectives_text=", ".join(f"{s} {m}" for m, s in objectives) or "—",
+        constraints_text=ctext or "none",
+        verdict=verdict_text,
+        assumptions=_assumptions(system) if verdict_text else [],
+        best_lead=lead,
+        best_headers=best_headers,
+        best_rows=best_rows,
+        figures=figs,
+        provenance_rows=prov_rows,
+        files=files,
+    )
+    return write_page(run / "report.html", text)

@@ -33,7 +33,9 @@ venv: $(RUNTIME)
 
 demo: $(RUNTIME)
 	@echo "== vacts point configs/vacts_table2.yaml"; $(VENV)/bin/vacts point configs/vacts_table2.yaml
-	@for s in studies/*.yaml; do echo "== vacts run $$s"; $(VENV)/bin/vacts run $$s --jobs 2 -q || exit 1; done
+	@for s in studies/*.yaml; do \
+	  if grep -q '^optimize:' $$s; then echo "== vacts optimize $$s"; $(VENV)/bin/vacts optimize $$s --jobs 2 -q || exit 1; \
+	  else echo "== vacts run $$s"; $(VENV)/bin/vacts run $$s --jobs 2 -q || exit 1; fi; done
 	@echo; echo "Reports (open in a browser):"; ls -1 $(CURDIR)/results/*/report.html
 
 bench: $(RUNTIME)

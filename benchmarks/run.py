@@ -663,6 +663,14 @@ def benchmark(mode: str, args, log) -> dict[str, Any]:
             )
         doc["crossval"] = cv
 
+    # 7. the optimiser (benchmarks/optimize.py) -------------------------------------------
+    if want("optimize"):
+        log("optimiser: DE and NSGA-II against evaluate_batch alone, a 1e5-evaluation DE ...")
+        from benchmarks.optimize import measure_rows
+
+        opt_rows, doc["optimize"] = measure_rows(mode, Row, args.repeat)
+        rows.extend(opt_rows)
+
     # profile ----------------------------------------------------------------------------
     if want("profile") and cfg["profile"]:
         s = cfg["profile"]
@@ -777,7 +785,7 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--baseline-points", type=int, default=None, help="LP baseline sample size")
     p.add_argument("--no-pycapacity", action="store_true", help="compare with the numpy reference")
     p.add_argument(
-        "--only", help="comma list: e2e,baseline,margin,rigid,linearity,crossval,profile"
+        "--only", help="comma list: e2e,baseline,margin,rigid,linearity,crossval,optimize,profile"
     )
     p.add_argument(
         "--keep", action="store_true", help="keep run directories in benchmarks/out/runs"

@@ -126,7 +126,8 @@ def test_harness_runs_end_to_end_at_tiny_sizes(tmp_path):
     env = dict(os.environ, VACTS_BENCH_OUT=str(out))
     js = tmp_path / "figures.json"
     cmd = [sys.executable, str(ROOT / "benchmarks" / "run.py"), "--smoke", "--no-pycapacity"]
-    cmd += ["--jobs", "1", "--only", "e2e,baseline,margin,rigid,linearity", "--json", str(js)]
+    cmd += ["--jobs", "1", "--only", "e2e,baseline,margin,rigid,linearity,optimize"]
+    cmd += ["--json", str(js)]
     proc = subprocess.run(cmd, cwd=ROOT, env=env, capture_output=True, text=True, timeout=240)
     assert proc.returncode == 0, proc.stderr[-3000:]
     assert "| name" in proc.stdout and "met?" in proc.stdout
@@ -137,6 +138,8 @@ def test_harness_runs_end_to_end_at_tiny_sizes(tmp_path):
     assert any(n.startswith("margin 6x8") for n in names)
     assert any(n.startswith("rigid body") for n in names)
     assert any(n.startswith("linearity") for n in names)
+    assert "optimizer DE vs evaluate_batch alone" in names
+    assert "optimizer NSGA-II vs evaluate_batch alone" in names
     for r in doc["rows"]:
         if r["rate"] is not None:
             assert r["rate"] > 0

@@ -8,9 +8,9 @@ The public API is importable from here::
 
     from vacts_design import load_system, evaluate_batch, evaluate_point, run_study
 
-The layers, from the top: ``cli`` → ``study`` → ``report`` → ``validation`` → ``model`` →
-``kernels`` | ``config`` → ``base`` (``docs/ARCHITECTURE.md``).  Names are imported on first
-use, so ``import vacts_design`` stays light.
+The layers, from the top: ``cli`` → ``optimize`` → ``study`` → ``report`` → ``validation``
+→ ``model`` → ``kernels`` | ``config`` → ``base`` (``docs/ARCHITECTURE.md``).  Names are
+imported on first use, so ``import vacts_design`` stays light.
 """
 
 from __future__ import annotations
@@ -48,6 +48,9 @@ _API = {
     "run_study": "study.runner",
     "build_report": "report.html",
     "read_results": "report.html",
+    # optimisation
+    "load_optimization": "optimize.spec",
+    "run_optimization": "optimize.run",
 }
 
 __all__ = [
@@ -67,11 +70,13 @@ __all__ = [
     "dump_yaml",
     "evaluate_batch",
     "evaluate_point",
+    "load_optimization",
     "load_study",
     "load_system",
     "load_yaml",
     "override_system",
     "read_results",
+    "run_optimization",
     "run_study",
     "validate_system",
 ]
@@ -91,6 +96,8 @@ if TYPE_CHECKING:
     from .config.yamlio import dump_yaml, load_yaml
     from .model.pipeline import METRICS, BatchResult, evaluate_batch, evaluate_point
     from .model.system import SystemBatch, build_system
+    from .optimize.run import run_optimization
+    from .optimize.spec import load_optimization
     from .report.html import build_report, read_results
     from .study.runner import run_study
     from .study.spec import Study, load_study

@@ -46,6 +46,7 @@ __all__ = [
     "SobolEngine",
     "advance",
     "better",
+    "hypervolume",
     "make_engine",
     "nondominated",
 ]
@@ -63,43 +64,66 @@ class Pending(Exception):
 
 
 class Oracle:
-    """The evaluated rows of the step in progress of one problem (empty between steps)."""
+    """The evaluated rows of the step in progress of one problem (empty between steps).
+
+    Rows are kept in the blocks they were evaluated in: a lookup of exactly a block (the
+    usual case: an engine asks again for the rows it was missing) is one array comparison;
+    any other lookup goes row by row.
+    """
 
     def __init__(self, n_obj: int, n_con: int):
         self.n_obj, self.n_con = n_obj, n_con
-        self.cache: dict[bytes, tuple[NDArray, NDArray, NDArray]] = {}
-        self.missing: dict[bytes, NDArray] = {}
+        self.clear()
+
+    def clear(self) -> None:
+        self.blocks: list[tuple[NDArray, NDArray, NDArray, NDArray]] = []
+        self._index: dict[bytes, tuple[int, int]] | None = None
+        self.missing: NDArray | None = None
+
+    def _rows(self) -> dict[bytes, tuple[int, int]]:
+        if self._index is None:
+            self._index = {}
+            for k, (X, *_) in enumerate(self.blocks):
+                for r, row in enumerate(X):
+                    self._index.setdefault(row.tobytes(), (k, r))
+        return self._index
 
     def lookup(self, P: NDArray) -> tuple[NDArray, NDArray, NDArray]:
         """(F, G, values) of rows ``P`` (S, N); Pending if some are not evaluated yet."""
         P = np.ascontiguousarray(P, dtype=np.float64)
-        keys = [row.tobytes() for row in P]
-        lost = [k for k in keys if k not in self.cache]
+        for X, F, G, V in self.blocks:
+            if X.shape == P.shape and np.array_equal(X, P):
+                return F, G, V
+        if not self.blocks:  # nothing yet: every distinct row, in order of appearance
+            _, first = np.unique(P, axis=0, return_index=True)
+            self.missing = P[np.sort(first)]
+            raise Pending(len(self.missing))
+        index = self._rows()
+        where = [index.get(row.tobytes()) for row in P]
+        lost = [r for r, w in enumerate(where) if w is None]
         if lost:
-            for k, row in zip(keys, P, strict=True):
-                if k not in self.cache:
-                    self.missing.setdefault(k, row.copy())
-            raise Pending(len(lost))
-        S = len(keys)
+            _, first = np.unique(P[lost], axis=0, return_index=True)
+            self.missing = P[lost][np.sort(first)]
+            raise Pending(len(self.missing))
+        S = len(P)
         F = np.empty((S, self.n_obj))
         G = np.empty((S, self.n_con))
         V = np.empty((S, self.n_obj))
-        for s, k in enumerate(keys):
-            F[s], G[s], V[s] = self.cache[k]
+        for s, w in enumerate(where):
+            assert w is not None
+            _, Fb, Gb, Vb = self.blocks[w[0]]
+            F[s], G[s], V[s] = Fb[w[1]], Gb[w[1]], Vb[w[1]]
         return F, G, V
 
     def take_missing(self) -> NDArray:
-        rows = list(self.missing.values())
-        self.missing = {}
-        return np.array(rows).reshape(len(rows), -1)
+        rows = self.missing if self.missing is not None else np.zeros((0, 0))
+        self.missing = None
+        return rows
 
     def fill(self, X: NDArray, ev: Evaluation) -> None:
-        for row, f, g, v in zip(X, ev.F, ev.G, ev.values, strict=True):
-            self.cache[np.ascontiguousarray(row, dtype=np.float64).tobytes()] = (f, g, v)
-
-    def clear(self) -> None:
-        self.cache = {}
-        self.missing = {}
+        X = np.ascontiguousarray(X, dtype=np.float64)
+        self.blocks.append((X, ev.F, ev.G, ev.values))
+        self._index = None
 
     # scipy's vectorized calling conventions: x has shape (N, S)
     def objective(self, x: NDArray) -> NDArray:
@@ -115,7 +139,8 @@ class Oracle:
         return {"n_obj": self.n_obj, "n_con": self.n_con}
 
     def __setstate__(self, state: dict) -> None:
-        self.__init__(state["n_obj"], state["n_con"])  # type: ignore[misc]  # re-initialise after unpickling
+        self.n_obj, self.n_con = state["n_obj"], state["n_con"]
+        self.clear()
 
 
 def better(f1: float, v1: float, f2: float, v2: float) -> bool:
@@ -129,6 +154,26 @@ def better(f1: float, v1: float, f2: float, v2: float) -> bool:
     if v2 <= 0 < v1:
         return False
     return v1 < v2
+
+
+def hypervolume(F: NDArray, ref: NDArray) -> float:
+    """Hypervolume of points F (minimised) below ``ref``: exact sweep in 2-D, pymoo's
+    indicator beyond."""
+    F = np.asarray(F, dtype=np.float64)
+    F = F[(F < ref).all(axis=1)]
+    if len(F) == 0:
+        return 0.0
+    if F.shape[1] == 2:
+        P = F[np.lexsort((F[:, 1], F[:, 0]))]
+        hv, y = 0.0, float(ref[1])
+        for x0, y0 in P:
+            if y0 < y:
+                hv += (float(ref[0]) - x0) * (y - y0)
+                y = float(y0)
+        return hv
+    from pymoo.indicators.hv import HV
+
+    return float(HV(ref_point=ref)(F))
 
 
 def nondominated(F: NDArray) -> NDArray[np.bool_]:
@@ -200,6 +245,19 @@ _DE_STATE = (
     "scale",
     "_random_population_index",
 )
+
+
+def _accept(e_t, f_t, cv_t, e_o, f_o, cv_o) -> NDArray[np.bool_]:
+    """scipy's ``_accept_trial`` (Lampinen's rules) for a whole population at once: both
+    feasible, the lower energy; a feasible trial over an infeasible member; an infeasible
+    trial that violates no constraint more."""
+    f_t, f_o = np.asarray(f_t, dtype=bool), np.asarray(f_o, dtype=bool)
+    both = f_t & f_o
+    return np.where(
+        both,
+        e_t <= e_o,
+        np.where(f_t & ~f_o, True, ~f_t & (cv_t <= cv_o).all(axis=1)),
+    )
 
 
 class DEEngine(Engine):
@@ -310,15 +368,9 @@ class DEEngine(Engine):
             s.population_energies = energies
             s._promote_lowest_energy()
             return
-        loc = np.array(
-            [
-                s._accept_trial(*val)
-                for val in zip(
-                    energies, feasible, cv, s.population_energies, s.feasible,
-                    s.constraint_violation, strict=True,
-                )
-            ]
-        )  # fmt: skip
+        loc = _accept(
+            energies, feasible, cv, s.population_energies, s.feasible, s.constraint_violation
+        )
         assert self._trial is not None
         s.population = np.where(loc[:, np.newaxis], self._trial, s.population)
         s.population_energies = np.where(loc, energies, s.population_energies)
@@ -512,7 +564,9 @@ class NSGA2Engine(Engine):
         self.pop_size = pop
         self.generations = max(1, problem.budget // pop)
         self.problem = _pymoo_problem(self.oracle, problem)
-        self.algorithm = NSGA2(pop_size=pop, eliminate_duplicates=True)
+        # duplicates cost one evaluation each in the oracle (identical rows are evaluated
+        # once); pymoo's own duplicate search costs a third of its time per generation
+        self.algorithm = NSGA2(pop_size=pop, eliminate_duplicates=False)
         self.algorithm.setup(
             self.problem,
             termination=("n_gen", self.generations),
@@ -520,57 +574,56 @@ class NSGA2Engine(Engine):
             verbose=False,
         )
         self._asked: Any = None
+        self._X: NDArray | None = None
         self.ref_point: NDArray | None = None
         self.lower, self.upper = problem.lower, problem.upper
 
     def request(self) -> NDArray | None:
         if self._asked is None:
             self._asked = self.algorithm.ask()
-        X = self._asked.get("X")
+            self._X = np.asarray(self._asked.get("X"), dtype=np.float64)
+        assert self._X is not None
         try:
-            self.oracle.lookup(X)
+            _, G, _ = self.oracle.lookup(self._X)
         except Pending:
             return self.oracle.take_missing()
         self.algorithm.evaluator.eval(self.problem, self._asked)
         self.algorithm.tell(infills=self._asked)
-        self._asked = None
+        self._asked = self._X = None
         self.oracle.clear()
         self.generation += 1
-        self._record_front()
+        self._record_front(float((G <= 0).all(axis=1).mean()) if len(G) else float("nan"))
         if self.generation >= self.generations or self.evaluations + self.pop_size > self.budget:
             self.done = True
         return None
 
     def front(self) -> tuple[NDArray, NDArray, NDArray]:
-        opt = self.algorithm.opt
+        X, F, G = self.algorithm.opt.get("X", "F", "G")
         return (
-            np.asarray(opt.get("X"), dtype=np.float64),
-            np.asarray(opt.get("F"), dtype=np.float64),
-            np.asarray(opt.get("G"), dtype=np.float64),
+            np.asarray(X, dtype=np.float64),
+            np.asarray(F, dtype=np.float64),
+            np.asarray(G, dtype=np.float64),
         )
 
-    def _record_front(self) -> None:
-        _X, F, G = self.front()
+    def _record_front(self, feasible_fraction: float) -> None:
+        """Best first objective and hypervolume of the current front; the feasible fraction
+        of the generation's offspring."""
+        _, F, G = self.front()
         feas = (G <= 0).all(axis=1)
-        pop = self.algorithm.pop
-        pg = np.asarray(pop.get("G"), dtype=np.float64)
-        frac = float(((pg <= 0).all(axis=1)).mean()) if len(pg) else float("nan")
         hv = float("nan")
         if feas.any():
             Ff = F[feas]
             if self.ref_point is None:
                 span = np.maximum(Ff.max(axis=0) - Ff.min(axis=0), 1e-9)
                 self.ref_point = Ff.max(axis=0) + 0.1 * span
-            from pymoo.indicators.hv import HV
-
-            inside = (Ff < self.ref_point).all(axis=1)
-            hv = float(HV(ref_point=self.ref_point)(Ff[inside])) if inside.any() else 0.0
+            hv = hypervolume(Ff, self.ref_point)
         best = self.sign * float(F[feas, 0].min()) if feas.any() else float("nan")
-        self._record(best, frac, hv)
+        self._record(best, feasible_fraction, hv)
 
     def result(self) -> dict[str, Any]:
-        X, _F, _G = self.front()
-        return {"front_X": X, "evaluations": self.evaluations}
+        X, _, _ = self.front()
+        _, first = np.unique(X, axis=0, return_index=True)  # a duplicate of pymoo's once
+        return {"front_X": X[np.sort(first)], "evaluations": self.evaluations}
 
 
 # --------------------------------------------------------------------------------------

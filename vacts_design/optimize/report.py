@@ -106,86 +106,152 @@ def _is_constrained(study: Mapping[str, Any]) -> bool:
     return any(str(k).startswith("environment.bounds") for k in (study.get("sweep") or {}))
 
 
+def _outcome(g: Mapping[str, float]) -> str:
+    """Who keeps the larger γ* in one space: 'acts', 'vacts', 'neither holds' (γ* < 0 for
+    every architecture that fits) or 'neither fits'."""
+    if not g:
+        return "neither fits"
+    if max(g.values()) < 0:
+        return "neither holds"
+    return max(sorted(g), key=lambda a: g[a])
+
+
+def _spaces(rows: Sequence[Mapping[str, Any]], others: Sequence[str]):
+    """{others values: {(width, h): {architecture: γ* of an admissible design}}}."""
+    out: dict[tuple, dict[tuple[float, float], dict[str, float]]] = {}
+    for r in _space_rows(rows):
+        key = tuple(r.get(k) for k in others)
+        s = (F.space_of(r)[0], _h(r))
+        cell = out.setdefault(key, {}).setdefault(s, {})
+        if r["admissible"]:
+            cell[r["architecture"]] = float(r["capacity_margin_N"])
+    return out
+
+
 def verdict(rows: Sequence[Mapping[str, Any]], others: Sequence[str]) -> list[str]:
-    """Sentences on where each architecture keeps the larger γ* (constrained spaces)."""
-    spaces = _space_rows(rows)
-    out = []
-    keys = sorted({tuple(r.get(k) for k in others) for r in spaces}, key=str)
-    for key in keys:
-        mine = [r for r in spaces if tuple(r.get(k) for k in others) == key]
-        by: dict[tuple[float, float], dict[str, float]] = {}
-        for r in mine:
-            s = (F.space_of(r)[0], _h(r))
-            by.setdefault(s, {})
-            if r["admissible"]:
-                by[s][r["architecture"]] = float(r["capacity_margin_N"])
-        both = {s: g for s, g in by.items() if len(g) == 2}
-        vw = [s for s, g in both.items() if g["vacts"] > g["acts"]]
-        aw = [s for s, g in both.items() if g["acts"] >= g["vacts"]]
-        only_v = [s for s, g in by.items() if set(g) == {"vacts"}]
-        only_a = [s for s, g in by.items() if set(g) == {"acts"}]
-        neither = [s for s, g in by.items() if not g]
-        held = [s for s in vw if both[s]["vacts"] >= 0]
+    """What the model says about the constrained spaces: a headline on the paper's claim
+    (Sec. IV-B (ii)), then per value of the other sweep axes where each architecture keeps
+    the larger γ* (a space counts for an architecture when its γ* is the larger and ≥ 0)."""
+    by = _spaces(rows, others)
+    out: list[str] = []
+    corridor_wins: list[str] = []
+    tunnel_wins: list[str] = []
+    for key in sorted(by, key=str):
+        spaces = by[key]
         sub = F._other_text(others, key) if others else ""
-        head = f"With {sub}: " if sub else ""
+        who = {s: _outcome(g) for s, g in spaces.items()}
+        count = {
+            o: sum(1 for v in who.values() if v == o)
+            for o in (*_ARCHS, "neither holds", "neither fits")
+        }
+        vw = sorted(s for s, v in who.items() if v == "vacts")
+        corridor = sorted((s for s in spaces if math.isinf(s[1])), key=lambda s: s[0])
+        tunnel_v = [s for s in vw if not math.isinf(s[1])]
+        corridor_v = [s for s in vw if math.isinf(s[1])]
         text = (
-            f"{head}of {len(by)} spaces, both architectures fit in {len(both)}; there the VACTS "
-            f"keeps the larger γ* in {len(vw)} ({len(held)} of them with γ* ≥ 0) and the ACTS "
-            f"in {len(aw)}. Only the VACTS fits in {len(only_v)}, only the ACTS in "
-            f"{len(only_a)}, neither in {len(neither)}."
+            (f"With {sub}: " if sub else "")
+            + f"of {len(spaces)} spaces the VACTS keeps the larger γ* (and holds the payload) in "
+            f"{count['vacts']}, the ACTS in {count['acts']}; in {count['neither holds']} "
+            f"neither holds it (γ* < 0) and in {count['neither fits']} neither fits."
         )
         if vw:
-            gain = max(both[s]["vacts"] - both[s]["acts"] for s in vw)
-            best = max(vw, key=lambda s: both[s]["vacts"] - both[s]["acts"])
+
+            def lead(s, spaces=spaces):
+                g = spaces[s]
+                return g["vacts"] - g.get("acts", -math.inf)
+
+            pair = [s for s in vw if "acts" in spaces[s]]  # the lead where both fit first
+            b = max(pair or vw, key=lead)
+            g = spaces[b]
             text += (
-                f" The VACTS's largest lead is {gain:.2f} N (width {best[0]:.2f} m, "
-                + ("no ceiling" if math.isinf(best[1]) else f"ceiling {best[1]:.2f} m")
+                f" Its largest lead: γ* = {g['vacts']:.2f} N against "
+                + (f"{g['acts']:.2f} N" if "acts" in g else "an ACTS that does not fit")
+                + f" (width {b[0]:.2f} m, "
+                + ("no ceiling" if math.isinf(b[1]) else f"ceiling {b[1]:.2f} m")
                 + ")."
             )
-        if only_v:
-            ok = [s for s in only_v if by[s]["vacts"] >= 0]
-            text += f" Where only the VACTS fits it holds the payload (γ* ≥ 0) in {len(ok)}."
-        corridor = sorted((s[0], g) for s, g in both.items() if math.isinf(s[1]))
-        if corridor:
-            w = np.array([c[0] for c in corridor])
-            d = np.array([c[1]["vacts"] - c[1]["acts"] for c in corridor])
+        both = [(s[0], spaces[s]) for s in corridor if len(spaces[s]) == 2]
+        if both:
+            w = np.array([c[0] for c in both])
+            d = np.array([c[1]["vacts"] - c[1]["acts"] for c in both])
             xs = F.crossover(w, d)
             if xs:
                 text += (
                     " In the corridor the γ*(width) curves cross at "
                     + ", ".join(f"{x:.2f} m" for x in xs)
-                    + "."
+                    + f": the VACTS keeps the larger γ* in {len(corridor_v)} of its widths."
                 )
             else:
-                lead = "VACTS" if d[0] > 0 else "ACTS"
+                lead_arch = "VACTS" if d[0] > 0 else "ACTS"
                 text += (
-                    f" In the corridor the curves do not cross: the {lead} keeps the larger γ* "
-                    f"at every width from {w.min():.2f} to {w.max():.2f} m where both fit."
+                    f" In the corridor the curves do not cross: the {lead_arch} keeps the larger "
+                    f"γ* at every width from {w.min():.2f} to {w.max():.2f} m."
                 )
+        if corridor_v:
+            corridor_wins.append(sub or "these assumptions")
+        if tunnel_v:
+            tunnel_wins.append(sub or "these assumptions")
         out.append(text)
-    return out
+    claim = (
+        "The paper's claim (Sec. IV-B (ii)) — in a space of limited width the ACTS cannot reach "
+        "its optimal inclination while the VACTS reshapes and behaves better — "
+    )
+    if corridor_wins:
+        claim += "holds in corridors here with " + " and ".join(corridor_wins) + "."
+    else:
+        claim += (
+            "does not hold in corridors under these assumptions: the ACTS narrows its formation "
+            "(steeper or unevenly spread cables) and still keeps more margin than the VACTS, "
+            "whose winches cost it thrust."
+        )
+    if tunnel_wins:
+        claim += (
+            " Under a low ceiling the VACTS does keep the larger γ*, with "
+            + " and ".join(tunnel_wins)
+            + ": there the ACTS's fixed 1 m cables must lie nearly flat."
+        )
+    elif any(not math.isinf(s[1]) for spaces in by.values() for s in spaces):
+        claim += " Under a ceiling it does not either."
+    return [claim, *out]
 
 
-def _assumptions(system: Mapping[str, Any]) -> list[str]:
+def _assumptions(system: Mapping[str, Any], study: Mapping[str, Any]) -> list[str]:
+    """The assumptions that decide the comparison, with their values in this run."""
     env = system.get("environment") or {}
     q = (system.get("quadrotors") or [{}])[0]
     w = (q.get("winches") or [{}])[0]
+    sweep = study.get("sweep") or {}
+
+    def swept(leaf: str, text: str, scale: float = 1.0, unit: str = "") -> str:
+        for k, v in sweep.items():
+            if str(k).split(".")[-1] == leaf and isinstance(v, list):
+                return "swept: " + ", ".join(f"{float(x) * scale:g}{unit}" for x in v)
+        return text
+
     radius = q.get("radius")
     rtext = (
         f"{radius:g} m"
         if isinstance(radius, (int, float))
-        else f"arm {q.get('arm_length', 0.17):g} m + 0.08 m propeller"
+        else f"arm {q.get('arm_length', 0.17):g} m + a 0.08 m propeller = "
+        f"{q.get('arm_length', 0.17) + 0.08:g} m"
     )
     return [
-        f"clearance between multirotor spheres: {env.get('clearance', 0.1):g} m "
-        "(a smaller clearance lets both formations narrow; it is what sets the narrowest width)",
-        f"multirotor sphere radius: {rtext} (smaller spheres narrow both formations alike)",
-        f"winch cable range (VACTS): {w.get('length_range', [0.3, 1.5])} m (a shorter minimum "
-        "lets the VACTS keep its inclination under a lower ceiling)",
-        f"drum radius: {1e3 * float(w.get('drum_radius', 0.02)):g} mm (the winch torque and the "
-        "drum exit cost the VACTS thrust; smaller drums cost less)",
-        f"heading policy: yaw {q.get('yaw', 'radial')} (the heading that maximises each "
-        "multirotor's tension bound, yaw: optimal, gives the VACTS more margin)",
+        "clearance between multirotor spheres: "
+        + swept("clearance", f"{env.get('clearance', 0.1):g} m", unit=" m")
+        + " — with the spheres it sets the narrowest formation, for both architectures",
+        "multirotor sphere radius: "
+        + swept("radius", rtext, unit=" m")
+        + " — smaller multirotors let the formation close until the ACTS's 1 m cables are "
+        "nearly vertical (studies/constrained_width_small.yaml: 0.12 m spheres 0.05 m apart)",
+        f"cable lengths the VACTS winches hold: {w.get('length_range', [0.3, 1.5])} m — a "
+        "shorter minimum keeps the VACTS's inclination under a lower ceiling",
+        "drum radius: "
+        + swept("drum_radius", f"{1e3 * float(w.get('drum_radius', 0.02)):g} mm", 1e3, " mm")
+        + " — the drum's torque and exit cost the VACTS thrust; smaller drums cost less",
+        f"heading policy: yaw {q.get('yaw', 'radial')} — the heading that maximises each "
+        "multirotor's tension bound (yaw: optimal) gives the VACTS more margin, at some 50 "
+        "times the cost of an evaluation",
+        "the ACTS's cables: 1 m, fixed — longer fixed cables lean less in the same width",
     ]
 
 
@@ -329,7 +395,11 @@ def _three_spaces(spaces, others):
         g = {a: float(fits[s][a]["capacity_margin_N"]) for a in fits[s]}
         return g["vacts"] - g["acts"] if len(g) == 2 else -math.inf
 
-    wins = [s for s in tunnels if lead(s) > 0]
+    wins = [
+        s
+        for s in tunnels
+        if _outcome({a: float(r["capacity_margin_N"]) for a, r in fits[s].items()}) == "vacts"
+    ]
     if wins:
         chosen.append(max(wins, key=lead))
     else:
@@ -544,7 +614,7 @@ def build_optimization_report(run_dir: str | Path) -> Path:
         objectives_text=", ".join(f"{s} {m}" for m, s in objectives) or "—",
         constraints_text=ctext or "none",
         verdict=verdict_text,
-        assumptions=_assumptions(system) if verdict_text else [],
+        assumptions=_assumptions(system, study) if verdict_text else [],
         best_lead=lead,
         best_headers=best_headers,
         best_rows=best_rows,

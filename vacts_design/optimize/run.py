@@ -181,19 +181,16 @@ def _nan_low(x: float) -> float:
 
 
 def _share(opt: OptimizationStudy, jobs: int) -> list[list[str]]:
-    """Problems split into ``jobs`` shares of whole groups (rows of a group are batched
-    together), largest groups first, each to the share with the least budget."""
-    groups: dict[str, list[Problem]] = {}
-    for p in opt.problems:
-        if p.twin_of is None:
-            groups.setdefault(p.group, []).append(p)
+    """The problems (twins aside) cut into ``jobs`` runs of nearly equal budget, in group
+    order: each share batches whole groups but for at most the one it is cut in."""
+    probs = sorted((p for p in opt.problems if p.twin_of is None), key=lambda p: (p.group, p.index))
+    total = sum(p.budget for p in probs)
     shares: list[list[str]] = [[] for _ in range(jobs)]
-    load = [0] * jobs
-    order = sorted(groups.values(), key=lambda g: -sum(p.budget for p in g))
-    for g in order:
-        k = int(np.argmin(load))
-        shares[k].extend(p.pid for p in g)
-        load[k] += sum(p.budget for p in g)
+    acc = 0
+    for p in probs:
+        k = min(jobs - 1, int(acc * jobs / max(total, 1)))
+        shares[k].append(p.pid)
+        acc += p.budget
     return [s for s in shares if s]
 
 

@@ -1,0 +1,182 @@
+"""Benchmark of the optimiser (issue 12): its own overhead, and a 10^5-evaluation run.
+
+    python benchmarks/optimize.py --json OUT.json [--de 20000] [--nsga 8000] [--big 100000]
+
+Problem: the Table II VACTS in a 1.6 m corridor (``fits == true``), six variables (the three
+inclinations and the three azimuths).
+
+* ``de`` / ``nsga2``: one optimisation through the lockstep driver
+  (:func:`vacts_design.optimize.engines.advance`), every batch of rows it evaluates recorded;
+  then the same rows through :func:`vacts_design.optimize.evaluate.evaluate_rows` alone, in
+  the same batches.  ``ratio`` = (designs/s through the optimiser) / (designs/s of the
+  evaluation alone): 1 means the optimiser costs nothing on top of the model, the target is
+  >= 0.5 (the optimiser adds no more than the evaluator's own time).
+* ``big``: the wall time of one DE run of 10^5 evaluations of the six variables (population
+  50 per variable: 300 members, 332 generations, polish included), target < 5 s.
+
+Run by ``benchmarks/run.py`` (``--only optimize``) in a child process; timings are the best
+of ``--repeat`` runs.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+import tempfile
+import time
+from pathlib import Path
+from typing import Any
+
+if __package__ in (None, ""):
+    sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
+
+from benchmarks.common import BENCH, CONFIGS, OUT, PY, measured
+
+TARGET_RATIO = 0.5
+TARGET_BIG_S = 5.0
+#: Budgets per mode of benchmarks/run.py: (de, nsga2, big).
+SIZES = {
+    "smoke": (600, 400, 3_000),
+    "quick": (6_000, 3_000, 100_000),
+    "default": (20_000, 8_000, 100_000),
+    "full": (20_000, 8_000, 100_000),
+}
+
+VARIABLES = {
+    **{f"cables[{i}].inclination": {"bounds": [5, 85]} for i in range(3)},
+    **{f"cables[{i}].azimuth": {"bounds": [-180, 180]} for i in range(3)},
+}
+
+
+def _problem(tmp: Path, name: str, budget: int, population: int, objectives: list) -> Any:
+    import yaml
+
+    from vacts_design.optimize.spec import load_optimization
+
+    doc = {
+        "name": name,
+        "system": str(CONFIGS / "vacts_table2.yaml"),
+        "set": {"environment.bounds.y": [-0.8, 0.8]},
+        "compare": ["vacts"],
+        "optimize": {
+            "variables": VARIABLES,
+            "objectives": objectives,
+            "budget": budget,
+            "population": population,
+            "seed": 1,
+        },
+    }
+    p = tmp / f"{name}.yaml"
+    p.write_text(yaml.safe_dump(doc, sort_keys=False))
+    (problem,) = load_optimization(p).problems
+    return problem
+
+
+def _through_optimiser(problem) -> dict[str, Any]:
+    from vacts_design.optimize.engines import advance, make_engine
+    from vacts_design.optimize.evaluate import evaluate_rows
+
+    batches: list = []
+
+    def evaluate(probs, X):
+        batches.append([x.copy() for x in X])
+        return evaluate_rows(probs, X)
+
+    e = {problem.pid: make_engine(problem)}
+    t0 = time.perf_counter()
+    while not e[problem.pid].done:
+        advance(e, {problem.pid: problem}, evaluate)
+    wall = time.perf_counter() - t0
+    t1 = time.perf_counter()
+    for X in batches:  # the same rows, the same batches, the model alone
+        evaluate_rows([problem], X)
+    alone = time.perf_counter() - t1
+    n = sum(len(x) for X in batches for x in X)
+    return {
+        "designs": n,
+        "calls": len(batches),
+        "optimizer_s": wall,
+        "evaluate_alone_s": alone,
+        "optimizer_designs_per_s": n / wall,
+        "evaluate_designs_per_s": n / alone,
+        "ratio": alone / wall,
+    }
+
+
+def _best(runs: list[dict[str, Any]], key: str) -> dict[str, Any]:
+    return min(runs, key=lambda r: r[key])
+
+
+def main(argv: list[str] | None = None) -> int:
+    p = argparse.ArgumentParser(prog="benchmarks/optimize.py")
+    p.add_argument("--json", required=True)
+    p.add_argument("--de", type=int, default=20_000)
+    p.add_argument("--nsga", type=int, default=8_000)
+    p.add_argument("--big", type=int, default=100_000)
+    p.add_argument("--repeat", type=int, default=3)
+    args = p.parse_args(argv)
+    from vacts_design.model.pipeline import warmup
+
+    warmup()
+    out: dict[str, Any] = {}
+    with tempfile.TemporaryDirectory() as d:
+        tmp = Path(d)
+        gamma = [{"metric": "capacity_margin", "sense": "max"}]
+        two = [*gamma, {"metric": "width_y", "sense": "min"}]
+        de = _problem(tmp, "de", args.de, 10, gamma)
+        nsga = _problem(tmp, "nsga", args.nsga, 10, two)
+        big = _problem(tmp, "big", args.big, 50, gamma)
+        out["de"] = _best([_through_optimiser(de) for _ in range(args.repeat)], "optimizer_s")
+        out["nsga2"] = _best([_through_optimiser(nsga) for _ in range(args.repeat)], "optimizer_s")
+        runs = []
+        for _ in range(args.repeat):
+            r = _through_optimiser(big)
+            runs.append({"designs": r["designs"], "seconds": r["optimizer_s"], "calls": r["calls"]})
+        out["big"] = {**_best(runs, "seconds"), "budget": args.big, "variables": 6}
+    Path(args.json).write_text(json.dumps(out, indent=1))
+    return 0
+
+
+def measure_rows(mode: str, row: Any, repeat: int = 3) -> tuple[list[Any], dict[str, Any]]:
+    """Run this benchmark in a child process; the rows of benchmarks/run.py's table."""
+    de, nsga, big = SIZES.get(mode, SIZES["default"])
+    js = OUT / "task-optimize.json"
+    cmd = [PY, str(BENCH / "optimize.py"), "--json", str(js)]
+    cmd += ["--de", str(de), "--nsga", str(nsga), "--big", str(big), "--repeat", str(repeat)]
+    data = measured(cmd, json_out=js).check().data
+    rows = []
+    for key, label in (("de", "optimizer DE"), ("nsga2", "optimizer NSGA-II")):
+        r = data[key]
+        rows.append(
+            row(
+                f"{label} vs evaluate_batch alone",
+                r["designs"],
+                r["optimizer_s"],
+                r["optimizer_designs_per_s"],
+                f"{r['ratio']:.2f} (alone {r['evaluate_designs_per_s']:,.0f}/s)",
+                "",
+                f"ratio >= {TARGET_RATIO}",
+                r["ratio"] >= TARGET_RATIO,
+                r,
+            )
+        )
+    b = data["big"]
+    rows.append(
+        row(
+            "optimizer DE 6 variables, wall",
+            b["designs"],
+            b["seconds"],
+            b["designs"] / b["seconds"],
+            f"budget {b['budget']:.0e}, {b['calls']} calls",
+            "",
+            f"< {TARGET_BIG_S:g} s at 1e5",
+            b["seconds"] < TARGET_BIG_S if b["budget"] >= 100_000 else None,
+            b,
+        )
+    )
+    return rows, data
+
+
+if __name__ == "__main__":
+    sys.exit(main())

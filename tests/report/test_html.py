@@ -296,7 +296,9 @@ def test_report_in_headless_chromium(chromium, report, tmp_path):
 # --------------------------------------------------------------------------------------
 # real runs of the shipped studies (reduced grids)
 # --------------------------------------------------------------------------------------
-SHIPPED = tuple(sorted(p.stem for p in STUDIES.glob("*.yaml")))
+SHIPPED = tuple(  # grid studies (an optimisation study's report: tests/optimize/test_run.py)
+    sorted(p.stem for p in STUDIES.glob("*.yaml") if "\noptimize:" not in p.read_text())
+)
 
 
 def _reduced(name: str, tmp: Path) -> Path:

@@ -55,6 +55,8 @@ __all__ = [
 #: coupled (the cables' angles and lengths through the formation's geometry); measured on the
 #: constrained-width VACTS: mean γ* over 3 seeds 1.15 N against 0.82 N at 0.7.
 RECOMBINATION = 0.9
+#: Phases of a history row.
+PHASES = ("de", "polish", "nsga2", "sobol")
 #: Rows per step of a Sobol sample.
 SOBOL_CHUNK = 4096
 
@@ -94,10 +96,9 @@ class Oracle:
         for X, F, G, V in self.blocks:
             if X.shape == P.shape and np.array_equal(X, P):
                 return F, G, V
-        if not self.blocks:  # nothing yet: every distinct row, in order of appearance
-            _, first = np.unique(P, axis=0, return_index=True)
-            self.missing = P[np.sort(first)]
-            raise Pending(len(self.missing))
+        if not self.blocks:  # nothing yet: every row (their block then matches P itself)
+            self.missing = P.copy()
+            raise Pending(len(P))
         index = self._rows()
         where = [index.get(row.tobytes()) for row in P]
         lost = [r for r, w in enumerate(where) if w is None]
@@ -206,7 +207,10 @@ class Engine:
         self.evaluations = 0
         self.generation = 0
         self.done = False
-        self.history: list[dict[str, Any]] = []
+        # the history as rows of floats (generation, evaluations, best, feasible fraction,
+        # hypervolume, phase code), doubled when full: a checkpoint pickles one array
+        self._hist = np.empty((16, 6))
+        self._n_hist = 0
         #: objective value = sign * energy (first objective)
         self.sign = -1.0 if problem.objectives[0].sense == "max" else 1.0
 
@@ -220,17 +224,37 @@ class Engine:
     def result(self) -> dict[str, Any]:
         raise NotImplementedError
 
-    def _record(self, best: float, feasible_fraction: float, hv: float = float("nan")) -> None:
-        self.history.append(
-            {
-                "generation": self.generation,
-                "evaluations": self.evaluations,
-                "best": best,
-                "feasible_fraction": feasible_fraction,
-                "hypervolume": hv,
-                "phase": self.method,
-            }
-        )
+    def _record(
+        self, best: float, feasible_fraction: float, hv: float = float("nan"), phase: str = ""
+    ) -> None:
+        if self._n_hist == len(self._hist):
+            self._hist = np.concatenate([self._hist, np.empty_like(self._hist)])
+        code = PHASES.index(phase or self.method)
+        row = (self.generation, self.evaluations, best, feasible_fraction, hv, code)
+        self._hist[self._n_hist] = row
+        self._n_hist += 1
+
+    @property
+    def history(self) -> list[dict[str, Any]]:
+        """One dict per finished step: generation, evaluations, best (objective of the best
+        admissible design, NaN if none), feasible_fraction, hypervolume, phase."""
+        out = []
+        for g, n, b, f, h, c in self._hist[: self._n_hist].tolist():
+            out.append(
+                {
+                    "generation": int(g),
+                    "evaluations": int(n),
+                    "best": b,
+                    "feasible_fraction": f,
+                    "hypervolume": h,
+                    "phase": PHASES[int(c)],
+                }
+            )
+        return out
+
+    @property
+    def last_best(self) -> float:
+        return float(self._hist[self._n_hist - 1, 2]) if self._n_hist else float("nan")
 
 
 # --------------------------------------------------------------------------------------
@@ -437,16 +461,8 @@ class DEEngine(Engine):
         p = self.polisher
         self.oracle.clear()
         self.generation += 1
-        self.history.append(
-            {
-                "generation": self.generation,
-                "evaluations": self.evaluations,
-                "best": self.sign * p.f if p.v <= 0 else float("nan"),
-                "feasible_fraction": float("nan"),
-                "hypervolume": float("nan"),
-                "phase": "polish",
-            }
-        )
+        best = self.sign * p.f if p.v <= 0 else float("nan")
+        self._record(best, float("nan"), phase="polish")
         if p.done:
             self.done = True
 

@@ -111,8 +111,20 @@ def _checkpoint_dir(run: Path) -> Path:
     return run / "checkpoints"
 
 
-def _write_checkpoint(path: Path, fp: str, engines: dict[str, Engine]) -> None:
-    data = pickle.dumps({"fingerprint": fp, "engines": engines}, protocol=pickle.HIGHEST_PROTOCOL)
+def _write_checkpoint(
+    path: Path, fp: str, engines: dict[str, Engine], done: dict[str, bytes] | None = None
+) -> None:
+    """Every engine, pickled one by one (``done``: the bytes of the finished ones, which do
+    not change), in one file written atomically."""
+    parts = {}
+    for pid, e in engines.items():
+        b = done.get(pid) if done is not None else None
+        if b is None:
+            b = pickle.dumps(e, protocol=pickle.HIGHEST_PROTOCOL)
+            if e.done and done is not None:
+                done[pid] = b
+        parts[pid] = b
+    data = pickle.dumps({"fingerprint": fp, "engines": parts}, protocol=pickle.HIGHEST_PROTOCOL)
     write_atomic(path, data, durable=False)
 
 
@@ -131,7 +143,8 @@ def _load_checkpoints(run: Path, fp: str) -> tuple[dict[str, Engine], list[str]]
         if not isinstance(data, dict) or data.get("fingerprint") != fp:
             notes.append(f"{p.name}: another study, code or version")
             continue
-        for pid, e in data["engines"].items():
+        for pid, blob in data["engines"].items():
+            e = pickle.loads(blob)
             cur = engines.get(pid)
             if cur is None or (e.evaluations, e.generation) > (cur.evaluations, cur.generation):
                 engines[pid] = e
@@ -158,15 +171,15 @@ def _drive(
 
     t0 = time.perf_counter()
     start_evals = sum(e.evaluations for e in mine.values())
+    finished: dict[str, bytes] = {}
     while not all(e.done for e in mine.values()):
         rows = advance(mine, problems, evaluate)
-        _write_checkpoint(checkpoint, fp, mine)
+        _write_checkpoint(checkpoint, fp, mine, finished)
         if bar is not None:
             bar.update(rows)
             done = sum(e.done for e in mine.values())
             gen = max(e.generation for e in mine.values())
-            single = [e for e in mine.values() if e.history]
-            best = max((e.history[-1]["best"] for e in single), default=math.nan, key=_nan_low)
+            best = max((e.last_best for e in mine.values()), default=math.nan, key=_nan_low)
             rate = (sum(e.evaluations for e in mine.values()) - start_evals) / max(
                 time.perf_counter() - t0, 1e-9
             )

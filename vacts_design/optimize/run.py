@@ -17,8 +17,9 @@ Run directory (default ``results/<name>/``):
     (variables, objectives, constraint values, ``active[...]``: the constraints within
     :data:`ACTIVE_TOL` of their bound, ``knee``).
 ``history.parquet``
-    Per problem and generation: evaluations, best objective, feasible fraction of the
-    population, hypervolume of the front (multi-objective).
+    Per problem and generation: evaluations, best objective, feasible fraction (of the
+    population for DE, of the generation's offspring for NSGA-II, of the chunk for Sobol),
+    hypervolume of the front (multi-objective).
 ``sensitivity.parquet``
     One-at-a-time sweeps of each variable around the best design of problems without a
     sweep (the first objective and admissibility), drawn with the batched core.

@@ -216,7 +216,9 @@ def front_plot(
                     label=f"{arch.upper()}: corridor optima",
                 )
         fig.vacts_notes.append(
-            "crosses: the optimum of each corridor of the sweep (its width and γ*)"
+            "crosses: the optimum of each corridor of the sweep (its formation's width and γ*); "
+            "a corridor's walls stand at ±w/2 about the payload, so an off-centre formation "
+            "of the front may not fit the corridor of its width: the crosses can lie below it"
         )
     ax.axhline(0.0, color="0.3", lw=0.8)
     ax.set_xlabel(_metric_axis(m2) + (" (minimised)" if s2 == "min" else " (maximised)"))

@@ -576,7 +576,7 @@ def _overview(cols: Columns) -> dict[str, Any] | None:
         c = sc["counts"][a]
         rows.append([a.upper(), str(sum(c.values())), *(str(c[s]) for s in statuses)])
         rows[-1].append(best.get(a, "—"))
-    return {"headers": ["architecture", "designs", *statuses, "best γ"], "rows": rows}
+    return {"headers": ["architecture", "designs", *statuses, "best admissible γ"], "rows": rows}
 
 
 def _best_tables(cols: Columns, study: dict) -> dict[str, Any]:

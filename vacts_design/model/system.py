@@ -198,6 +198,49 @@ def _check_ranges(numeric: dict[str, NDArray], source: str) -> None:
             raise ConfigError(source, path, f"numbers >= {bound:g}", arr[arr < bound][0].item())
 
 
+#: Validated configs by their ``repr`` (the normalized dict itself: build_system never
+#: changes it), and per (config, batch size) the parts of a batch no override touches:
+#: broadcast views of leaves, multirotor statics (read-only, so shared between batches).
+_NORMALIZED: dict[str, dict] = {}
+_TEMPLATES: dict[tuple[str, int], dict] = {}
+_CACHE_MAX = 32
+
+
+def _normalized(data: Any, source: str) -> tuple[dict, str | None]:
+    """``validate_system(data)`` and its cache key: the same normalized dict for equal
+    configs (not a copy; the caller must not change it)."""
+    try:
+        key: str | None = repr(data)
+    except Exception:  # an object whose repr fails: validated (and rejected) below
+        key = None
+    if key is not None and key in _NORMALIZED:
+        return _NORMALIZED[key], key
+    out = validate_system(data, source=source)
+    if key is not None:
+        _evict(_NORMALIZED)
+        _NORMALIZED[key] = out
+    return out, key
+
+
+def _template(key: str | None, B: int) -> dict:
+    if key is None:
+        return {}
+    memo = _TEMPLATES.get((key, B))
+    if memo is None:
+        _evict(_TEMPLATES)
+        memo = _TEMPLATES[(key, B)] = {}
+    return memo
+
+
+def _evict(cache: dict) -> None:
+    """Drop the oldest entry of a full cache (another thread may be doing the same)."""
+    if len(cache) >= _CACHE_MAX:
+        try:
+            del cache[next(iter(cache))]
+        except (StopIteration, KeyError, RuntimeError):
+            pass
+
+
 def _cuts(key: str) -> list[int]:
     """Where ``key`` can be cut into a path it overrides part of: its end and each ``[``."""
     return [i for i, c in enumerate(key) if c == "["] + [len(key)]
@@ -206,21 +249,34 @@ def _cuts(key: str) -> list[int]:
 class _Leaves:
     """Numeric leaves of a config broadcast over the batch, with overrides applied."""
 
-    def __init__(self, data: dict, numeric: dict[str, NDArray], size: int):
+    def __init__(
+        self, data: dict, numeric: dict[str, NDArray], size: int, memo: dict | None = None
+    ):
         self.data = data
         self.numeric = numeric
         self.size = size
+        self.memo = {} if memo is None else memo  # untouched leaves of this config and size
         # every path an override touches: itself and its prefixes up to each "[" (the
         # override ``offset[2]`` touches ``offset``)
         self._touched = {k[:i] for k in numeric for i in _cuts(k)}
 
+    def touched(self, prefix: str) -> bool:
+        """Whether an override sets ``prefix`` or a leaf under it."""
+        return any(k == prefix or k.startswith((prefix + ".", prefix + "[")) for k in self.numeric)
+
     def get(self, path: str, shape: tuple[int, ...] = (), degrees: bool = False) -> NDArray:
+        if path not in self._touched:  # one value for every design: a read-only broadcast view
+            view = self.memo.get((path, shape, degrees))
+            if view is None:
+                value = get_path(self.data, path)
+                value = np.asarray(np.inf if value is None else value, dtype=float)
+                value = np.deg2rad(value) if degrees else value
+                view = np.broadcast_to(value, (self.size, *shape))
+                self.memo[path, shape, degrees] = view
+            return view
         base = get_path(self.data, path)
         base = np.inf if base is None else base
         base = np.asarray(base, dtype=float)
-        if path not in self._touched:  # one value for every design: a read-only broadcast view
-            base = np.deg2rad(base) if degrees else base
-            return np.broadcast_to(base, (self.size, *shape))
         out = np.array(np.broadcast_to(base, (self.size, *shape)))
         for key, arr in self.numeric.items():
             if key == path:
@@ -269,6 +325,31 @@ def _twin(data: dict, numeric: dict[str, NDArray], cq, cw, j: int) -> int | None
     return None
 
 
+def _thrust_model(q: dict, pre: str, leaves: _Leaves, B: int, source: str) -> ThrustModel:
+    """The propellers of multirotor ``pre`` (eqs. 29, 32): allocation matrix and bounds."""
+    if q["layout"] == "custom":
+        pos, spins = layout_geometry("custom", np.zeros(B), q["propellers"])
+    else:
+        pos, spins = layout_geometry(q["layout"], _compact(leaves.get(f"{pre}.arm_length")))
+    fmin_j, fmax_j = leaves.get(f"{pre}.thrust_min"), leaves.get(f"{pre}.thrust_max")
+    inverted = fmin_j > fmax_j
+    if np.any(inverted):
+        k = int(np.argmax(inverted))
+        raise ConfigError(
+            source,
+            f"{pre}.thrust_min",
+            f"a number <= thrust_max ({fmax_j[k]:g}) for every design",
+            float(fmin_j[k]),
+        )
+    kappa = _compact(leaves.get(f"{pre}.km") / leaves.get(f"{pre}.kf"))
+    alloc = allocation_matrix(pos, spins, kappa)
+    return ThrustModel(
+        np.broadcast_to(alloc, (B, *alloc.shape[-2:])),
+        leaves.get(f"{pre}.thrust_min"),
+        leaves.get(f"{pre}.thrust_max"),
+    )
+
+
 def build_system(
     system: dict,
     overrides: Mapping[str, ArrayLike] | None = None,
@@ -294,16 +375,24 @@ def build_system(
         Overrides the config's ``architecture``.
     source : str
         Name used in error messages (the config file).
+
+    The parts no override touches (broadcast views of leaves, untouched multirotors, their
+    thrust models) are kept per config and batch size and shared by later batches of the
+    same config: the arrays of a batch are read-only by contract (most are read-only views).
     """
-    data = validate_system(system, source=source)
+    data, key = _normalized(system, source)
     overrides = dict(overrides or {})
     if architecture is not None:
         overrides["architecture"] = architecture
+    given = data
     data, numeric, size = _split_overrides(data, overrides, size, source)
-    data = validate_system(data, source=source)
+    if data is not given:  # text overrides were applied: validate the result again
+        data, key = _normalized(data, source)
     _check_ranges(numeric, source)
-    leaves = _Leaves(data, numeric, size)
+    memo = _template(key, size)
+    leaves = _Leaves(data, numeric, size, memo)
     B = size
+    shared_touched = leaves.touched("gravity") or leaves.touched("tension_min")
     arch = data["architecture"]
     payload = data["payload"]
     ptype = payload["type"]
@@ -314,7 +403,11 @@ def build_system(
         com = leaves.get("payload.com", (3,))
         inertia = leaves.get("payload.inertia", (3, 3))
         rpy = leaves.get("payload.orientation", (3,), degrees=True)
-        R_p = np.broadcast_to(rpy_matrix(_lean(rpy)), (B, 3, 3))
+        R_p = memo.get("R_p") if not leaves.touched("payload.orientation") else None
+        if R_p is None:
+            R_p = np.broadcast_to(rpy_matrix(_lean(rpy)), (B, 3, 3))
+            if not leaves.touched("payload.orientation"):
+                memo["R_p"] = R_p
         n_att = len(payload["attachments"])
         att = leaves.get("payload.attachments", (n_att, 3))
     else:
@@ -346,43 +439,41 @@ def build_system(
             mj_all[:, j] = mj_all[:, twin]
             continue
         mq = leaves.get(f"{pre}.mass")
+        reuse = not (shared_touched or leaves.touched(pre))
+        if reuse and ("statics", j) in memo:  # no override touches it: the same as before
+            ms = memo["statics", j]
+            multirotors.append(ms)
+            _yaw(q, pre, j, numeric, leaves, yaw_modes, yaw_angles)
+            mq_all[:, j] = mq
+            mj_all[:, j] = ms.mass
+            continue
         com_q = leaves.get(f"{pre}.com", (3,))
-        if q["layout"] == "custom":
-            pos, spins = layout_geometry("custom", np.zeros(B), q["propellers"])
+        thrust_keys = ("layout", "propellers", "arm_length", "km", "kf", "thrust_min", "thrust_max")
+        thrust_reuse = not any(leaves.touched(f"{pre}.{k}") for k in thrust_keys)
+        if thrust_reuse and ("thrust", j) in memo:
+            thrust = memo["thrust", j]
         else:
-            pos, spins = layout_geometry(q["layout"], _compact(leaves.get(f"{pre}.arm_length")))
-        fmin_j, fmax_j = leaves.get(f"{pre}.thrust_min"), leaves.get(f"{pre}.thrust_max")
-        inverted = fmin_j > fmax_j
-        if np.any(inverted):
-            k = int(np.argmax(inverted))
-            raise ConfigError(
-                source,
-                f"{pre}.thrust_min",
-                f"a number <= thrust_max ({fmax_j[k]:g}) for every design",
-                float(fmin_j[k]),
-            )
-        kappa = _compact(leaves.get(f"{pre}.km") / leaves.get(f"{pre}.kf"))
-        alloc = allocation_matrix(pos, spins, kappa)
-        thrust = ThrustModel(
-            np.broadcast_to(alloc, (B, *alloc.shape[-2:])),
-            leaves.get(f"{pre}.thrust_min"),
-            leaves.get(f"{pre}.thrust_max"),
-        )
+            thrust = _thrust_model(q, pre, leaves, B, source)
+            if thrust_reuse:
+                memo["thrust", j] = thrust
         mine = [i for i, c in enumerate(cq) if c == j]
         exits = []
         if arch == "acts":
             mass = mq
             x_G = com_q
         else:
+            # computed on one element where every design has the same values (_lean): the
+            # same numbers, broadcast
             mass = _lean(mq)
-            moment = mq[:, None] * com_q
+            moment = mass[:, None] * _lean(com_q)
             for i in mine:
                 w = cw[i] or 0
-                wm = leaves.get(f"{pre}.winches[{w}].mass")
-                mass = mass + _lean(wm)
-                moment = moment + wm[:, None] * leaves.get(f"{pre}.winches[{w}].offset", (3,))
+                wm = _lean(leaves.get(f"{pre}.winches[{w}].mass"))
+                mass = mass + wm
+                offset = _lean(leaves.get(f"{pre}.winches[{w}].offset", (3,)))
+                moment = moment + wm[:, None] * offset
+            x_G = np.broadcast_to(moment / mass[:, None], (B, 3))
             mass = np.broadcast_to(mass, (B,))
-            x_G = moment / mass[:, None]
         for i in mine:
             if arch == "acts":
                 exits.append(
@@ -416,11 +507,12 @@ def build_system(
                     torque_max=leaves.get(f"{wp}.torque_max"),
                 )
             )
-        multirotors.append(
-            MultirotorStatics(
-                mass=mass, x_G=x_G, gravity=g, thrust=thrust, exits=exits, tension_min=tmin
-            )
+        ms = MultirotorStatics(
+            mass=mass, x_G=x_G, gravity=g, thrust=thrust, exits=exits, tension_min=tmin
         )
+        if reuse:
+            memo["statics", j] = ms
+        multirotors.append(ms)
         _yaw(q, pre, j, numeric, leaves, yaw_modes, yaw_angles)
         mq_all[:, j] = mq
         mj_all[:, j] = mass

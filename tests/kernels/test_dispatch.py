@@ -195,7 +195,8 @@ def test_build_into_a_directory_replaces_older_builds_and_keeps_a_current_one(tm
     stale = tmp_path / "_aot_0123456789abcdef.cpython-311-x86_64-linux-gnu.so"
     stale.write_bytes(b"an old build")
     path = _aot.build(tmp_path)
-    assert path.parent == tmp_path and path.name.startswith(compiled.module_name() + ".")
+    name = compiled.module_name() + (compiled.V3_SUFFIX if compiled.host_is_v3() else "")
+    assert path.parent == tmp_path and path.name.startswith(name + ".")
     assert not stale.exists()
     assert not list(tmp_path.glob(".aot-build-*"))
     mtime = path.stat().st_mtime_ns
@@ -203,7 +204,7 @@ def test_build_into_a_directory_replaces_older_builds_and_keeps_a_current_one(tm
     # the module built there imports and computes (a separate copy of the installed one)
     import importlib.util
 
-    spec = importlib.util.spec_from_file_location(compiled.module_name(), path)
+    spec = importlib.util.spec_from_file_location(name, path)
     mod = importlib.util.module_from_spec(spec)
     spec.loader.exec_module(mod)
     consts, cols, offsets, varying, B = _tension_problem(7, B=50)

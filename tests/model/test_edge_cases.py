@@ -238,9 +238,10 @@ def test_rigid_body_vertical_cables_rank_3(com):
 # --------------------------------------------------------------------------------------
 @pytest.mark.parametrize("system", [ACTS, VACTS], ids=["acts", "vacts"])
 def test_zero_payload_is_a_corner_of_the_wrench_set(system):
-    """m_p = 0: the required wrench is 0 = W·lo, a vertex of W_a, so γ = 0 (status ok)."""
+    """m_p = 0: the required wrench is 0 = W·lo, a vertex of W_a, so γ = 0 to rounding
+    (a facet slack a - |n·(x_c - p)|, ≥ 0: status ok)."""
     res = point(set_path(system, "payload.mass", 0.0))
-    assert res.capacity_margin[0] == 0.0
+    assert 0.0 <= res.capacity_margin[0] <= 1e-15
     assert res.status[0] == "ok" and res.feasible[0] and res.reasons()[0] == ""
 
 

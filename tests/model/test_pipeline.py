@@ -179,18 +179,19 @@ def test_rigid_body_payload_six_cables():
 
 
 def test_batch_equals_points(monkeypatch):
-    """A design alone takes the compiled path too: the tension intervals, statuses and
-    limits of a sweep's row bit for bit, γ to rounding."""
+    """A design alone takes the compiled path too, and the fused kernel computes every design
+    alone: a sweep's row bit for bit, γ included (on the staged path γ of a batch of one
+    differs by rounding: numpy sums in another order when the design axis has length 1)."""
     from vacts_design.kernels import dispatch as compiled
 
     calls = []
-    kernel = compiled.tension_intervals_kernel
+    kernel = compiled.fused_kernel
 
-    def counted(*args):
-        calls.append(args[-1].shape[-1])
-        return kernel(*args)
+    def counted(*args, **kwargs):
+        calls.append(args[13].shape[-1])
+        return kernel(*args, **kwargs)
 
-    monkeypatch.setattr(compiled, "tension_intervals_kernel", counted)
+    monkeypatch.setattr(compiled, "fused_kernel", counted)
     rng = np.random.default_rng(3)
     B = 30
     ov = {
@@ -204,9 +205,7 @@ def test_batch_equals_points(monkeypatch):
         one = evaluate_point(VACTS, {k: v[i] for k, v in ov.items()}).columns()
         for k, col in batch.items():
             a, b = np.asarray(col)[i : i + 1], np.asarray(one[k])
-            if k == "capacity_margin_N":
-                np.testing.assert_allclose(a, b, rtol=0, atol=1e-14)
-            elif a.dtype.kind == "f":
+            if a.dtype.kind == "f":
                 assert np.array_equal(a, b, equal_nan=True), (i, k, a, b)
             else:
                 assert a.astype(str).tolist() == b.astype(str).tolist(), (i, k)

@@ -19,14 +19,21 @@ Both only propose candidates: what the margin reports is decided by the certific
 from __future__ import annotations
 
 import math
+from typing import Any
 
 import numpy as np
 from numba import njit
 
-__all__ = ["box_ls_active_set", "box_ls_enumerate"]
+__all__ = ["LEAF", "box_ls_active_set", "box_ls_enumerate"]
+
+#: numba options of a kernel function that allocates nothing: compiled without numba's
+#: reference counting (``_nrt=False``), so that a call does not count references to each of
+#: its array arguments (two atomic operations per array and call, which in the inner loops
+#: of the fused kernel cost more than the arithmetic).
+LEAF: dict[str, Any] = {"cache": True, "error_model": "numpy", "_nrt": False}
 
 
-@njit(cache=True, error_model="numpy")
+@njit(**LEAF)
 def _gram(W, b, free, nf, Q):
     """``Q = W_Fᵀ W_F`` of the free cables ``free[:nf]``."""
     d = W.shape[1]
@@ -40,7 +47,7 @@ def _gram(W, b, free, nf, Q):
             Q[a, c] = q
 
 
-@njit(cache=True, error_model="numpy")
+@njit(**LEAF)
 def _gauss(Q, rhs, nf, z, ridge, pivot_tol):
     """Solve ``(Q + ridge·max diag) z = rhs`` (size nf) by Gaussian elimination with partial
     pivoting, in place; False when a pivot is below ``pivot_tol`` · the largest diagonal."""
@@ -74,7 +81,7 @@ def _gauss(Q, rhs, nf, z, ridge, pivot_tol):
     return True
 
 
-@njit(cache=True, error_model="numpy")
+@njit(**LEAF)
 def _solve_free(W, b, t, p, state, free, nf, Q, rhs, z, ridge):
     """Least squares of the free cables with the others fixed: z[:nf]; False if singular.
 
@@ -98,7 +105,7 @@ def _solve_free(W, b, t, p, state, free, nf, Q, rhs, z, ridge):
     return _gauss(Q, rhs, nf, z, 0.0, 1e-12)
 
 
-@njit(cache=True, error_model="numpy")
+@njit(**LEAF)
 def _residual(W, b, t, p, r_out):
     """``r = W t − p`` of design b into ``r_out``; returns ``‖r‖²``."""
     d, m = W.shape[1], W.shape[2]
@@ -112,7 +119,7 @@ def _residual(W, b, t, p, r_out):
     return sq
 
 
-@njit(cache=True, error_model="numpy")
+@njit(**LEAF)
 def _lower(W, b, lo, hi, p, n):
     """``n·p − h(n)`` for the direction n normalised (−inf when ‖n‖ ≤ 0.5)."""
     d, m = W.shape[1], W.shape[2]
@@ -134,7 +141,7 @@ def _lower(W, b, lo, hi, p, n):
     return (val - h) / nn
 
 
-@njit(cache=True, error_model="numpy")
+@njit(**LEAF)
 def _certify(W, b, lo, hi, p, t, Q, rhs, z, free, n, n2):
     """Certified ``(U, L)`` of a feasible t (see ``margin._bounds``)."""
     d, m = W.shape[1], W.shape[2]
@@ -168,6 +175,102 @@ def _certify(W, b, lo, hi, p, t, Q, rhs, z, free, n, n2):
     return U, L
 
 
+@njit(**LEAF)
+def _active_set_one(W, b, lo, hi, p, t, state, free, n, n2, g, colnorm, Q, rhs, z):
+    """Bounded-variable least squares of design ``b``: the minimiser candidate into ``t``,
+    returns the certified ``(U, L)`` (``(inf, -inf)`` when a face was singular)."""
+    d, m = W.shape[1], W.shape[2]
+    for k in range(m):
+        t[k] = lo[b, k]
+        state[k] = -1
+        acc = 0.0
+        for r in range(d):
+            acc += W[b, r, k] * W[b, r, k]
+        colnorm[k] = math.sqrt(acc)
+    pscale = 1.0
+    for r in range(d):
+        pscale += abs(p[b, r])
+    for k in range(m):
+        pscale += colnorm[k] * max(abs(lo[b, k]), abs(hi[b, k]))
+    failed = False
+    for _outer in range(10 * m + 20):
+        # multipliers at the current point
+        rn = math.sqrt(_residual(W, b, t, p, n))
+        if rn <= 1e-15 * pscale:  # the point is in W_a
+            break
+        for k in range(m):
+            acc = 0.0
+            for r in range(d):
+                acc += W[b, r, k] * n[r]
+            g[k] = acc
+        worst = 0.0
+        kw = -1
+        for k in range(m):
+            if hi[b, k] <= lo[b, k]:
+                continue
+            wrong = -g[k] if state[k] == -1 else (g[k] if state[k] == 1 else 0.0)
+            if wrong > 1e-13 * colnorm[k] * max(rn, 1e-300) and wrong > worst:
+                worst = wrong
+                kw = k
+        if kw < 0:
+            break
+        state[kw] = 0
+        # inner loop: least squares on the face, stepping back into the box
+        for _inner in range(m + 1):
+            nf = 0
+            for k in range(m):
+                if state[k] == 0:
+                    free[nf] = k
+                    nf += 1
+            if nf == 0:
+                break
+            if not _solve_free(W, b, t, p, state, free, nf, Q, rhs, z, True):
+                failed = True
+                break
+            alpha = 1.0
+            hit = -1
+            for a in range(nf):
+                k = free[a]
+                delta = z[a] - t[k]
+                if z[a] > hi[b, k] and delta > 0.0:
+                    s = (hi[b, k] - t[k]) / delta
+                    if s < alpha:
+                        alpha = s
+                        hit = a
+                elif z[a] < lo[b, k] and delta < 0.0:
+                    s = (lo[b, k] - t[k]) / delta
+                    if s < alpha:
+                        alpha = s
+                        hit = a
+            if hit < 0:
+                for a in range(nf):
+                    t[free[a]] = z[a]
+                break
+            alpha = max(alpha, 0.0)
+            for a in range(nf):
+                k = free[a]
+                delta = z[a] - t[k]
+                v = min(max(t[k] + alpha * delta, lo[b, k]), hi[b, k])
+                # the cable that stopped the step, and any other that reached the bound
+                # it moves towards, joins the active set
+                if a == hit or (delta > 0.0 and v >= hi[b, k]):
+                    if a != hit or z[a] > hi[b, k]:
+                        state[k] = 1
+                        v = hi[b, k]
+                    else:
+                        state[k] = -1
+                        v = lo[b, k]
+                elif delta < 0.0 and v <= lo[b, k]:
+                    state[k] = -1
+                    v = lo[b, k]
+                t[k] = v
+        if failed:
+            break
+    if failed:
+        return math.inf, -math.inf
+    return _certify(W, b, lo, hi, p, t, Q, rhs, z, free, n, n2)
+
+
 @njit(cache=True, error_model="numpy")
 def box_ls_active_set(W, lo, hi, p, t_out, U_out, L_out):
     """Bounded-variable least squares per design, with its certified bounds.
@@ -188,99 +291,9 @@ def box_ls_active_set(W, lo, hi, p, t_out, U_out, L_out):
     g = np.empty(m)
     colnorm = np.empty(m)
     for b in range(B):
-        for k in range(m):
-            t[k] = lo[b, k]
-            state[k] = -1
-            acc = 0.0
-            for r in range(d):
-                acc += W[b, r, k] * W[b, r, k]
-            colnorm[k] = math.sqrt(acc)
-        pscale = 1.0
-        for r in range(d):
-            pscale += abs(p[b, r])
-        for k in range(m):
-            pscale += colnorm[k] * max(abs(lo[b, k]), abs(hi[b, k]))
-        failed = False
-        for _outer in range(10 * m + 20):
-            # multipliers at the current point
-            rn = math.sqrt(_residual(W, b, t, p, n))
-            if rn <= 1e-15 * pscale:  # the point is in W_a
-                break
-            for k in range(m):
-                acc = 0.0
-                for r in range(d):
-                    acc += W[b, r, k] * n[r]
-                g[k] = acc
-            worst = 0.0
-            kw = -1
-            for k in range(m):
-                if hi[b, k] <= lo[b, k]:
-                    continue
-                wrong = -g[k] if state[k] == -1 else (g[k] if state[k] == 1 else 0.0)
-                if wrong > 1e-13 * colnorm[k] * max(rn, 1e-300) and wrong > worst:
-                    worst = wrong
-                    kw = k
-            if kw < 0:
-                break
-            state[kw] = 0
-            # inner loop: least squares on the face, stepping back into the box
-            for _inner in range(m + 1):
-                nf = 0
-                for k in range(m):
-                    if state[k] == 0:
-                        free[nf] = k
-                        nf += 1
-                if nf == 0:
-                    break
-                if not _solve_free(W, b, t, p, state, free, nf, Q, rhs, z, True):
-                    failed = True
-                    break
-                alpha = 1.0
-                hit = -1
-                for a in range(nf):
-                    k = free[a]
-                    delta = z[a] - t[k]
-                    if z[a] > hi[b, k] and delta > 0.0:
-                        s = (hi[b, k] - t[k]) / delta
-                        if s < alpha:
-                            alpha = s
-                            hit = a
-                    elif z[a] < lo[b, k] and delta < 0.0:
-                        s = (lo[b, k] - t[k]) / delta
-                        if s < alpha:
-                            alpha = s
-                            hit = a
-                if hit < 0:
-                    for a in range(nf):
-                        t[free[a]] = z[a]
-                    break
-                alpha = max(alpha, 0.0)
-                for a in range(nf):
-                    k = free[a]
-                    delta = z[a] - t[k]
-                    v = min(max(t[k] + alpha * delta, lo[b, k]), hi[b, k])
-                    # the cable that stopped the step, and any other that reached the bound
-                    # it moves towards, joins the active set
-                    if a == hit or (delta > 0.0 and v >= hi[b, k]):
-                        if a != hit or z[a] > hi[b, k]:
-                            state[k] = 1
-                            v = hi[b, k]
-                        else:
-                            state[k] = -1
-                            v = lo[b, k]
-                    elif delta < 0.0 and v <= lo[b, k]:
-                        state[k] = -1
-                        v = lo[b, k]
-                    t[k] = v
-            if failed:
-                break
+        U, L = _active_set_one(W, b, lo, hi, p, t, state, free, n, n2, g, colnorm, Q, rhs, z)
         for k in range(m):
             t_out[b, k] = t[k]
-        if failed:
-            U_out[b] = math.inf
-            L_out[b] = -math.inf
-            continue
-        U, L = _certify(W, b, lo, hi, p, t, Q, rhs, z, free, n, n2)
         U_out[b] = U
         L_out[b] = L
 

@@ -31,6 +31,7 @@ import importlib
 import os
 import platform
 import sys
+from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 from types import ModuleType, SimpleNamespace
 from typing import Any
@@ -40,18 +41,22 @@ import numpy as np
 from ..base.errors import VactsError
 
 __all__ = [
+    "FUSED_OUTPUTS",
     "SIGNATURES",
     "backend",
     "box_ls_active_set",
     "box_ls_enumerate",
+    "fused_kernel",
+    "fused_outputs",
     "jit_functions",
     "loaded_backend",
     "module_name",
     "tension_intervals_kernel",
+    "threads",
 ]
 
 #: The kernel modules whose sources the ahead-of-time module is built from.
-KERNEL_SOURCES = ("tension_search.py", "box_ls.py", "packing.py")
+KERNEL_SOURCES = ("tension_search.py", "box_ls.py", "packing.py", "fused.py", "aot.py")
 
 #: Entry point → (module, numba signature of the ahead-of-time export).
 SIGNATURES: dict[str, tuple[str, str]] = {
@@ -66,6 +71,14 @@ SIGNATURES: dict[str, tuple[str, str]] = {
     "box_ls_enumerate": (
         "box_ls",
         "void(f8[:, :, ::1], f8[:, ::1], f8[:, ::1], f8[:, ::1], f8[:, ::1])",
+    ),
+    "fused_kernel": (
+        "fused",
+        "void(f8[:, ::1], i8[::1], i8[::1], f8[:, ::1], i8[::1], f8[:, ::1], f8[:, ::1], i8[::1], "
+        "f8[:, :, ::1], i8, f8, i8[::1], i8[::1], i8[::1], "
+        "f8[:, :, ::1], f8[:, :, ::1], f8[::1], i8[::1], f8, f8, i8, i8, f8[:, ::1], f8[:, ::1], "
+        "i1[:, ::1], i1[:, ::1], i1[:, ::1], i8[:, ::1], f8[:, :, ::1], f8[:, ::1], f8[:, :, ::1], "
+        "f8[::1], i8[:, ::1])",
     ),
 }
 
@@ -99,28 +112,60 @@ def _mode() -> str:
     return mode
 
 
+#: x86-64-v3 (AVX2, FMA, BMI1/2, F16C, LZCNT, MOVBE): the flags ``/proc/cpuinfo`` lists.
+V3_FLAGS = frozenset({"avx", "avx2", "bmi1", "bmi2", "f16c", "fma", "abm", "movbe", "xsave"})
+#: Suffix of the module name of a build for x86-64-v3.
+V3_SUFFIX = "_v3"
+
+
+@functools.cache
+def host_is_v3() -> bool:
+    """Whether this machine runs x86-64-v3 code (Linux on x86-64: its CPU flags)."""
+    if platform.machine() not in ("x86_64", "AMD64") or not sys.platform.startswith("linux"):
+        return False
+    try:
+        with open("/proc/cpuinfo", encoding="ascii", errors="replace") as fh:
+            for line in fh:
+                if line.startswith("flags"):
+                    return V3_FLAGS <= set(line.split(":", 1)[1].split())
+    except OSError:  # pragma: no cover - no procfs
+        pass
+    return False
+
+
+def _candidates() -> list[str]:
+    """Names of the ahead-of-time modules this machine can load, best first: the
+    x86-64-v3 build where the CPU runs it (the compiler vectorises four doubles per
+    instruction instead of two), then the build for the generic CPU of the architecture."""
+    name = module_name()
+    return ([name + V3_SUFFIX] if host_is_v3() else []) + [name]
+
+
 @functools.cache
 def _load() -> tuple[str, Any]:
     mode = _mode()
     if mode != "jit":
-        try:
-            mod: ModuleType = importlib.import_module(f"{__package__}.{module_name()}")
-            return "aot", mod
-        except ImportError as exc:
-            if mode == "aot":
-                raise VactsError(
-                    f"VACTS_KERNELS=aot, but there is no ahead-of-time build of these kernel "
-                    f"sources ({exc}); build it with `python -m vacts_design.kernels.aot`"
-                ) from None
+        errors = []
+        for name in _candidates():
+            try:
+                mod: ModuleType = importlib.import_module(f"{__package__}.{name}")
+                return "aot", mod
+            except ImportError as exc:
+                errors.append(str(exc))
+        if mode == "aot":
+            raise VactsError(
+                f"VACTS_KERNELS=aot, but there is no ahead-of-time build of these kernel "
+                f"sources ({errors[-1]}); build it with `python -m vacts_design.kernels.aot`"
+            ) from None
     return "jit", SimpleNamespace(**jit_functions())
 
 
 def jit_functions() -> dict[str, Any]:
     """Entry point name → its numba dispatcher (imports numba; the ahead-of-time build
     compiles their ``py_func``)."""
-    from . import box_ls, tension_search
+    from . import box_ls, fused, tension_search
 
-    mods = {"tension_search": tension_search, "box_ls": box_ls}
+    mods = {"tension_search": tension_search, "box_ls": box_ls, "fused": fused}
     return {name: getattr(mods[m], name) for name, (m, _) in SIGNATURES.items()}
 
 
@@ -196,3 +241,159 @@ def box_ls_enumerate(
 ) -> None:
     """:func:`vacts_design.kernels.box_ls.box_ls_enumerate` (the minimisers into ``t_out``)."""
     _load()[1].box_ls_enumerate(_inp(W, 3), _inp(lo, 2), _inp(hi, 2), _inp(p, 2), _out(t_out, 2))
+
+
+# --------------------------------------------------------------------------------------
+# threads
+# --------------------------------------------------------------------------------------
+#: Fewest designs per thread of a fused call (~1.5 ms of work): below it waking a thread costs
+#: about what it saves, and more than that on a machine busy with other work (a batch of 256
+#: designs took longer with 2 threads than with one here).
+MIN_DESIGNS_PER_THREAD = 512
+#: Ranges of designs per thread: the threads take them one after the other, so that a
+#: thread slowed down (designs that cost more, another process on its core) takes fewer.
+RANGES_PER_THREAD = 4
+
+_forked = False  # this process was forked from one that imported this module
+_pools: dict[int, tuple[int, ThreadPoolExecutor]] = {}
+
+
+def _after_fork() -> None:
+    global _forked
+    _forked = True
+    _pools.clear()  # the parent's threads do not exist in a forked child
+
+
+os.register_at_fork(after_in_child=_after_fork)
+
+
+def threads() -> int:
+    """Threads a fused kernel call uses by default: ``VACTS_THREADS`` if set, else the CPUs
+    this process may run on, but 1 in a process forked from one that had loaded this module
+    (the study runner's workers: ``--jobs`` processes already use the cores)."""
+    raw = os.environ.get("VACTS_THREADS", "").strip()
+    if raw:
+        try:
+            n = int(raw)
+        except ValueError:
+            n = 0
+        if n < 1:
+            raise VactsError(f"VACTS_THREADS={raw!r}: expected a positive integer")
+        return n
+    if _forked:
+        return 1
+    try:
+        return max(1, len(os.sched_getaffinity(0)))
+    except (AttributeError, OSError):  # pragma: no cover - not Linux
+        return max(1, os.cpu_count() or 1)
+
+
+def _pool(n: int) -> ThreadPoolExecutor:
+    have = _pools.get(n)
+    if have is not None and have[0] == os.getpid():
+        return have[1]
+    pool = ThreadPoolExecutor(max_workers=n, thread_name_prefix="vacts-kernel")
+    _pools[n] = (os.getpid(), pool)
+    return pool
+
+
+def _slices(B: int, n: int) -> list[tuple[int, int]]:
+    """``n`` contiguous ranges of designs, as equal as possible."""
+    cuts = [B * k // n for k in range(n + 1)]
+    return [(cuts[k], cuts[k + 1]) for k in range(n) if cuts[k + 1] > cuts[k]]
+
+
+def fused_kernel(
+    consts: np.ndarray,
+    cols: np.ndarray,
+    offsets: np.ndarray,
+    varying: np.ndarray,
+    src_cable: np.ndarray,
+    sin_incl: np.ndarray,
+    cos_incl: np.ndarray,
+    src_framed: np.ndarray,
+    framed: np.ndarray,
+    samples: int,
+    xtol: float,
+    mr_prob: np.ndarray,
+    cable_mr: np.ndarray,
+    head_ok: np.ndarray,
+    W: np.ndarray,
+    required: np.ndarray,
+    moment_scale: np.ndarray,
+    tables: np.ndarray,
+    rtol: float,
+    tol: float,
+    outputs: dict[str, np.ndarray],
+    *,
+    n_threads: int | None = None,
+) -> None:
+    """:func:`vacts_design.kernels.fused.fused_kernel` on every design of the batch, its
+    designs split into contiguous ranges over ``n_threads`` threads (default
+    :func:`threads`; the kernel releases the GIL, and every design is computed alone, so the
+    results do not depend on the number of threads).  ``outputs`` holds the arrays it
+    writes, by the names of :data:`FUSED_OUTPUTS` (see :func:`fused_outputs`)."""
+    args = (
+        _inp(consts, 2), _inp(cols, 1, np.int64), _inp(offsets, 1, np.int64), _inp(varying, 2),
+        _inp(src_cable, 1, np.int64), _inp(sin_incl, 2), _inp(cos_incl, 2),
+        _inp(src_framed, 1, np.int64), _inp(framed, 3), int(samples), float(xtol),
+        _inp(mr_prob, 1, np.int64), _inp(cable_mr, 1, np.int64),
+        _inp(head_ok, 1, np.int64), _inp(W, 3), _inp(required, 3), _inp(moment_scale, 1),
+        _inp(tables, 1, np.int64), float(rtol), float(tol),
+    )  # fmt: skip
+    outs = tuple(_out_typed(outputs[name], nd, dt) for name, (nd, dt) in FUSED_OUTPUTS.items())
+    B = outs[0].shape[0]
+    kernel = _load()[1].fused_kernel
+    n = threads() if n_threads is None else int(n_threads)
+    n = max(1, min(n, B // MIN_DESIGNS_PER_THREAD))
+    if n == 1:
+        kernel(*args, 0, B, *outs)
+        return
+    pool = _pool(n)
+    parts = max(n, min(n * RANGES_PER_THREAD, B // (MIN_DESIGNS_PER_THREAD // RANGES_PER_THREAD)))
+    jobs = [pool.submit(_call, kernel, args, b0, b1, outs) for b0, b1 in _slices(B, parts)]
+    for job in jobs:
+        job.result()
+
+
+#: The arrays :func:`fused_kernel` writes: name → (dimensions, dtype).
+FUSED_OUTPUTS: dict[str, tuple[int, type]] = {
+    "lo": (2, np.float64),
+    "hi": (2, np.float64),
+    "limit_lo": (2, np.int8),
+    "limit_hi": (2, np.int8),
+    "status": (2, np.int8),
+    "pieces": (2, np.int64),
+    "window": (3, np.float64),
+    "thrust": (2, np.float64),
+    "hover": (3, np.float64),
+    "gamma": (1, np.float64),
+    "ints": (2, np.int64),
+}
+
+
+def fused_outputs(B: int, m: int, n: int) -> dict[str, np.ndarray]:
+    """Empty output arrays of :func:`fused_kernel` for B designs, m cables, n multirotors."""
+    shapes = {
+        "lo": (B, m), "hi": (B, m), "limit_lo": (B, m), "limit_hi": (B, m), "status": (B, m),
+        "pieces": (B, m), "window": (B, n, 2), "thrust": (B, n), "hover": (B, n, 2),
+        "gamma": (B,), "ints": (B, 4),
+    }  # fmt: skip
+    return {k: np.empty(shapes[k], dtype=dt) for k, (_, dt) in FUSED_OUTPUTS.items()}
+
+
+def _call(kernel: Any, args: tuple, b0: int, b1: int, outs: tuple) -> None:
+    kernel(*args, b0, b1, *outs)
+
+
+def _out_typed(x: Any, ndim: int, dtype: type) -> np.ndarray:
+    if not (
+        isinstance(x, np.ndarray)
+        and x.dtype == dtype
+        and x.ndim == ndim
+        and x.flags.c_contiguous
+        and x.flags.writeable
+    ):
+        name = np.dtype(dtype).name
+        raise ValueError(f"kernel output must be a writeable C-contiguous {name} {ndim}-d array")
+    return x

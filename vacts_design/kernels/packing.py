@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import numpy as np
 
-__all__ = ["CLASSIFY_STEP", "LAYOUT", "RESULT", "pack"]
+__all__ = ["CLASSIFY_STEP", "LAYOUT", "RESULT", "Packed", "pack"]
 
 #: The limit binding at an interval end is read this far (N) outside the end, so that the
 #: numpy and compiled paths (whose ends agree to ~1e-12 N) classify ties alike.
@@ -42,12 +42,23 @@ LAYOUT: dict[str, int | slice] = {
 _WIDTH = 51
 
 
-def pack(B: int, **columns) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+_SPANS = {
+    name: ((sl.start, sl.stop - sl.start) if isinstance(sl, slice) else (sl, 1))
+    for name, sl in LAYOUT.items()
+}
+
+
+Packed = tuple[np.ndarray, np.ndarray, np.ndarray]
+
+
+def pack(B: int, base: Packed | None = None, **columns) -> Packed:
     """Pack named per-design arrays (see :data:`LAYOUT`) into kernel parameters.
 
     A sweep varies few parameters, so the columns that are equal for every design go into
     one constant row and only the others into a (k, B) matrix: the kernel starts each
-    design from the constant row and overwrites the k varying columns.
+    design from the constant row and overwrites the k varying columns.  Any subset of the
+    names may be given, added to the pack ``base`` of other names (entries of the constant
+    row no name was given for are NaN).
 
     Returns
     -------
@@ -56,33 +67,46 @@ def pack(B: int, **columns) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         Column index of each varying parameter.
     varying : ndarray, shape (k, B)
     """
-    const = np.empty(_WIDTH)
-    cols: list[int] = []
+    const = np.full(_WIDTH, np.nan) if base is None else base[0].copy()
+    cols: list[int] = [] if base is None else base[1].tolist()
     blocks: list[np.ndarray] = []
-    for name, sl in LAYOUT.items():
-        val = np.asarray(columns[name], dtype=float)
-        width = sl.stop - sl.start if isinstance(sl, slice) else 1
-        start = sl.start if isinstance(sl, slice) else sl
+    for name, value in columns.items():
+        start, width = _SPANS[name]
+        if type(value) is not np.ndarray or value.dtype != np.float64:
+            value = np.asarray(value, dtype=float)
+        val = value
         if val.ndim == 0 or (val.ndim == 1 and width > 1):  # one value for every design
-            const[start : start + width] = np.broadcast_to(val, (width,))
+            const[start : start + width] = val
             continue
-        if val.shape[0] == 1 or val.strides[0] == 0:  # a broadcast constant
-            const[start : start + width] = val[0].reshape(width)
+        if val.strides[0] == 0 or val.shape[0] == 1:  # a broadcast constant
+            const[start : start + width] = val[0].ravel()
             continue
         val = val.reshape(B, width)
         first = val[0]
         const[start : start + width] = first
-        # a few designs tell most varying columns apart; the full comparison only for the rest
-        varies = (val[[B // 2, B - 1, B // 3]] != first).any(axis=0) | np.isnan(first)
-        unsure = np.flatnonzero(~varies)
-        if len(unsure):
-            varies[unsure] = (val[:, unsure] != first[unsure]).any(axis=0)
+        if B <= 64:  # few designs: compare them all
+            varies = (val != first).any(axis=0) | np.isnan(first)
+        else:
+            # a few designs tell most varying columns apart; the full comparison only for
+            # the rest
+            varies = (val[[B // 2, B - 1, B // 3]] != first).any(axis=0) | np.isnan(first)
+            if not varies.all():
+                unsure = np.flatnonzero(~varies)
+                varies[unsure] = (val[:, unsure] != first[unsure]).any(axis=0)
+        if width == 1:
+            if varies[0]:
+                cols.append(start)
+                blocks.append(val[:, 0])
+            continue
         for c in np.flatnonzero(varies):
             cols.append(start + int(c))
             blocks.append(val[:, c])
-    varying = np.empty((len(blocks), B))  # one row per varying column: contiguous writes
+    n0 = 0 if base is None else len(base[2])
+    varying = np.empty((n0 + len(blocks), B))  # one row per varying column
+    if base is not None and n0:
+        varying[:n0] = base[2]
     for k, col in enumerate(blocks):
-        varying[k] = col
+        varying[n0 + k] = col
     return const, np.asarray(cols, dtype=np.int64), varying
 
 

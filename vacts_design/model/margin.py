@@ -87,6 +87,7 @@ __all__ = [
     "facet_cables",
     "facet_normals",
     "facet_subsets",
+    "fused_tables",
     "hyperplane_shifting",
     "kkt_gap",
 ]
@@ -192,6 +193,53 @@ def _normal_plan(d: int, m: int):
             # det[W_S, w_k]: moving column k into sorted position passes the larger cables
             g_sign[f, j] = (-1.0) ** sum(s > k for s in S)
     return perm, sign, subsets, comp, t_face, t_col, g_index, g_sign
+
+
+@lru_cache(maxsize=128)
+def fused_tables(d: int, m: int) -> NDArray[np.int64]:
+    """The tables of :func:`_normal_plan` and of the Laplace expansion
+    (:func:`~vacts_design.model.wrench._minor_plan`) in one int64 array, read by the fused
+    kernel (:mod:`vacts_design.kernels.fused`), which computes the facets of one design with
+    them in the order the batched path does.
+
+    Layout: a header ``[d, m, nF, q, nT, n1, nlev, msize]`` and the offsets of ``first``,
+    the levels, ``perm``, ``sign`` (±1), ``subsets``, ``comp``, ``t_face``, ``t_col``,
+    ``g_index``; each level is ``[k, n_k, positive_0..k-1]`` then, entry by entry, the
+    ``(iw, im)`` of its k terms (the signs alternate: positive_j = positive_0 xor (j odd)).
+    Cached and read-only.
+    """
+    perm, sign, subsets, comp, t_face, t_col, g_index, _ = _normal_plan(d, m)
+    _, _, first, levels, size = _minor_plan(d, m, d - 1)
+    lev: list[int] = []
+    for k, terms in enumerate(levels, start=2):
+        ne = len(terms[0][1])
+        lev += [k, ne] + [int(positive) for positive, _, _ in terms]
+        pairs = np.stack([np.stack([iw, im], axis=-1) for _, iw, im in terms], axis=1)
+        lev += pairs.ravel().tolist()  # (entry, term, [iw, im]): an entry's terms together
+    parts = [
+        first,
+        np.asarray(lev, dtype=np.int64),
+        perm,
+        np.rint(sign),
+        subsets.ravel(),
+        comp.ravel(),
+        t_face,
+        t_col,
+        g_index.ravel(),
+    ]
+    q = comp.shape[1] if comp.ndim == 2 else 0
+    head = [d, m, len(subsets), q, len(t_face), len(first), len(levels), size]
+    offsets = []
+    pos = len(head) + len(parts)
+    for part in parts:
+        offsets.append(pos)
+        pos += len(part)
+    out = np.concatenate(
+        [np.asarray(head + offsets, dtype=np.int64)]
+        + [np.asarray(part, dtype=np.int64) for part in parts]
+    )
+    out.flags.writeable = False
+    return out
 
 
 def _normals_t(Wt: NDArray[np.float64], d: int, m: int, rtol: float):
@@ -807,7 +855,16 @@ def _inside_pass(W, lo, hi, P, rtol):
 
     Returns the smallest facet slack of every required vertex, ``(n, V)`` (the capacity
     margin when ≥ 0 and W is full rank), its facet index ``(n, V)`` and the full-rank flag.
+
+    A chunk of one design is computed as two copies of it: numpy's ``einsum`` sums in
+    another order when the design axis has length 1, and a design would then get another
+    rounding alone than in a batch (and than in the fused kernel, which sums in the batch's
+    order, :mod:`vacts_design.kernels.fused`).
     """
+    if W.shape[0] == 1:
+        two = [0, 0]
+        gv, fv, full = _inside_pass(W[two], lo[two], hi[two], P[two], rtol)
+        return gv[:1], fv[:1], full[:1]
     n, d, m = W.shape
     V = P.shape[1]
     _, _, subsets, comp, t_face, t_col, g_index, _ = _normal_plan(d, m)  # |G|: no sign

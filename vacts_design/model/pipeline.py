@@ -15,18 +15,30 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from ..base.coded import Coded
-from ..base.errors import ConfigError
+from ..base.errors import ConfigError, VactsError
 from .geometry import cable_direction
 from .kinematics import manipulability as _manipulability
-from .margin import MarginBatch, MarginResult, _each, capacity_margin, facet_cables
+from .margin import (
+    QP_TOL,
+    REASON_OUTSIDE,
+    RTOL_DEGENERATE,
+    MarginBatch,
+    MarginResult,
+    _each,
+    capacity_margin,
+    facet_cables,
+    fused_tables,
+)
 from .system import SystemBatch, build_system
 from .tension import (
     DEFAULT_SAMPLES,
     LIMITS,
     STATUSES,
     TensionResult,
+    heading_frame,
     optimal_heading,
     pair_tension_polygon,
+    statics_pack,
     tension_intervals,
 )
 from .wrench import _is_identity, required_wrench_set, wrench_matrix, zonotope_volume
@@ -66,8 +78,12 @@ REASONS = (
 )
 
 
+#: Bracket width (N) of the tension-interval ends (Brent).
+XTOL = 1e-12
+
 #: Design statuses (``BatchResult.status``).
 DESIGN_STATUSES = ("ok", "infeasible", "error")
+_STATUS_TEXT = np.array(["infeasible", "ok", "error"], dtype="<U10")
 
 
 @dataclass(frozen=True)
@@ -336,26 +352,7 @@ def tension_space(
             singles.append(j)
     # every single-cable multirotor in one call: one compiled pass over the designs, in
     # which identical problems of a design (symmetric systems) are solved once
-    R = sysb.payload_rotation
-    z_only = bool(np.all(R[:, 2, 2] == 1.0) and np.all(R[:, 2, :2] == 0.0))
-    z_only = z_only and bool(np.all(R[:, :2, 2] == 0.0))
-    cab = [sysb.cables_of(j)[0] for j in singles]
-    psis = [
-        _headings(sysb, j, u_world[:, i], sysb.multirotors[j])
-        for j, i in zip(singles, cab, strict=True)
-    ]
-    framed: list[NDArray | None] = []
-    made: list[tuple[NDArray, NDArray]] = []  # (inclinations, direction): equal cables share
-    for j, i in zip(singles, cab, strict=True):
-        if sysb.yaw_mode[j] == "radial" and z_only:
-            th = sysb.inclination[:, i]  # the radial heading frame, exactly
-            same = next((f for t, f in made if np.array_equal(t, th)), None)
-            if same is None:
-                same = np.stack([np.abs(np.sin(th)), np.zeros(B), np.cos(th)], axis=-1)
-                made.append((th, same))
-            framed.append(same)
-        else:
-            framed.append(None)
+    cab, psis, framed = _single_inputs(sysb, singles, u_world)
     results = tension_intervals(
         [sysb.multirotors[j] for j in singles],
         [u_world[:, i] for i in cab],
@@ -372,6 +369,39 @@ def tension_space(
     return TensionResult(
         lo, hi, limit_lo, limit_hi, status, pieces, window, thrust, hover, heading, polygons
     )
+
+
+def _single_inputs(
+    sysb: SystemBatch, singles: list[int], u_world: NDArray, sin_incl: NDArray | None = None
+) -> tuple[list[int], list[NDArray], list[NDArray | None]]:
+    """The cable, heading ψ (rad) and heading-frame cable direction (None: rotate the world
+    direction) of each single-cable multirotor ``singles``; ``sin_incl`` (B, m), if given,
+    is ``np.sin(sysb.inclination)`` (and ``u_world[..., 2]`` its cosine)."""
+    B = sysb.size
+    R = sysb.payload_rotation
+    z_only = bool(np.all(R[:, 2, 2] == 1.0) and np.all(R[:, 2, :2] == 0.0))
+    z_only = z_only and bool(np.all(R[:, :2, 2] == 0.0))
+    cab = [sysb.cables_of(j)[0] for j in singles]
+    psis = [
+        _headings(sysb, j, u_world[:, i], sysb.multirotors[j])
+        for j, i in zip(singles, cab, strict=True)
+    ]
+    framed: list[NDArray | None] = []
+    made: list[tuple[NDArray, NDArray]] = []  # (inclinations, direction): equal cables share
+    for j, i in zip(singles, cab, strict=True):
+        if sysb.yaw_mode[j] == "radial" and z_only:
+            th = sysb.inclination[:, i]  # the radial heading frame, exactly
+            same = next((f for t, f in made if np.array_equal(t, th)), None)
+            if same is None:
+                if sin_incl is None:
+                    same = np.stack([np.abs(np.sin(th)), np.zeros(B), np.cos(th)], axis=-1)
+                else:  # the same values: np.sin, np.cos of the same inclinations
+                    same = np.stack([np.abs(sin_incl[:, i]), np.zeros(B), u_world[:, i, 2]], -1)
+                made.append((th, same))
+            framed.append(same)
+        else:
+            framed.append(None)
+    return cab, psis, framed
 
 
 #: Rays per two-cable tension polygon (inner approximation; see pair_tension_polygon).
@@ -420,6 +450,337 @@ def _pair(sysb, j, ms, mine, u_world, samples, out, source) -> None:
     out["polygons"][j] = pts
 
 
+def _directions(sysb: SystemBatch) -> tuple[NDArray, NDArray, NDArray]:
+    """:func:`~vacts_design.model.geometry.cable_direction` of every cable (B, m, 3), the
+    same operations, and the sines and cosines of the inclinations it computes on the way
+    (B, m)."""
+    phi, theta = np.broadcast_arrays(sysb.azimuth, sysb.inclination)
+    # angles equal in every design (a broadcast view, or a swept column that does not vary
+    # here): their sines and cosines once, broadcast (the same numbers)
+    B = phi.shape[0]
+    st, ct = _trig(theta, B)
+    sp, cp = _trig(phi, B)
+    shape = phi.shape
+    bc = np.broadcast_to
+    u = np.stack([bc(cp * st, shape), bc(sp * st, shape), bc(ct, shape)], axis=-1)
+    return u, _full(st, shape), _full(ct, shape)
+
+
+def _full(x: NDArray, shape: tuple[int, ...]) -> NDArray:
+    return x if x.shape == shape else np.ascontiguousarray(np.broadcast_to(x, shape))
+
+
+def _trig(x: NDArray, B: int) -> tuple[NDArray, NDArray]:
+    """``np.sin(x), np.cos(x)`` of (B, m) angles, computed on one row when all are equal."""
+    if B > 1 and (x.strides[0] == 0 or (x[0] == x).all()):
+        x1 = x[:1]
+        return np.sin(x1), np.cos(x1)
+    return np.sin(x), np.cos(x)
+
+
+def _wrench(sysb: SystemBatch, u_payload: NDArray) -> tuple[NDArray, NDArray]:
+    """Wrench matrix W (eq. 16) and the vertices of the required wrench set (eq. 17)."""
+    return _wrench_matrix(sysb, u_payload), _required(sysb)
+
+
+def _wrench_matrix(sysb: SystemBatch, u_payload: NDArray) -> NDArray:
+    """Wrench matrix W (eq. 16), (B, d, m)."""
+    if sysb.dim == 3:
+        return wrench_matrix(u_payload, None, sysb.payload_rotation)
+    att: NDArray[np.float64] | None = sysb.attachments[:, list(sysb.cable_attachment)]
+    return wrench_matrix(u_payload, att, sysb.payload_rotation)
+
+
+def _required(sysb: SystemBatch) -> NDArray:
+    """Vertices of the required wrench set (eq. 17), (B or 1, V, d)."""
+    if sysb.dim == 3:
+        return required_wrench_set(*_weight(sysb), None, None, sysb.external, dim=3)
+    return required_wrench_set(
+        *_weight(sysb), sysb.payload_com, sysb.payload_rotation, sysb.external, dim=6
+    )
+
+
+def fused_applies(sysb: SystemBatch) -> bool:
+    """Whether the fused kernel covers this batch's structure: every multirotor carries one
+    cable and has a closed-form thrust window (four propellers, an invertible allocation;
+    a point mass or a rigid body, any number of cables, any yaw policy).  Two-cable
+    multirotors (a polygon tension set) and layouts that need the LP take the staged path."""
+    for j, ms in enumerate(sysb.multirotors):
+        if len(sysb.cables_of(j)) != 1 or len(ms.exits) != 1 or not ms.thrust.closed_form:
+            return False
+    return sysb.n_multirotors > 0 and sysb.size > 0
+
+
+#: Fewest designs per thread for which each thread runs the whole fused pass of its designs
+#: (the numpy before the kernel too: directions, W, packing), not only the kernel.
+SLICE_MIN = 4096
+#: Ranges of designs per thread in that case (more balance the load; each costs the fixed
+#: Python work of a pass, which holds the GIL).
+SLICES_PER_THREAD = 2
+
+
+def _fused_spaces(
+    sysb: SystemBatch, required: NDArray, samples: int, threads: int | None
+) -> tuple[TensionResult, MarginBatch, int, NDArray]:
+    """Tension space, capacity margin and W of every design by the fused kernel; the designs
+    it hands back (no feasible sample, non-finite inputs, a distance its bounded least
+    squares did not certify) by the staged path (:func:`_finish` and
+    :func:`capacity_margin`), and how many they were.
+
+    With ``threads`` > 1 the designs are split into contiguous ranges: a large batch runs
+    each range's whole pass in its own thread (numpy releases the GIL in its loops, the
+    kernel releases it), a smaller one only the kernel.  Every design is computed alone,
+    so the numbers do not depend on the split.
+    """
+    from ..kernels.dispatch import _pool, _slices, fused_outputs
+    from ..kernels.dispatch import threads as default_threads
+
+    B, m, n = sysb.size, sysb.n_cables, sysb.n_multirotors
+    n_thr = default_threads() if threads is None else max(1, int(threads))
+    out = fused_outputs(B, m, n)
+    heading = np.empty((B, n))
+    parts = min(n_thr * SLICES_PER_THREAD, B // SLICE_MIN)
+    if n_thr > 1 and parts > 1:
+        W = np.empty((B, sysb.dim, m))
+        cuts = _slices(B, parts)
+        pool = _pool(n_thr)
+        jobs = [
+            pool.submit(_fused_slice, sysb, b0, b1, required, samples, out, heading, W, 1)
+            for b0, b1 in cuts
+        ]
+        for job in jobs:
+            job.result()
+    else:
+        W = _fused_slice(sysb, 0, B, required, samples, out, heading, None, n_thr)
+    tension = TensionResult(
+        out["lo"], out["hi"], out["limit_lo"], out["limit_hi"], out["status"], out["pieces"],
+        out["window"], out["thrust"], out["hover"], heading, {},
+    )  # fmt: skip
+    gamma = out["gamma"]
+    ints = out["ints"]
+    inside = gamma >= 0
+    flag = inside.astype(np.intp)
+    facet = ints[:, 0].astype(np.intp)
+    vertex = ints[:, 1].astype(np.intp)
+    flat = ints[:, 2] != 0
+    m_status = np.array(["infeasible", "ok"], dtype=object)[flag]
+    m_reason = np.array([REASON_OUTSIDE, ""], dtype=object)[flag]
+    redo = np.flatnonzero(ints[:, 3] != 0)
+    if len(redo):  # the staged margin for the designs the kernel handed back
+        lo, hi = out["lo"][redo], out["hi"][redo]
+        sub = capacity_margin(
+            W[redo],
+            np.where(np.isnan(lo), 0.0, lo),
+            np.where(np.isnan(hi), 0.0, hi),
+            required[redo] if required.shape[0] == B else required,
+            moment_scale=sysb.moment_scale[redo],
+        )
+        gamma[redo], inside[redo], facet[redo], vertex[redo] = (
+            sub.gamma,
+            sub.inside,
+            sub.facet,
+            sub.vertex,
+        )
+        flat[redo], m_status[redo], m_reason[redo] = sub.flat, sub.status, sub.reason
+    margin = MarginResult(gamma, inside, facet, vertex, flat, m_status, m_reason)
+    return tension, margin, len(redo), W
+
+
+def _fused_slice(
+    sysb: SystemBatch,
+    b0: int,
+    b1: int,
+    required: NDArray,
+    samples: int,
+    out: dict[str, NDArray],
+    heading: NDArray,
+    W_out: NDArray | None,
+    kernel_threads: int,
+) -> NDArray:
+    """The fused pass of designs ``b0 <= b < b1``: their directions, W (into ``W_out``, or
+    returned), problems and the kernel, into rows b0:b1 of ``out`` and ``heading``; then the
+    staged second look at the intervals the kernel handed back."""
+    from ..kernels.dispatch import fused_kernel
+
+    whole = b0 == 0 and b1 == sysb.size
+    sub = sysb if whole else _slice_system(sysb, b0, b1)
+    m = sub.n_cables
+    u_payload, sin_incl, cos_incl = _directions(sub)  # (B, m, 3): cable_direction(φ, θ)
+    R = sub.payload_rotation
+    if _is_identity(R):
+        u_world = u_payload
+    else:
+        u_world = np.einsum("bij,bmj->bmi", R, u_payload)
+    W = _wrench_matrix(sub, u_payload)
+    if W_out is not None:
+        W_out[b0:b1] = W
+    req = required if required.shape[0] == 1 else required[b0:b1]
+    problems = _FusedProblems(sub, u_world, sin_incl, cos_incl)
+    views = {k: v[b0:b1] for k, v in out.items()}
+    scale = sub.moment_scale
+    scale = scale[:1] if scale.strides[0] == 0 else scale
+    fused_kernel(
+        *problems.packed, problems.src_cable, sin_incl, cos_incl, problems.src_framed,
+        problems.framed, int(samples), XTOL, problems.mr_prob,
+        np.asarray(sub.cable_quadrotor, dtype=np.int64), problems.head_ok, W, req, scale,
+        fused_tables(sub.dim, m), RTOL_DEGENERATE, QP_TOL, views, n_threads=kernel_threads,
+    )  # fmt: skip
+    for j, psi in enumerate(problems.psis):
+        heading[b0:b1, j] = psi
+    touched = np.flatnonzero(views["ints"][:, 3] == 2)
+    if len(touched):  # the staged path's second look at these designs' intervals
+        _finish_designs(problems, sub, u_world, views, touched, samples)
+    return W
+
+
+class _FusedProblems:
+    """The distinct tension problems of a batch for the fused kernel: what
+    :func:`~vacts_design.model.tension.tension_problems` packs, but the cable direction in
+    the heading frame and the search bound left to the kernel (computed there from the
+    sines and cosines of the inclinations, for the radial heading of a payload turned only
+    about the vertical, or given).  Twin multirotors (one statics object, equal
+    inclinations) are one problem."""
+
+    def __init__(self, sysb: SystemBatch, u_world: NDArray, sin_incl: NDArray, cos_incl: NDArray):
+        B, n = sysb.size, sysb.n_multirotors
+        R = sysb.payload_rotation
+        z_only = bool(np.all(R[:, 2, 2] == 1.0) and np.all(R[:, 2, :2] == 0.0))
+        z_only = z_only and bool(np.all(R[:, :2, 2] == 0.0))
+        self.cab = [sysb.cables_of(j)[0] for j in range(n)]
+        self.statics = list(sysb.multirotors)
+        self.psis = [
+            np.asarray(_headings(sysb, j, u_world[:, i], sysb.multirotors[j]), dtype=float)
+            for j, i in enumerate(self.cab)
+        ]
+        head_ok = np.ones(B, dtype=np.int64)
+        for h in self.psis:
+            if not np.isfinite(h).all():
+                head_ok &= np.isfinite(h)
+        self.head_ok = head_ok
+        keys: list[tuple] = []
+        classes: list[tuple[NDArray, int]] = []  # (inclinations, first cable): equal share
+        self.first: list[int] = []
+        slot: list[int] = []
+        src_cable: list[int] = []
+        src_framed: list[int] = []
+        given: list[NDArray] = []
+        for j, (ms, i) in enumerate(zip(self.statics, self.cab, strict=True)):
+            if sysb.yaw_mode[j] == "radial" and z_only:
+                th = sysb.inclination[:, i]
+                c = next((c for t, c in classes if t is th or np.array_equal(t, th)), None)
+                if c is None:
+                    c = i
+                    classes.append((th, i))
+                key: tuple = (id(ms), "cable", c)
+            else:
+                key = (id(ms), "given", j)
+            if key in keys:
+                slot.append(keys.index(key))
+                continue
+            slot.append(len(keys))
+            keys.append(key)
+            self.first.append(j)
+            if key[1] == "cable":
+                src_cable.append(key[2])
+                src_framed.append(-1)
+            else:
+                src_cable.append(-1)
+                src_framed.append(len(given))
+                given.append(heading_frame(u_world[:, i], self.psis[j]))
+        self.slot = slot
+        self.mr_prob = np.asarray(slot, dtype=np.int64)
+        self.src_cable = np.asarray(src_cable, dtype=np.int64)
+        self.src_framed = np.asarray(src_framed, dtype=np.int64)
+        self.framed = np.stack(given) if given else np.zeros((1, B, 3))
+        self.sin_incl, self.cos_incl = sin_incl, cos_incl
+        packs = [statics_pack(self.statics[j]) for j in self.first]
+        consts = np.stack([p[0] for p in packs])
+        consts[:, 3] = 1.0  # the heading frame: cos ψ = 1, sin ψ = 0
+        consts[:, 4] = 0.0
+        consts[:, [0, 1, 2, 50]] = 0.0  # the direction and the search bound: the kernel's
+        cols = np.concatenate([p[1] for p in packs]).astype(np.int64)
+        offsets = np.cumsum([0] + [len(p[1]) for p in packs]).astype(np.int64)
+        varying = np.concatenate([p[2] for p in packs], axis=0)
+        self.packed = (consts, cols, offsets, varying)
+
+    def direction(self, k: int, idx: NDArray) -> NDArray:
+        """The heading-frame cable direction of problem k at designs ``idx`` (N, 3)."""
+        i = self.src_cable[k]
+        if i >= 0:
+            s, c = self.sin_incl[idx, i], self.cos_incl[idx, i]
+            return np.stack([np.abs(s), np.zeros(len(idx)), c], axis=-1)
+        return self.framed[self.src_framed[k]][idx]
+
+
+def _slice_system(sysb: SystemBatch, b0: int, b1: int) -> SystemBatch:
+    """The designs ``b0 <= b < b1`` of a batch (views; twin multirotors stay one object)."""
+    from dataclasses import fields, replace
+
+    def cut(x):
+        return x[b0:b1] if isinstance(x, np.ndarray) and x.ndim and len(x) == B else x
+
+    def cut_statics(ms):
+        th = ms.thrust
+        thrust = replace(th, M=cut(th.M), thrust_min=cut(th.thrust_min),
+                         thrust_max=cut(th.thrust_max))  # fmt: skip
+        factors = th.__dict__.get("_cached_factors", False)
+        if factors is not False:
+            object.__setattr__(
+                thrust, "_cached_factors", None if factors is None else tuple(map(cut, factors))
+            )
+        exits = [replace(e, **{f.name: cut(getattr(e, f.name)) for f in fields(e)})
+                 for e in ms.exits]  # fmt: skip
+        arrays = {f.name: cut(getattr(ms, f.name)) for f in fields(ms)
+                  if f.name not in ("thrust", "exits", "_cache")}  # fmt: skip
+        return replace(ms, thrust=thrust, exits=exits, _cache={}, **arrays)
+
+    B = sysb.size
+    done: dict[int, Any] = {}
+    multirotors = []
+    for ms in sysb.multirotors:
+        if id(ms) not in done:
+            done[id(ms)] = cut_statics(ms)
+        multirotors.append(done[id(ms)])
+    values = {f.name: cut(getattr(sysb, f.name)) for f in fields(sysb)
+              if f.name not in ("size", "multirotors")}  # fmt: skip
+    return replace(sysb, size=b1 - b0, multirotors=tuple(multirotors), **values)
+
+
+def _finish_designs(problems: _FusedProblems, sysb, u_world, out, idx, samples) -> None:
+    """:func:`~vacts_design.model.tension.complete_intervals` (the second look of the staged
+    path: a denser search where no sample was feasible, errors for non-finite inputs) for
+    the designs ``idx`` of the fused kernel's outputs, in place."""
+    from .tension import _finish, _pack_one, _packed_finite, _SingleInterval, _take
+
+    for k, j in enumerate(problems.first):
+        i = problems.cab[j]
+        single = _SingleInterval(
+            lo=out["lo"][idx, i],
+            hi=out["hi"][idx, i],
+            limit_lo=out["limit_lo"][idx, i],
+            limit_hi=out["limit_hi"][idx, i],
+            status=out["status"][idx, i],
+            pieces=out["pieces"][idx, i],
+            window=out["window"][idx, j],
+            thrust=out["thrust"][idx, j],
+            hover_window=out["hover"][idx, j],
+        )
+        sub = _take(problems.statics[j], idx)
+        head = problems.psis[j][idx]
+        ok = _packed_finite(*_pack_one(sub, problems.direction(k, idx), 1.0, 0.0))
+        ok &= np.isfinite(head)
+        r = _finish(sub, u_world[idx, i], head, single, samples, XTOL, "auto", ok)
+        for jj, slot in enumerate(problems.slot):
+            if slot != k:
+                continue
+            ii = problems.cab[jj]
+            out["lo"][idx, ii], out["hi"][idx, ii] = r.lo, r.hi
+            out["limit_lo"][idx, ii], out["limit_hi"][idx, ii] = r.limit_lo, r.limit_hi
+            out["status"][idx, ii], out["pieces"][idx, ii] = r.status, r.pieces
+            out["window"][idx, jj], out["thrust"][idx, jj] = r.window, r.thrust
+            out["hover"][idx, jj] = r.hover_window
+
+
 def evaluate_batch(
     system: dict | SystemBatch,
     overrides: Mapping[str, ArrayLike] | None = None,
@@ -429,6 +790,8 @@ def evaluate_batch(
     metrics: Sequence[str] = METRICS,
     source: str = "<system>",
     samples: int = DEFAULT_SAMPLES,
+    fused: bool | None = None,
+    threads: int | None = None,
 ) -> BatchResult:
     """Evaluate B designs: tension intervals, capacity margin, manipulability.
 
@@ -448,34 +811,47 @@ def evaluate_batch(
         File name for error messages.
     samples : int
         Sampling points of the tension-interval search.
+    fused : bool, optional
+        ``None`` (default): the tension space and the margin of every design in one compiled
+        pass (:mod:`vacts_design.kernels.fused`) when the structure allows it (every
+        multirotor carries one cable and has a closed-form thrust window), else the staged
+        path; ``False``: the staged path (stage after stage over the batch, the reference);
+        ``True``: the fused pass, an error where it does not apply.
+    threads : int, optional
+        Threads of the fused pass (default :func:`vacts_design.kernels.dispatch.threads`:
+        ``VACTS_THREADS``, else every CPU, 1 in a forked worker); the results do not depend
+        on it.
     """
     if isinstance(system, SystemBatch):
         sysb = system
     else:
         sysb = build_system(system, overrides, size=size, architecture=architecture, source=source)
     B = sysb.size
-    u_payload = cable_direction(sysb.azimuth, sysb.inclination)  # (B, m, 3)
-    R_p = sysb.payload_rotation
-    u_world = u_payload if _is_identity(R_p) else np.einsum("bij,bmj->bmi", R_p, u_payload)
-    tension = tension_space(sysb, u_world, samples=samples, source=source)
-    if sysb.dim == 3:
-        W = wrench_matrix(u_payload, None, sysb.payload_rotation)
-        required = required_wrench_set(*_weight(sysb), None, None, sysb.external, dim=3)
-    else:
-        att: NDArray[np.float64] | None = sysb.attachments[:, list(sysb.cable_attachment)]
-        W = wrench_matrix(u_payload, att, sysb.payload_rotation)
-        required = required_wrench_set(
-            *_weight(sysb),
-            sysb.payload_com,
-            sysb.payload_rotation,
-            sysb.external,
-            dim=6,
+    applies = fused_applies(sysb)
+    if fused and not applies:
+        raise VactsError(
+            "fused=True: the fused kernel needs one cable per multirotor and closed-form thrust "
+            "windows (four propellers); this system takes the staged path (fused=None)"
         )
+    use_fused = applies if fused is None else bool(fused)
+    extras: dict[str, Any] = {"path": "staged"}
+    if use_fused:
+        required = _required(sysb)
+        tension, margin, handed, W = _fused_spaces(sysb, required, samples, threads)
+        extras = {"path": "fused", "staged_designs": handed}
+    else:
+        u_payload = cable_direction(sysb.azimuth, sysb.inclination)  # (B, m, 3)
+        R_p = sysb.payload_rotation
+        u_world = u_payload if _is_identity(R_p) else np.einsum("bij,bmj->bmi", R_p, u_payload)
+        W, required = _wrench(sysb, u_payload)
+        tension = tension_space(sysb, u_world, samples=samples, source=source)
     lo = np.where(np.isnan(tension.lo), 0.0, tension.lo)
     hi = np.where(np.isnan(tension.hi), 0.0, tension.hi)
     tension_error = ~_each(tension.status != STATUSES.index("error"))
     tension_ok = _each(~np.isnan(tension.lo)) & ~tension_error
-    if tension.polygons:
+    if use_fused:
+        pass
+    elif tension.polygons:
         margin = _polytope_margin(sysb, W, tension, required)
     else:
         margin = capacity_margin(W, lo, hi, required, moment_scale=sysb.moment_scale)
@@ -494,7 +870,11 @@ def evaluate_batch(
 
     mark(~_each(np.isfinite(W)), 1)
     mark(tension_error, 1)
-    for j in range(sysb.n_multirotors):
+    # (the marks of multirotors and cables only act on empty or cannot_hover statuses)
+    statuses = tension.status
+    troubled = bool(np.any(statuses == STATUSES.index("empty")))
+    troubled = troubled or bool(np.any(statuses == STATUSES.index("cannot_hover")))
+    for j in range(sysb.n_multirotors if troubled else 0):
         i = sysb.cables_of(j)[0]
         st = tension.status[:, i]
         moment_bad = tension.limit_lo[:, i] == LIMITS.index("moment")
@@ -508,7 +888,7 @@ def evaluate_batch(
         )
         mark(hover_bad, 2, j + 1)
         mark((st == STATUSES.index("empty")) & moment_bad, 3, j + 1)
-    for i in range(sysb.n_cables):
+    for i in range(sysb.n_cables if troubled else 0):
         mark(tension.status[:, i] == STATUSES.index("empty"), 4, i + 1)
     margin_error = np.asarray(margin.status) == "error"
     mark(tension_ok & margin_error, 7)
@@ -517,8 +897,9 @@ def evaluate_batch(
     cannot_hover = ~_each(tension.status != STATUSES.index("cannot_hover"))
     gamma = np.where(cannot_hover | tension_error, np.nan, gamma)
     feasible = (code == 0) & np.isfinite(gamma) & (gamma >= 0)
-    status = np.where(feasible, "ok", "infeasible").astype("<U10")
-    status = np.where((code == 1) | (code == 7), "error", status)
+    which = feasible.astype(np.intp)
+    which[(code == 1) | (code == 7)] = 2
+    status = _STATUS_TEXT[which]
 
     manip = None
     if "manipulability" in metrics or "reciprocal_manipulability" in metrics:
@@ -552,6 +933,7 @@ def evaluate_batch(
         required=required,
         manipulability=manip,
         wrench_volume=volume,
+        extras=extras,
     )
 
 
@@ -658,5 +1040,8 @@ def warmup() -> None:
 
     system = validate_system(_WARMUP_SYSTEM, source="<warmup>")
     incl = np.linspace(10.0, 85.0, 64)  # some designs outside W_a: enumeration kernel
-    evaluate_batch(system, {"cables[*].inclination": incl}, metrics=["capacity_margin"])
-    evaluate_batch(system, {"cables[*].inclination": incl[:1]}, metrics=["capacity_margin"])
+    for fused in (None, False):  # the fused kernel, and the staged kernels it hands back to
+        ov = {"cables[*].inclination": incl}
+        evaluate_batch(system, ov, metrics=["capacity_margin"], fused=fused)
+        ov = {"cables[*].inclination": incl[:1]}
+        evaluate_batch(system, ov, metrics=["capacity_margin"], fused=fused)

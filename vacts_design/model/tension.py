@@ -21,6 +21,7 @@ can escape detection.
 
 from __future__ import annotations
 
+import weakref
 from collections.abc import Callable
 from dataclasses import dataclass, field
 
@@ -43,6 +44,7 @@ __all__ = [
     "feasible_interval",
     "multirotor_tension_interval",
     "optimal_heading",
+    "statics_pack",
 ]
 
 #: Codes of the limit that binds at an end of a tension interval.
@@ -403,42 +405,57 @@ def _unpack(r: NDArray) -> _SingleInterval:
     )
 
 
-def _pack_one(ms, u, cos, sin):
-    """Kernel parameter row (const, varying columns, values) of one single-cable multirotor."""
+def statics_pack(ms: MultirotorStatics) -> tuple[NDArray, NDArray, NDArray]:
+    """The kernel parameter columns of multirotor ``ms`` alone (everything but the cable
+    direction, the heading and the search bound: :data:`~vacts_design.kernels.packing.LAYOUT`),
+    packed once per :class:`MultirotorStatics` object and kept in its ``_cache`` (under a
+    weak reference to the object, which a copy of the cache does not match)."""
     from ..kernels.packing import pack
 
-    B = ms.size
-    cab = ms.exits[0]
-    bvec, amat = ms.thrust.factors
-    with np.errstate(divide="ignore"):
-        if bvec.ndim == 2 and bvec.strides[0] == 0:  # one allocation for every design
-            inv_b = np.broadcast_to(1.0 / bvec[:1], bvec.shape)
-        else:
-            inv_b = 1.0 / bvec
-    return pack(
-        B,
-        u=u,
-        cos=cos,
-        sin=sin,
-        w=ms.mass * ms.gravity,
-        g=ms.gravity,
-        mass=ms.mass,
-        x_G=np.broadcast_to(ms.x_G, (B, 3)),
-        b=inv_b,
-        A=amat,
-        fmin=ms.thrust.thrust_min,
-        fmax=ms.thrust.thrust_max,
-        kind=_EXIT_KINDS[cab.kind],
-        point=np.broadcast_to(cab.point, (B, 3)),
-        offset=np.broadcast_to(cab.offset, (B, 3)),
-        R_w=np.broadcast_to(cab.R_w, (B, 3, 3)),
-        r_d=cab.drum_radius,
-        x_off=cab.exit_offset,
-        wind=cab.wind,
-        tau_max=cab.torque_max,
-        tmin=ms.tension_min,
-        tup=ms.upper_search_bound(u),
-    )
+    # the entry names its owner: dataclasses.replace copies the cache dict into the new
+    # object, whose arrays differ
+    owner, statics = ms._cache.get("pack", (None, None))
+    if statics is None or owner is None or owner() is not ms:
+        B = ms.size
+        cab = ms.exits[0]
+        factors = ms.thrust.factors
+        assert factors is not None  # the compiled kernels need the closed form
+        bvec, amat = factors
+        with np.errstate(divide="ignore"):
+            if bvec.ndim == 2 and bvec.strides[0] == 0:  # one allocation for every design
+                inv_b = np.broadcast_to(1.0 / bvec[:1], bvec.shape)
+            else:
+                inv_b = 1.0 / bvec
+        statics = pack(
+            B,
+            w=ms.mass * ms.gravity,
+            g=ms.gravity,
+            mass=ms.mass,
+            x_G=np.broadcast_to(ms.x_G, (B, 3)),
+            b=inv_b,
+            A=amat,
+            fmin=ms.thrust.thrust_min,
+            fmax=ms.thrust.thrust_max,
+            kind=_EXIT_KINDS[cab.kind],
+            point=np.broadcast_to(cab.point, (B, 3)),
+            offset=np.broadcast_to(cab.offset, (B, 3)),
+            R_w=np.broadcast_to(cab.R_w, (B, 3, 3)),
+            r_d=cab.drum_radius,
+            x_off=cab.exit_offset,
+            wind=cab.wind,
+            tau_max=cab.torque_max,
+            tmin=ms.tension_min,
+        )
+        ms._cache["pack"] = (weakref.ref(ms), statics)
+    return statics
+
+
+def _pack_one(ms, u, cos, sin):
+    """Kernel parameter row (const, varying columns, values) of one single-cable multirotor
+    (its own columns from :func:`statics_pack`)."""
+    from ..kernels.packing import pack
+
+    return pack(ms.size, statics_pack(ms), u=u, cos=cos, sin=sin, tup=ms.upper_search_bound(u))
 
 
 #: Packed columns that may legitimately be infinite: the reciprocals 1/b_k (b_k = 0) and
@@ -508,7 +525,38 @@ def tension_intervals(
             multirotor_tension_interval(ms, u, h, samples=samples, xtol=xtol, engine=engine)
             for ms, u, h in zip(statics, us, heads, strict=True)
         ]
-    framed = framed or [None] * n
+    problems = tension_problems(statics, us, heads, framed)
+    res = np.empty((len(problems.first), len(RESULT), B))
+    # problems of different multirotors that coincide at some designs are still shared there
+    tension_intervals_kernel(*problems.packed, int(samples), float(xtol), res)
+    return complete_intervals(problems, statics, us, heads, res, samples, xtol, engine)[0]
+
+
+@dataclass(frozen=True)
+class TensionProblems:
+    """The distinct single-cable problems of a batch, packed for the compiled kernels.
+
+    ``packs[k]`` is :func:`_pack_one` of problem k (its multirotor in its heading frame),
+    ``first[k]`` the multirotor it was first seen in, ``slot[j]`` the problem of multirotor j
+    (twins share one); ``packed`` = ``(consts, cols, offsets, varying)``, the kernel's
+    arguments.
+    """
+
+    packs: list[tuple]
+    first: list[int]
+    slot: list[int]
+    packed: tuple[NDArray[np.float64], NDArray[np.int64], NDArray[np.int64], NDArray[np.float64]]
+
+
+def tension_problems(
+    statics: list[MultirotorStatics],
+    us: list[NDArray],
+    heads: list[NDArray],
+    framed: list[NDArray | None] | None = None,
+) -> TensionProblems:
+    """The first half of :func:`tension_intervals` on the compiled path: every multirotor's
+    problem in its heading frame, twins found, the distinct ones packed."""
+    framed = framed or [None] * len(statics)
     # a twin multirotor (the same statics object, an equal cable direction in the heading
     # frame) is the same problem for every design: it is packed and searched once
     packs: list[tuple] = []
@@ -536,16 +584,33 @@ def tension_intervals(
     cols = np.concatenate([p[1] for p in packs]).astype(np.int64)
     offsets = np.cumsum([0] + [len(p[1]) for p in packs]).astype(np.int64)
     varying = np.concatenate([p[2] for p in packs], axis=0)
-    res = np.empty((len(packs), len(RESULT), B))
-    # problems of different multirotors that coincide at some designs are still shared there
-    tension_intervals_kernel(consts, cols, offsets, varying, int(samples), float(xtol), res)
+    return TensionProblems(packs, first, slot, (consts, cols, offsets, varying))
+
+
+def complete_intervals(
+    problems: TensionProblems,
+    statics: list[MultirotorStatics],
+    us: list[NDArray],
+    heads: list[NDArray],
+    res: NDArray[np.float64],
+    samples: int = DEFAULT_SAMPLES,
+    xtol: float = 1e-12,
+    engine: str = "auto",
+) -> tuple[list[_SingleInterval], NDArray[np.bool_]]:
+    """The second half of :func:`tension_intervals`: the kernel's result blocks ``res``
+    (one per problem) as intervals, with the second look of :func:`_finish` (denser search
+    of the designs without a feasible sample, non-finite inputs).  Also returns the designs
+    that second look changed (B,)."""
     distinct = []
-    for k, j in enumerate(first):
+    touched = np.zeros(res.shape[-1], dtype=bool)
+    for k, j in enumerate(problems.first):
         single = _unpack(res[k])
-        const, c, v = packs[k]
+        const, c, v = problems.packs[k]
         ok = _packed_finite(const, c, v) & np.isfinite(heads[j])
+        touched |= ~ok | (single.status == STATUSES.index("empty"))
+        touched |= (single.status == STATUSES.index("cannot_hover")) & np.isnan(single.hi)
         distinct.append(_finish(statics[j], us[j], heads[j], single, samples, xtol, engine, ok))
-    return [distinct[k] for k in slot]
+    return [distinct[k] for k in problems.slot], touched
 
 
 @dataclass(frozen=True)

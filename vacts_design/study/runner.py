@@ -354,6 +354,7 @@ def chunk_table(plan: Plan, k: int) -> tuple[pa.Table, dict]:
                     architecture=arch,
                     metrics=study.metrics,
                     source=study.source,
+                    threads=1,  # the run's parallelism is its --jobs processes
                 )
                 cols = res.columns(study.metrics, coded=True)
                 g = np.asarray(res.capacity_margin, dtype=np.float64)

@@ -145,6 +145,9 @@ def test_tension_kernel_equals_lp_interval_search():
     assert res["limit_mismatch"] == 0, res["mismatches"]
     assert res["status_mismatch"] == 0, res["mismatches"]
     assert res["max_abs_diff"] <= TOLERANCE, res["worst"]
+    # the pipeline's intervals (the fused kernel, issue 15) against the LP path as well
+    assert res["pipeline_path"] == "fused"
+    assert res["pipeline_mismatch"] == 0 and res["pipeline_max_abs_diff"] <= TOLERANCE
     assert res["limits_hi"].get("propeller_saturation", 0) >= 30, res["limits_hi"]
     print(
         f"tension kernel vs LP interval search: max |Δt| = {res['max_abs_diff']:.2e} N over "

@@ -436,6 +436,20 @@ def tension_crossvalidation(
         diff = np.maximum(diff, np.where(both, np.abs(x - y), 0.0))
     limit_mismatch = (fast["limit_lo"] != lp["limit_lo"]) | (fast["limit_hi"] != lp["limit_hi"])
     status_mismatch = fast["status"] != lp["status"]
+    # the pipeline's intervals (the fused kernel where it applies) against the LP path too
+    res = evaluate_batch(system, overrides, metrics=["tension_bounds", "limits"])
+    cab = np.array([sysb.cables_of(j)[0] for j in slots])
+    t_res = res.tension
+    fused = {k: getattr(t_res, k)[rows, cab] for k in keys}
+    f_diff = np.zeros(len(pairs))
+    f_bad = np.zeros(len(pairs), bool)
+    for k in ("lo", "hi"):
+        x, y = fused[k], lp[k]
+        f_bad |= np.isnan(x) != np.isnan(y)
+        both = ~np.isnan(x) & ~np.isnan(y)
+        f_diff = np.maximum(f_diff, np.where(both, np.abs(x - y), 0.0))
+    for k in ("limit_lo", "limit_hi", "status"):
+        f_bad |= fused[k] != lp[k]
     w = int(np.argmax(diff))
     b, j = pairs[w]
     out = {
@@ -448,6 +462,9 @@ def tension_crossvalidation(
         "status_mismatch": int(status_mismatch.sum()),
         "engine": engine,
         "kernel": all(ms.thrust.closed_form and len(ms.exits) == 1 for ms in sysb.multirotors),
+        "pipeline_path": res.extras.get("path"),
+        "pipeline_max_abs_diff": float(f_diff.max()),
+        "pipeline_mismatch": int(f_bad.sum()),
         "limits_lo": _counts(LIMITS, fast["limit_lo"]),
         "limits_hi": _counts(LIMITS, fast["limit_hi"]),
         "statuses": _counts(STATUSES, fast["status"]),
@@ -719,6 +736,7 @@ def crossvalidate(
         ok &= tension["max_abs_diff"] <= TOLERANCE and not any(
             tension[k] for k in ("nan_mismatch", "limit_mismatch", "status_mismatch")
         )
+        ok &= tension["pipeline_max_abs_diff"] <= TOLERANCE and not tension["pipeline_mismatch"]
     return {
         "seed": seed,
         "margin": margins,
@@ -770,6 +788,11 @@ def format_summary(result: Mapping[str, Any]) -> str:
         lines.append(
             f"    worst: design {w['design']} multirotor {w['multirotor']}: "
             f"[{w['fast'][0]:.12g}, {w['fast'][1]:.12g}] vs [{w['lp'][0]:.12g}, {w['lp'][1]:.12g}]"
+        )
+        lines.append(
+            f"  tension of the pipeline ({t['pipeline_path']} path) vs LP: max |Δt| = "
+            f"{t['pipeline_max_abs_diff']:.2e} N, {t['pipeline_mismatch']} mismatches "
+            "(empty set, limit or status)"
         )
     lines.append(f"  {result['seconds']:.1f} s")
     return "\n".join(lines)

@@ -663,6 +663,17 @@ def benchmark(mode: str, args, log) -> dict[str, Any]:
             )
         doc["crossval"] = cv
 
+    # 7. the fused kernel (issue 15): distinct designs, B = 256, its arithmetic limit -----
+    if want("fused"):
+        from benchmarks.fused import fused_rows
+
+        log("fused kernel: distinct designs, B = 256, threads vs processes, flops ...")
+        js = OUT / "fused.json"
+        quick = ["--quick"] if mode in ("quick", "smoke") else []
+        m = measured([PY, str(BENCH / "fused.py"), "--json", str(js), *quick], json_out=js).check()
+        rows += [Row(**r, rss=_rss(m)) for r in fused_rows(m.data, e2e_rate)]
+        doc["fused"] = m.data
+
     # profile ----------------------------------------------------------------------------
     if want("profile") and cfg["profile"]:
         s = cfg["profile"]
@@ -777,7 +788,7 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--baseline-points", type=int, default=None, help="LP baseline sample size")
     p.add_argument("--no-pycapacity", action="store_true", help="compare with the numpy reference")
     p.add_argument(
-        "--only", help="comma list: e2e,baseline,margin,rigid,linearity,crossval,profile"
+        "--only", help="comma list: e2e,baseline,margin,rigid,linearity,crossval,fused,profile"
     )
     p.add_argument(
         "--keep", action="store_true", help="keep run directories in benchmarks/out/runs"

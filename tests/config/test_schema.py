@@ -910,6 +910,12 @@ REPLACEMENTS = st.one_of(
 )
 
 
+def _fresh(data):
+    # a copy: sampled_from hands out the same [] / {} objects, and a second mutation could
+    # insert such a list into itself (a recursive config, not an input YAML can produce)
+    return copy.deepcopy(data.draw(REPLACEMENTS))
+
+
 @FUZZ
 @given(st.data())
 def test_fuzz_mutations_of_valid_configs(data):
@@ -929,13 +935,13 @@ def test_fuzz_mutations_of_valid_configs(data):
         elif kind == "insert":
             target = parent[last]
             if isinstance(target, dict):
-                target[data.draw(KEYS)] = data.draw(REPLACEMENTS)
+                target[data.draw(KEYS)] = _fresh(data)
             elif isinstance(target, list):
-                target.insert(data.draw(st.integers(0, len(target))), data.draw(REPLACEMENTS))
+                target.insert(data.draw(st.integers(0, len(target))), _fresh(data))
             else:
-                parent[last] = data.draw(REPLACEMENTS)
+                parent[last] = _fresh(data)
         else:
-            parent[last] = data.draw(REPLACEMENTS)
+            parent[last] = _fresh(data)
     result = check_outcome(validate_system, cfg, "mutated.yaml")
     if result is not None:
         assert validate_system(result) == result

@@ -355,6 +355,7 @@ def chunk_table(plan: Plan, k: int) -> tuple[pa.Table, dict]:
                     architecture=arch,
                     metrics=study.metrics,
                     source=study.source,
+                    threads=1,  # the run's parallelism is its --jobs processes
                 )
                 if study.constraints:
                     res = apply_constraints(res, study.constraints)

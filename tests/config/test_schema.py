@@ -135,6 +135,7 @@ def test_defaults_are_filled(tmp_path):
             {
                 "mass": 1.05,
                 "com": [0.0, 0.0, 0.0],
+                "inertia": [0.01, 0.01, 0.018],
                 "layout": "plus",
                 "arm_length": 0.17,
                 "kf": 3.55e-6,
@@ -146,6 +147,9 @@ def test_defaults_are_filled(tmp_path):
                     {
                         "mass": 0.15,
                         "drum_radius": 0.02,
+                        "no_load_speed": 6.545,
+                        "time_constant": 0.03,
+                        "drum_inertia": 1e-4,
                         "offset": [0.0, 0.0, 0.0],
                         "rot_z": 0.0,
                         "exit": "drum",

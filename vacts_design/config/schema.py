@@ -83,6 +83,17 @@ _WINCH = {
     "properties": {
         "mass": _num(0.15, minimum=0, description="winch mass (kg), at the winch-frame origin"),
         "drum_radius": _num(0.02, minimum=0, description="drum radius r_d (m)"),
+        # the winch as a velocity servo (used by the maneuver simulator, not by the wrench
+        # analysis); defaults: the prototype's FS5106R servo at 6 V (0.16 s/60°, 6 kg·cm)
+        "no_load_speed": _num(
+            6.545, exclusiveMinimum=0, description="servo no-load speed ω_0 (rad/s)"
+        ),
+        "time_constant": _num(
+            0.03, exclusiveMinimum=0, description="first-order servo speed lag (s), assumed"
+        ),
+        "drum_inertia": _num(
+            1e-4, minimum=0, description="drum + reflected rotor inertia (kg m^2), assumed"
+        ),
         "offset": _vec3([0.0, 0.0, 0.0], "[x, y, z] (winch offset in the body frame, m)"),
         "rot_z": _num(0.0, description="winch rotation about the body z axis (deg)"),
         "exit": {"type": "string", "enum": ["drum", "guide"], "default": "drum"},
@@ -121,6 +132,16 @@ _QUADROTOR = {
         "km": _num(5.4e-8, exclusiveMinimum=0, description="drag-moment coefficient"),
         "thrust_min": _num(0.0, minimum=0, description="per propeller (N)"),
         "thrust_max": _num(exclusiveMinimum=0, description="per propeller (N)"),
+        # principal moments of inertia of multirotor + winches about their centre of mass,
+        # body axes (maneuver simulator only); assumed for a 1.2 kg quadrotor with 0.17 m arms
+        "inertia": {
+            "type": "array",
+            "items": {"type": "number", "exclusiveMinimum": 0},
+            "minItems": 3,
+            "maxItems": 3,
+            "default": [0.01, 0.01, 0.018],
+            "x-expected": "a list of 3 numbers > 0 [Ixx, Iyy, Izz] (kg m^2, body axes)",
+        },
         "yaw": {
             "anyOf": [
                 {"type": "string", "enum": ["radial", "optimal"]},
@@ -723,8 +744,11 @@ def validate_system(data: Any, source: str = "<dict>") -> dict:
                   orientation: [0,0,0], attachments: [[x,y,z], ...]}
         tension_min: 0.0
         quadrotors: [{mass, com: [0,0,0], layout: 'plus', arm_length: 0.17, kf: 3.55e-6,
-                      km: 5.4e-8, thrust_min: 0.0, thrust_max, yaw: 'radial',
-                      winches: [{mass: 0.15, drum_radius: 0.02, offset: [0,0,0], rot_z: 0.0,
+                      km: 5.4e-8, thrust_min: 0.0, thrust_max,
+                      inertia: [0.01, 0.01, 0.018], yaw: 'radial',
+                      winches: [{mass: 0.15, drum_radius: 0.02, no_load_speed: 6.545,
+                                 time_constant: 0.03, drum_inertia: 1e-4,
+                                 offset: [0,0,0], rot_z: 0.0,
                                  exit: 'drum', exit_offset: 0.02, guide_point: [0,0,-0.064],
                                  wind: 1, torque_max: 0.5886 (None = unbounded)}],
                       propellers: None | [{position: [x,y,z], spin: 1|-1}]}]

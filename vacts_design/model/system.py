@@ -45,6 +45,9 @@ _RANGES: dict[str, tuple[str, float]] = {
     "exit_offset": ("any", 0.0),
     "torque_max": (">", 0.0),
     "tension_min": (">=", 0.0),
+    "no_load_speed": (">", 0.0),
+    "time_constant": (">", 0.0),
+    "drum_inertia": (">=", 0.0),
 }
 
 

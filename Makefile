@@ -29,11 +29,19 @@ $(BYTECODE): $(STAMP) $(wildcard vacts_design/*.py vacts_design/*/*.py)
 
 RUNTIME := $(KERNELS) $(BYTECODE)
 
+# the maneuver simulator's numba kernels, compiled once into numba's on-disk cache
+# (vacts_design/maneuver/__pycache__), so that no `vacts simulate` or test compiles them
+MANEUVER := $(VENV)/.maneuver-stamp
+$(MANEUVER): $(STAMP) vacts_design/maneuver/compiled.py
+	$(PY) -c "from vacts_design.maneuver.compiled import warmup; warmup()"
+	@touch $(MANEUVER)
+venv demo bench test: $(MANEUVER)
+
 venv: $(RUNTIME)
 
 demo: $(RUNTIME)
 	@echo "== vacts point configs/vacts_table2.yaml"; $(VENV)/bin/vacts point configs/vacts_table2.yaml
-	@for s in studies/*.yaml; do echo "== vacts run $$s"; $(VENV)/bin/vacts run $$s --jobs 2 -q || exit 1; done
+	@for s in studies/*.yaml; do if grep -q '^maneuver:' $$s; then echo "== vacts simulate $$s"; $(VENV)/bin/vacts simulate $$s -q || exit 1; else echo "== vacts run $$s"; $(VENV)/bin/vacts run $$s --jobs 2 -q || exit 1; fi; done
 	@echo; echo "Reports (open in a browser):"; ls -1 $(CURDIR)/results/*/report.html
 
 bench: $(RUNTIME)

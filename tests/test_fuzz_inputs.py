@@ -145,7 +145,8 @@ def _shrink(spec):
 def _base_study(path: Path) -> dict:
     doc = yaml.safe_load(path.read_text(encoding="utf-8"))
     doc["system"] = str((path.parent / doc["system"]).resolve())
-    doc["sweep"] = {k: _shrink(v) for k, v in (doc.get("sweep") or {}).items()}
+    if "maneuver" not in doc:  # a maneuver study (vacts simulate) has no sweep to shrink
+        doc["sweep"] = {k: _shrink(v) for k, v in (doc.get("sweep") or {}).items()}
     return doc
 
 

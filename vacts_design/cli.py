@@ -1,4 +1,4 @@
-"""Command-line interface ``vacts``: point, validate, run, report.
+"""Command-line interface ``vacts``: point, validate, run, report, simulate.
 
 Every error a user can cause ends in one line on stderr and exit code 2 (bad input) or 1
 (could not compute / run failure); no traceback unless ``VACTS_DEBUG=1``.
@@ -74,6 +74,14 @@ def _parser() -> argparse.ArgumentParser:
 
     rep = sub.add_parser("report", help="rebuild figures and report.html of a run directory")
     rep.add_argument("run_dir")
+
+    sim = sub.add_parser("simulate", help="simulate a maneuver study (closed loop, Sec. III)")
+    sim.add_argument("study", help="maneuver study file (YAML with a maneuver: section)")
+    sim.add_argument("--out", help="run directory (default results/<study name>)")
+    sim.add_argument("--runs", type=int, default=1, help="Monte Carlo runs (default 1)")
+    sim.add_argument("--jobs", "-j", type=int, default=1, help="processes simulating batches")
+    sim.add_argument("-q", "--quiet", action="store_true", help="no progress bar")
+    sim.add_argument("--no-report", action="store_true", help="skip figures and report.html")
     return p
 
 
@@ -171,6 +179,15 @@ def _cmd_validate(args) -> int:
     from .config.yamlio import load_yaml
 
     data = load_yaml(args.file)
+    if isinstance(data, dict) and "maneuver" in data:
+        from .maneuver.spec import load_maneuver
+
+        man = load_maneuver(args.file)
+        print(
+            f"{args.file}: valid maneuver study '{man.name}' ({man.duration:g} s, "
+            f"{len(man.segments)} segments, {man.ticks} controller ticks)"
+        )
+        return 0
     if isinstance(data, dict) and ("sweep" in data or "system" in data):
         from .study.spec import load_study
 
@@ -185,8 +202,48 @@ def _cmd_validate(args) -> int:
     return 0
 
 
+def _refuse_maneuver(path: str) -> None:
+    """``vacts run`` of a maneuver study: a one-line pointer to ``vacts simulate``."""
+    from .config.yamlio import load_yaml
+
+    try:
+        data = load_yaml(path)
+    except ConfigError:
+        return  # the runner reports the file's problem
+    if isinstance(data, dict) and "maneuver" in data:
+        from .base.errors import StudyError
+
+        raise StudyError(
+            path,
+            "maneuver",
+            "a design study (sweep); this is a maneuver study: run it with vacts simulate",
+            None,
+            show_got=False,
+        )
+
+
+def _cmd_simulate(args) -> int:
+    from .maneuver.run import simulate_study
+
+    run_dir = simulate_study(
+        args.study,
+        out=args.out,
+        runs=args.runs,
+        jobs=args.jobs,
+        progress=not args.quiet and sys.stderr.isatty(),
+        report=not args.no_report,
+    )
+    print(f"results: {run_dir}")
+    report = Path(run_dir) / "report.html"
+    if report.exists():
+        print(f"report:  {report}")
+    return 0
+
+
 def _cmd_run(args) -> int:
     from .study.runner import run_study
+
+    _refuse_maneuver(args.study)
 
     run_dir = run_study(
         args.study,
@@ -207,9 +264,13 @@ def _cmd_run(args) -> int:
 
 
 def _cmd_report(args) -> int:
+    from .maneuver.report import build_maneuver_report, is_maneuver_run
     from .report.html import build_report
 
-    path = build_report(args.run_dir)
+    if is_maneuver_run(args.run_dir):
+        path = build_maneuver_report(args.run_dir)
+    else:
+        path = build_report(args.run_dir)
     print(f"report: {path}")
     return 0
 
@@ -223,6 +284,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         "validate": _cmd_validate,
         "run": _cmd_run,
         "report": _cmd_report,
+        "simulate": _cmd_simulate,
     }
     debug = os.environ.get("VACTS_DEBUG") == "1"
     try:

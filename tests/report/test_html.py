@@ -296,7 +296,9 @@ def test_report_in_headless_chromium(chromium, report, tmp_path):
 # --------------------------------------------------------------------------------------
 # real runs of the shipped studies (reduced grids)
 # --------------------------------------------------------------------------------------
-SHIPPED = tuple(sorted(p.stem for p in STUDIES.glob("*.yaml")))
+SHIPPED = tuple(
+    sorted(p.stem for p in STUDIES.glob("*.yaml") if "\nmaneuver:" not in p.read_text())
+)  # maneuver studies (vacts simulate) have their own report: tests/maneuver/test_run.py
 
 
 def _reduced(name: str, tmp: Path) -> Path:

@@ -1,0 +1,116 @@
+"""`vacts simulate` end to end: the run directory, the time series, --jobs, the report in
+a browser with no network, `vacts report` rebuilding it."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pandas as pd
+import pytest
+
+from tests.support import DATA, open_in_chromium
+from vacts_design.cli import main
+from vacts_design.maneuver.output import read_timeseries
+from vacts_design.maneuver.simulate import setup_from_study, simulate_batch
+from vacts_design.maneuver.spec import load_maneuver
+
+STUDY = DATA / "maneuvers" / "short.yaml"
+
+
+@pytest.fixture(scope="module")
+def run_dir(tmp_path_factory):
+    out = tmp_path_factory.mktemp("sim") / "run"
+    assert (
+        main(["simulate", str(STUDY), "--out", str(out), "--runs", "2", "--jobs", "2", "-q"]) == 0
+    )
+    return out
+
+
+def test_run_directory_and_tidy_time_series(run_dir):
+    names = {p.name for p in run_dir.iterdir()}
+    assert {"study.yaml", "system.yaml", "provenance.json", "statistics.json",
+            "timeseries.parquet", "report.html", "figures"} <= names  # fmt: skip
+    assert "run.lock" not in names and not [p for p in run_dir.rglob("*") if ".tmp-" in p.name]
+    df = pd.read_parquet(run_dir / "timeseries.parquet")
+    assert len(df) == 2 * 51 and df["run"].tolist() == [0] * 51 + [1] * 51
+    expected = [
+        "time_s", "payload_position_m[0]", "payload_position_desired_m[2]", "cable_length_m[1]",
+        "cable_length_desired_m[1]", "azimuth_deg[2]", "inclination_deg[0]", "tension_N[0]",
+        "tension_max_N[0]", "thrust_N[2]", "propeller_thrust_N[0][3]",
+        "propeller_command_N[2][0]", "winch_speed_mps[0]", "winch_speed_command_mps[0]",
+        "winch_torque_Nm[1]", "winch_saturated[0]", "slack[2]", "propeller_saturated[1]",
+        "capacity_margin_N", "capacity_margin_dynamic_N", "constraint_error_m",
+    ]  # fmt: skip
+    for col in expected:
+        assert col in df.columns, col
+    assert df["winch_saturated[0]"].dtype == bool
+    assert df["time_s"].iloc[50] == 1.0
+    stats = json.loads((run_dir / "statistics.json").read_text())
+    assert [r["run"] for r in stats["runs"]] == [0, 1]
+    assert stats["reference"]["payload_error_mean_cm"] == [1.0, 2.0, 3.0]
+    assert stats["simulation"]["simulated_seconds_per_wall_second"] > 0
+    prov = json.loads((run_dir / "provenance.json").read_text())
+    assert prov["kind"] == "maneuver" and prov["jobs"] == 2 and prov["points"] == 2
+
+
+def test_stored_series_is_the_simulation_bit_for_bit_and_jobs_change_nothing(run_dir, tmp_path):
+    ts = read_timeseries(run_dir / "timeseries.parquet")
+    study = load_maneuver(STUDY)
+    log = simulate_batch(setup_from_study(study), [1])  # batch: 1 in the study
+    for key in ("payload_position", "tension", "cable_distance", "propeller_thrust"):
+        np.testing.assert_array_equal(ts[key][1], log[key][0], err_msg=key)
+    np.testing.assert_array_equal(ts["cable_length_desired"], log["cable_length_desired"])
+    one = tmp_path / "one"
+    argv = ["simulate", str(STUDY), "--out", str(one), "--runs", "2", "--jobs", "1"]
+    assert main([*argv, "-q", "--no-report"]) == 0
+    assert (one / "timeseries.parquet").read_bytes() == (
+        run_dir / "timeseries.parquet"
+    ).read_bytes()
+    assert not (one / "report.html").exists()
+
+
+def test_report_opens_offline_and_rebuilds_the_same(run_dir, tmp_path, chromium):
+    page = run_dir / "report.html"
+    text = page.read_text()
+    assert "could not be drawn" not in text
+    assert "<h1>short</h1>" in text and "Tracking statistics" in text
+    assert "made-up reference numbers (test)" in text
+    n_png = len(list((run_dir / "figures").glob("*.png")))
+    assert n_png == 7  # Fig. 11, Fig. 12, γ, tensions, propellers, 3-D, Monte Carlo
+    assert text.count('<img src="data:image/png;base64,') == n_png
+    attrs, requests = open_in_chromium(chromium, page, tmp_path / "chromium")
+    assert attrs["images-ok"] == attrs["images-total"] == str(n_png)
+    assert attrs["fetched"] == "0" and requests == []
+    figures = {p.name: p.read_bytes() for p in (run_dir / "figures").iterdir()}
+    assert main(["report", str(run_dir)]) == 0
+    assert page.read_text() == text  # built from the stored files only, byte-stable figures
+    assert {p.name: p.read_bytes() for p in (run_dir / "figures").iterdir()} == figures
+
+
+@pytest.mark.parametrize(
+    ("args", "needle"),
+    [
+        (
+            ["--runs", "0"],
+            "vacts: error: --runs: <root>: expected an integer from 1 to 100000, got 0",
+        ),
+        (
+            ["--jobs", "0"],
+            "vacts: error: --jobs: <root>: expected an integer from 1 to 1024, got 0",
+        ),
+    ],
+)
+def test_bad_arguments_are_one_line_exit_2(tmp_path, capsys, args, needle):
+    code = main(["simulate", str(STUDY), "--out", str(tmp_path / "o"), *args])
+    err = capsys.readouterr().err
+    assert code == 2 and err.strip() == needle, err
+    assert not (tmp_path / "o").exists()
+
+
+def test_refuses_to_write_into_a_foreign_directory(tmp_path, capsys):
+    (tmp_path / "notes.txt").write_text("mine")
+    code = main(["simulate", str(STUDY), "--out", str(tmp_path), "-q"])
+    err = capsys.readouterr().err
+    assert code == 1 and "is not a vacts run directory" in err
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["notes.txt"]

@@ -1,0 +1,113 @@
+"""Tracking statistics like the paper's (Sec. V) and Monte Carlo summaries.
+
+Errors are *actual − desired*: payload position per axis, cable length per cable (the
+length measured as the distance from the payload to the cable's exit point, as the paper
+measures it with motion capture).  Means and standard deviations are over every controller
+tick of the maneuver (the paper does not say which window it used).
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+__all__ = ["BAND_PERCENTILES", "bands", "run_statistics", "summary"]
+
+#: Percentiles of the Monte Carlo bands (per controller tick, over runs).
+BAND_PERCENTILES = (5.0, 25.0, 50.0, 75.0, 95.0)
+
+
+def run_statistics(log: dict[str, Any], margin: dict[str, NDArray] | None) -> list[dict]:
+    """One record per run: tracking errors (cm), saturation / slack time fractions, γ."""
+    e = (log["payload_position"] - log["payload_position_desired"][None]) * 100.0
+    el = (log["cable_distance"] - log["cable_length_desired"][None]) * 100.0
+    out = []
+    for r in range(e.shape[0]):
+        rec: dict[str, Any] = {
+            "run": int(log["runs"][r]),
+            "payload_mass_kg": float(log["payload_mass"][r]),
+            "external_force_N": [float(x) for x in log["external_force"][r]],
+            "payload_error_mean_cm": e[r].mean(axis=0).tolist(),
+            "payload_error_std_cm": e[r].std(axis=0).tolist(),
+            "payload_error_max_cm": float(np.max(np.linalg.norm(e[r], axis=-1))),
+            "cable_error_mean_cm": el[r].mean(axis=0).tolist(),
+            "cable_error_std_cm": el[r].std(axis=0).tolist(),
+            "winch_saturated_fraction": log["winch_saturated"][r].mean(axis=0).tolist(),
+            "slack_fraction": log["slack"][r].mean(axis=0).tolist(),
+            "propeller_saturated_fraction": log["propeller_saturated"][r].mean(axis=0).tolist(),
+            "tension_min_N": float(np.min(log["tension"][r])),
+            "tension_max_N": float(np.max(log["tension"][r])),
+            "constraint_error_max_m": float(np.nanmax(log["constraint_error"][r])),
+            "saturated": bool(log["winch_saturated"][r].any()),
+            "slack": bool(log["slack"][r].any()),
+        }
+        if margin is not None:
+            g, gd = margin["capacity_margin"][r], margin["capacity_margin_dynamic"][r]
+            rec["capacity_margin_min_N"] = _nanmin(g)
+            rec["capacity_margin_dynamic_min_N"] = _nanmin(gd)
+            rec["margin_negative_fraction"] = float(np.mean(~(g >= 0)))
+            rec["margin_dynamic_negative_fraction"] = float(np.mean(~(gd >= 0)))
+            rec["lost_margin"] = bool(np.any(~(gd >= 0)))
+        out.append(rec)
+    return out
+
+
+def _nanmin(x: NDArray) -> float | None:
+    x = x[np.isfinite(x)]
+    return float(x.min()) if x.size else None
+
+
+def summary(records: list[dict]) -> dict[str, Any]:
+    """Across runs: the fraction that saturate, go slack or lose margin, and the 5 / 50 / 95
+    percentiles of the per-run statistics."""
+    n = len(records)
+    out: dict[str, Any] = {
+        "runs": n,
+        "fraction_saturated": sum(r["saturated"] for r in records) / n,
+        "fraction_slack": sum(r["slack"] for r in records) / n,
+    }
+    if "lost_margin" in records[0]:
+        out["fraction_lost_margin"] = sum(r["lost_margin"] for r in records) / n
+    pct: dict[str, Any] = {}
+    for key in (
+        "payload_error_mean_cm",
+        "payload_error_std_cm",
+        "payload_error_max_cm",
+        "cable_error_mean_cm",
+        "cable_error_std_cm",
+        "tension_min_N",
+        "tension_max_N",
+        "capacity_margin_min_N",
+        "capacity_margin_dynamic_min_N",
+    ):
+        if key not in records[0]:
+            continue
+        vals = np.array([np.nan if r[key] is None else r[key] for r in records], dtype=float)
+        pct[key] = {
+            f"p{int(q)}": np.nanpercentile(vals, q, axis=0).tolist()
+            if np.isfinite(vals).any()
+            else None
+            for q in (5, 50, 95)
+        }
+    out["percentiles"] = pct
+    return out
+
+
+def bands(log: dict[str, Any], margin: dict[str, NDArray] | None) -> dict[str, NDArray]:
+    """Per controller tick, the :data:`BAND_PERCENTILES` over runs of the payload error norm
+    (cm), each cable's tension (N) and γ (N): arrays (P, K + 1[, m])."""
+    e = np.linalg.norm(log["payload_position"] - log["payload_position_desired"][None], axis=-1)
+    q = np.array(BAND_PERCENTILES)
+    out = {
+        "payload_error_cm": np.percentile(e * 100.0, q, axis=0),
+        "tension_N": np.percentile(log["tension"], q, axis=0),
+    }
+    if margin is not None:
+        with np.errstate(invalid="ignore"):
+            out["capacity_margin_N"] = np.nanpercentile(margin["capacity_margin"], q, axis=0)
+            out["capacity_margin_dynamic_N"] = np.nanpercentile(
+                margin["capacity_margin_dynamic"], q, axis=0
+            )
+    return out

@@ -114,3 +114,12 @@ def test_refuses_to_write_into_a_foreign_directory(tmp_path, capsys):
     err = capsys.readouterr().err
     assert code == 1 and "is not a vacts run directory" in err
     assert sorted(p.name for p in tmp_path.iterdir()) == ["notes.txt"]
+
+
+def test_the_benchmark_smoke_study_is_a_valid_short_resize(tmp_path, monkeypatch):
+    import benchmarks.maneuver as bench
+
+    monkeypatch.setattr(bench, "OUT", tmp_path)
+    study = load_maneuver(bench.study_for("smoke"))
+    assert study.duration == 2.0 and study.settle_ticks == 0 and study.ticks == 100
+    assert load_maneuver(bench.study_for("default")).ticks == 2000

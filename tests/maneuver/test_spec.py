@@ -311,3 +311,17 @@ def test_fuzzed_maneuver_studies_validate_or_fail_in_one_line(tmp_path_factory, 
         assert code == 2 and out.getvalue() == "", (code, e)
         lines = e.strip().splitlines()
         assert len(lines) == 1 and lines[0].startswith("vacts: error: ") and "expected" in e, e
+
+
+def test_two_cables_on_one_multirotor_are_refused(tmp_path):
+    cfg = yaml.safe_load((CONFIGS / "prototype.yaml").read_text())
+    cfg["cables"][2]["quadrotor"] = 1
+    cfg["cables"][2]["winch"] = 1
+    cfg["quadrotors"][1] = dict(cfg["quadrotors"][1])
+    cfg["quadrotors"][1]["winches"] = cfg["quadrotors"][1]["winches"] * 2
+    cfg["quadrotors"] = cfg["quadrotors"][:2]
+    (tmp_path / "pair.yaml").write_text(yaml.safe_dump(cfg))
+    with pytest.raises(StudyError) as e:
+        load_maneuver(write(tmp_path, edit(system=str(tmp_path / "pair.yaml"))))
+    assert "system: expected one cable per multirotor" in str(e.value)
+    assert "cables[1] and cables[2] on quadrotors[1]" in str(e.value)

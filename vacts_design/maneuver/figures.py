@@ -328,3 +328,60 @@ def draw(name: str, ts: dict[str, Any], ctx: dict[str, Any]) -> tuple[Figure, li
     """Draw figure ``name`` in the house style (None when it does not apply)."""
     with matplotlib.rc_context(STYLE):
         return FIGURES[name][1](ts, ctx)
+
+
+def fig11_12(ts: dict[str, Any], ctx: dict[str, Any]) -> Figure:
+    """Figs. 11 and 12 side by side at README size (run 0): payload error per axis (cm),
+    cable lengths with the saturation intervals shaded, winch speeds against the clip."""
+    t = ts["time"]
+    fig = _figure((9.0, 2.9))
+    a, b, c = fig.subplots(1, 3)
+    e = (ts["payload_position"][0] - ts["payload_position_desired"]) * 100
+    for k in range(3):
+        mean = round(float(e[:, k].mean()), 2) or 0.0
+        a.plot(t, e[:, k], color=_COLORS[k], label=f"{_AXES[k]}: mean {mean:+.2f} cm")
+    a.axhline(0.0, color="k", lw=0.6)
+    a.set_xlabel("time [s]")
+    a.set_ylabel("actual − desired [cm]")
+    a.set_title("Fig. 11: payload error", fontsize=9)
+    a.legend(fontsize=7, loc="best")
+    sat = ts["winch_saturated"][0]
+    for i in range(ts["cable_distance"].shape[-1]):
+        col = _COLORS[i % len(_COLORS)]
+        for x0, x1 in _intervals(t, sat[:, i]):
+            b.axvspan(x0, x1, color=col, alpha=0.15, linewidth=0)
+            c.axvspan(x0, x1, color=col, alpha=0.15, linewidth=0)
+        b.plot(t, ts["cable_length_desired"][:, i], "--", color=col, lw=1.0)
+        b.plot(t, ts["cable_distance"][0, :, i], color=col, lw=1.2, label=f"l_{i + 1}")
+        c.plot(t, ts["winch_speed"][0, :, i] * 1000, color=col, lw=1.2, label=f"l̇_{i + 1}")
+        c.plot(t, ts["winch_speed_limit"][0, :, i] * 1000, ":", color=col, lw=1.0)
+        c.plot(t, -ts["winch_speed_limit"][0, :, i] * 1000, ":", color=col, lw=1.0)
+    b.set_xlabel("time [s]")
+    b.set_ylabel("cable length [m]")
+    b.set_title("Fig. 12: cable lengths (dashed: desired)", fontsize=9)
+    b.legend(fontsize=7, loc="upper right")
+    c.set_xlabel("time [s]")
+    c.set_ylabel("winch speed [mm/s]")
+    c.set_title("winch speed and the 70 % clip (dotted)", fontsize=9)
+    c.legend(fontsize=7, loc="lower left")
+    fig.suptitle(f"{ctx['name']}: simulated Figs. 11-12 (shaded: a winch saturated)", fontsize=10)
+    return fig
+
+
+def _main(argv: list[str] | None = None) -> int:  # pragma: no cover - a documentation helper
+    """``python -m vacts_design.maneuver.figures RUN_DIR OUT.png``: the README figure."""
+    import sys
+
+    from .output import read_timeseries
+
+    args = sys.argv[1:] if argv is None else argv
+    run, out = args
+    ts = read_timeseries(f"{run}/timeseries.parquet")
+    with matplotlib.rc_context(STYLE):
+        fig = fig11_12(ts, {"name": run.rstrip("/").split("/")[-1]})
+        fig.savefig(out, dpi=90, metadata={"Software": None})
+    return 0
+
+
+if __name__ == "__main__":  # pragma: no cover
+    raise SystemExit(_main())

@@ -61,7 +61,8 @@ def _read_json(path: Path) -> dict:
 
 
 def _cm(v: Any) -> str:
-    return "—" if v is None else f"{v:+.2f}"
+    """A signed error in cm to 0.01 (no "−0.00": a tiny negative rounds to 0.00)."""
+    return "—" if v is None else f"{(round(float(v), 2) or 0.0):+.2f}"
 
 
 def _tracking(stats: dict, ref: dict | None, m: int) -> dict[str, Any]:
@@ -269,7 +270,7 @@ def build_maneuver_report(run_dir: str | Path) -> Path:
             "payload error (run " + str(first["run"]) + ")",
             "mean "
             + ", ".join(
-                f"{a} {v:+.2f}" for a, v in zip("xyz", first["payload_error_mean_cm"], strict=True)
+                f"{a} {_cm(v)}" for a, v in zip("xyz", first["payload_error_mean_cm"], strict=True)
             )
             + " cm; max |e| "
             + f"{first['payload_error_max_cm']:.2f} cm",

@@ -161,7 +161,8 @@ def simulate_study(
         records = run_statistics(log, margin)
         st = dict(log["stats"])
         st["wall_s"] = sim_wall
-        st["simulated_seconds_per_wall_second"] = st["simulated_s"] * runs / sim_wall
+        simulated = (st["simulated_s"] + st["settle_s"]) * runs  # the settling is simulated too
+        st["simulated_seconds_per_wall_second"] = simulated / sim_wall
         st["constraint_error_max_m"] = float(np.nanmax(log["constraint_error"]))
         st["margin_wall_s"] = margin_wall
         stats = {

@@ -437,6 +437,24 @@ def _load_system(raw: dict, source: str, study_path: Path) -> tuple[Path, dict, 
             "rigid-body payloads)",
             Prose(f"payload.type {system['payload']['type']} in {sys_file}"),
         )
+    quads = [c["quadrotor"] for c in system["cables"]]
+    for i, q in enumerate(quads):
+        if quads.index(q) != i:
+            raise StudyError(
+                source,
+                "system",
+                "one cable per multirotor (two cables on one multirotor need a rigid-body "
+                "payload, which the simulator does not model)",
+                Prose(f"cables[{quads.index(q)}] and cables[{i}] on quadrotors[{q}] in {sys_file}"),
+            )
+    props = {4 if q["layout"] != "custom" else len(q["propellers"]) for q in system["quadrotors"]}
+    if len(props) > 1:
+        raise StudyError(
+            source,
+            "system",
+            "multirotors with the same number of propellers",
+            Prose(f"{sorted(props)} propellers in {sys_file}"),
+        )
     return sys_file, system, fixed
 
 

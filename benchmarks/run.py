@@ -663,6 +663,17 @@ def benchmark(mode: str, args, log) -> dict[str, Any]:
             )
         doc["crossval"] = cv
 
+    # maneuvers: simulated seconds per wall second (issue 14; benchmarks/maneuver.py) -------
+    if want("maneuver"):
+        from benchmarks.maneuver import maneuver_rows
+
+        man = maneuver_rows(mode, args.jobs, min(args.repeat, 2), args.keep, log)
+        for r in man["rows"]:
+            m = r.pop("m", None)
+            rows.append(Row(**r, rss=_rss(m) if m else ""))
+        checks += man["checks"]
+        doc["maneuver"] = man["doc"]
+
     # profile ----------------------------------------------------------------------------
     if want("profile") and cfg["profile"]:
         s = cfg["profile"]
@@ -777,7 +788,8 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--baseline-points", type=int, default=None, help="LP baseline sample size")
     p.add_argument("--no-pycapacity", action="store_true", help="compare with the numpy reference")
     p.add_argument(
-        "--only", help="comma list: e2e,baseline,margin,rigid,linearity,crossval,profile"
+        "--only",
+        help="comma list: e2e,baseline,margin,rigid,linearity,crossval,maneuver,profile",
     )
     p.add_argument(
         "--keep", action="store_true", help="keep run directories in benchmarks/out/runs"

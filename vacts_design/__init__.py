@@ -8,9 +8,9 @@ The public API is importable from here::
 
     from vacts_design import load_system, evaluate_batch, evaluate_point, run_study
 
-The layers, from the top: ``cli`` → ``study`` → ``report`` → ``validation`` → ``model`` →
-``kernels`` | ``config`` → ``base`` (``docs/ARCHITECTURE.md``).  Names are imported on first
-use, so ``import vacts_design`` stays light.
+The layers, from the top: ``cli`` → ``maneuver`` → ``study`` → ``report`` → ``validation`` →
+``model`` → ``kernels`` | ``config`` → ``base`` (``docs/ARCHITECTURE.md``).  Names are imported
+on first use, so ``import vacts_design`` stays light.
 """
 
 from __future__ import annotations

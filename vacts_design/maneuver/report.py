@@ -166,6 +166,8 @@ def _limits() -> list[str]:
         "aerodynamic interference, no downwash on the payload).",
         "The attitude loop measures the true attitude and rate; measurement noise (if any) "
         "is on positions and velocities at the controller ticks.",
+        "Headings: yaw radial follows the desired azimuth of the multirotor's cable, a fixed "
+        "yaw stays, yaw optimal keeps the heading the wrench analysis finds at t = 0.",
         "γ along the trajectory uses the wrench analysis' tension space (multirotors "
         "quasi-static): the multirotors' own accelerations are not in it.",
     ]

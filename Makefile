@@ -41,7 +41,10 @@ venv: $(RUNTIME)
 
 demo: $(RUNTIME)
 	@echo "== vacts point configs/vacts_table2.yaml"; $(VENV)/bin/vacts point configs/vacts_table2.yaml
-	@for s in studies/*.yaml; do if grep -q '^maneuver:' $$s; then echo "== vacts simulate $$s"; $(VENV)/bin/vacts simulate $$s -q || exit 1; else echo "== vacts run $$s"; $(VENV)/bin/vacts run $$s --jobs 2 -q || exit 1; fi; done
+	@for s in studies/*.yaml; do \
+	  if grep -q '^optimize:' $$s; then echo "== vacts optimize $$s"; $(VENV)/bin/vacts optimize $$s --jobs 2 -q || exit 1; \
+	  elif grep -q '^maneuver:' $$s; then echo "== vacts simulate $$s"; $(VENV)/bin/vacts simulate $$s -q || exit 1; \
+	  else echo "== vacts run $$s"; $(VENV)/bin/vacts run $$s --jobs 2 -q || exit 1; fi; done
 	@echo; echo "Reports (open in a browser):"; ls -1 $(CURDIR)/results/*/report.html
 
 bench: $(RUNTIME)

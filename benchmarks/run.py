@@ -663,6 +663,14 @@ def benchmark(mode: str, args, log) -> dict[str, Any]:
             )
         doc["crossval"] = cv
 
+    # 7. the optimiser (benchmarks/optimize.py) -------------------------------------------
+    if want("optimize"):
+        log("optimiser: DE and NSGA-II against evaluate_batch alone, a 1e5-evaluation DE ...")
+        from benchmarks.optimize import measure_rows
+
+        opt_rows, doc["optimize"] = measure_rows(mode, Row, args.repeat)
+        rows.extend(opt_rows)
+
     # maneuvers: simulated seconds per wall second (issue 14; benchmarks/maneuver.py) -------
     if want("maneuver"):
         from benchmarks.maneuver import maneuver_rows
@@ -686,6 +694,12 @@ def benchmark(mode: str, args, log) -> dict[str, Any]:
         )  # fmt: skip
         doc["profile"] = m.data
         shutil.rmtree(OUT / "profile", ignore_errors=True)
+
+    # reports at scale, w_s by determinant (issue 13; benchmarks/report.py) ----------------
+    if want("report"):
+        from benchmarks.report import report_rows
+
+        rows.extend(Row(**r) for r in report_rows(mode, args.jobs, args.repeat, args.skip_1e7, log))
 
     doc["load_end"] = load_average()
     doc["rows"] = [asdict(r) for r in rows]
@@ -789,7 +803,8 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--no-pycapacity", action="store_true", help="compare with the numpy reference")
     p.add_argument(
         "--only",
-        help="comma list: e2e,baseline,margin,rigid,linearity,crossval,maneuver,profile",
+        help="comma list: e2e,baseline,margin,rigid,linearity,crossval,optimize,maneuver,"
+        "profile,report",
     )
     p.add_argument(
         "--keep", action="store_true", help="keep run directories in benchmarks/out/runs"

@@ -1,4 +1,4 @@
-"""Command-line interface ``vacts``: point, validate, run, report, simulate.
+"""Command-line interface ``vacts``: point, validate, run, report, optimize, simulate.
 
 Every error a user can cause ends in one line on stderr and exit code 2 (bad input) or 1
 (could not compute / run failure); no traceback unless ``VACTS_DEBUG=1``.
@@ -75,6 +75,20 @@ def _parser() -> argparse.ArgumentParser:
     rep = sub.add_parser("report", help="rebuild figures and report.html of a run directory")
     rep.add_argument("run_dir")
 
+    opt = sub.add_parser(
+        "optimize", help="optimise the designs of a study (differential evolution, NSGA-II, Sobol)"
+    )
+    opt.add_argument("study", help="optimisation study file (YAML, with an optimize section)")
+    opt.add_argument("--out", help="run directory (default results/<study name>)")
+    opt.add_argument(
+        "--resume", action="store_true", help="continue an interrupted run from its checkpoints"
+    )
+    opt.add_argument(
+        "--jobs", "-j", type=int, default=1, help="processes sharing the problems (same results)"
+    )
+    opt.add_argument("-q", "--quiet", action="store_true", help="no progress bar")
+    opt.add_argument("--no-report", action="store_true", help="skip figures and report.html")
+
     sim = sub.add_parser("simulate", help="simulate a maneuver study (closed loop, Sec. III)")
     sim.add_argument("study", help="maneuver study file (YAML with a maneuver: section)")
     sim.add_argument("--out", help="run directory (default results/<study name>)")
@@ -106,6 +120,8 @@ def _human(res, path: str, elapsed: float) -> str:
         f"{sysb.n_cables} cables, {kind} {sysb.payload_mass[0]:.3f} kg"
     )
     verdict = "feasible" if d["feasible"] else d["status"]
+    if d["status"] == "excluded":
+        verdict = "excluded" + (", γ ≥ 0" if d["feasible"] else "")
     lines.append(
         f"capacity margin γ = {_fmt(d['capacity_margin'])} N  [{verdict}]"
         + (f"  — {d['reason']}" if d["reason"] else "")
@@ -151,17 +167,40 @@ def _human(res, path: str, elapsed: float) -> str:
             f"      [{_fmt(tw[0], '.2f')}, {_fmt(tw[1], '.2f')}]"
             f"      {_fmt(q['thrust_at_max_tension_N'], '.2f')}"
         )
+    if "geometry" in d:
+        lines.append("")
+        lines.extend(_geometry_lines(d["geometry"]))
     lines.append("")
     lines.append(f"({elapsed * 1e3:.0f} ms)")
     return "\n".join(lines)
 
 
+def _geometry_lines(g: dict) -> list[str]:
+    """The formation in its environment (SPEC §5) for ``vacts point``."""
+    verdict = "fits" if g["fits"] else g["exclusion"]
+    lines = [
+        f"environment: {verdict}",
+        f"  extent  width_x = {_fmt(g['width_x'])} m   width_y = {_fmt(g['width_y'])} m"
+        f"   height = {_fmt(g['height'])} m",
+        f"  clearance_min = {_fmt(g['clearance_min'])} m (smallest gap between two spheres)"
+        f"   environment_margin = {_fmt(g['environment_margin'])} m (to the nearest wall)",
+        "  multirotor  centre x, y, z [m]           radius [m]",
+    ]
+    for j, (c, r) in enumerate(zip(g["multirotor_centres"], g["multirotor_radii"], strict=True)):
+        lines.append(f"  {j + 1:>10}  [{c[0]:7.3f}, {c[1]:7.3f}, {c[2]:7.3f}]   {r:.3f}")
+    return lines
+
+
 def _cmd_point(args) -> int:
-    from .model.pipeline import evaluate_batch
+    from .model.pipeline import METRICS, evaluate_batch
 
     data = _load_with_sets(args.config, args.sets)
+    # the formation's geometry is printed for a config with an environment (SPEC §5)
+    metrics = [m for m in METRICS if m != "geometry" or data.get("environment") is not None]
     t0 = time.perf_counter()
-    res = evaluate_batch(data, size=1, architecture=args.architecture, source=args.config)
+    res = evaluate_batch(
+        data, size=1, architecture=args.architecture, source=args.config, metrics=metrics
+    )
     elapsed = time.perf_counter() - t0
     if args.json:
         out = res.point(0)
@@ -179,6 +218,15 @@ def _cmd_validate(args) -> int:
     from .config.yamlio import load_yaml
 
     data = load_yaml(args.file)
+    if isinstance(data, dict) and "optimize" in data:
+        from .optimize.spec import load_optimization
+
+        opt = load_optimization(args.file)
+        print(
+            f"{args.file}: valid optimisation study '{opt.name}' ({len(opt.problems)} "
+            f"optimisations, method {opt.method}, budget {opt.budget} design evaluations each)"
+        )
+        return 0
     if isinstance(data, dict) and "maneuver" in data:
         from .maneuver.spec import load_maneuver
 
@@ -260,18 +308,48 @@ def _cmd_run(args) -> int:
     report = Path(run_dir) / "report.html"
     if report.exists():
         print(f"report:  {report}")
+    explorer = Path(run_dir) / "explore.html"
+    if explorer.exists() and not args.no_report:
+        print(f"explore: {explorer}")
     return 0
 
 
 def _cmd_report(args) -> int:
+    if (Path(args.run_dir) / "optima.parquet").is_file():
+        from .optimize.report import build_optimization_report
+
+        print(f"report: {build_optimization_report(args.run_dir)}")
+        return 0
     from .maneuver.report import build_maneuver_report, is_maneuver_run
-    from .report.html import build_report
 
     if is_maneuver_run(args.run_dir):
-        path = build_maneuver_report(args.run_dir)
-    else:
-        path = build_report(args.run_dir)
+        print(f"report: {build_maneuver_report(args.run_dir)}")
+        return 0
+    from .report.html import build_report
+
+    path = build_report(args.run_dir)
     print(f"report: {path}")
+    print(f"explore: {path.parent / 'explore.html'}")
+    return 0
+
+
+def _cmd_optimize(args) -> int:
+    from .optimize.run import run_optimization
+
+    run_dir = run_optimization(
+        args.study,
+        out=args.out,
+        resume=args.resume,
+        jobs=args.jobs,
+        progress=not args.quiet and sys.stderr.isatty(),
+        report=not args.no_report,
+    )
+    print(f"results: {run_dir}")
+    for name in sorted(p.name for p in Path(run_dir).glob("best-*.yaml")):
+        print(f"best:    {Path(run_dir) / name}")
+    report = Path(run_dir) / "report.html"
+    if report.exists():
+        print(f"report:  {report}")
     return 0
 
 
@@ -284,6 +362,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         "validate": _cmd_validate,
         "run": _cmd_run,
         "report": _cmd_report,
+        "optimize": _cmd_optimize,
         "simulate": _cmd_simulate,
     }
     debug = os.environ.get("VACTS_DEBUG") == "1"

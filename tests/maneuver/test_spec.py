@@ -159,6 +159,13 @@ BAD = [
         "expected a row [lo, hi] with lo <= hi",
     ),
     (
+        "a target outside the winch's length_range",
+        edit(maneuver__segments__1__to={"cables[*].length": 1.6}),
+        "maneuver.segments[1].to['cables[*].length']",
+        "expected a length in the winch's length_range [0.3, 1.5] m "
+        "(quadrotors[0].winches[0].length_range), got 1.6",
+    ),
+    (
         "a NaN",
         edit(maneuver__duration=float("nan")),
         "maneuver.duration",
@@ -203,11 +210,13 @@ def test_rigid_body_and_acts_lengths_are_refused(tmp_path):
         load_maneuver(write(tmp_path, doc))
 
 
-def test_length_range_hook_reads_the_winch_key_when_present():
+def test_length_range_is_the_winch_key():
     from tests.support import shipped_config
 
     system = shipped_config("prototype.yaml")
-    assert length_range(system, 0) is None  # no such key on this branch: nothing to check
+    assert length_range(system, 0) == (0.3, 1.5)  # the schema's default (SPEC §5)
+    del system["quadrotors"][0]["winches"][0]["length_range"]
+    assert length_range(system, 0) is None  # a config without the key: nothing to check
     system["quadrotors"][1]["winches"][0]["length_range"] = [0.5, 1.3]
     assert length_range(system, 1) == (0.5, 1.3)
     from vacts_design.maneuver.spec import _check_length
@@ -325,3 +334,14 @@ def test_two_cables_on_one_multirotor_are_refused(tmp_path):
         load_maneuver(write(tmp_path, edit(system=str(tmp_path / "pair.yaml"))))
     assert "system: expected one cable per multirotor" in str(e.value)
     assert "cables[1] and cables[2] on quadrotors[1]" in str(e.value)
+
+
+def test_the_start_is_the_configs_environment_payload_position():
+    from tests.support import shipped_config
+    from vacts_design.maneuver.spec import initial_task
+
+    system = shipped_config("prototype.yaml")
+    np_x = initial_task(system)
+    assert list(np_x[:3]) == [0.0, 0.0, 0.0] and np_x[-1] == 1.0
+    system["environment"] = {"payload_position": [0.5, -1.0, 2.0]}
+    assert list(initial_task(system)[:3]) == [0.5, -1.0, 2.0]

@@ -459,8 +459,9 @@ def _load_system(raw: dict, source: str, study_path: Path) -> tuple[Path, dict, 
 
 
 def length_range(system: Mapping, cable: int) -> tuple[float, float] | None:
-    """The ``[min, max]`` cable length the winch of ``cable`` allows, when the system config
-    has ``quadrotors[*].winches[*].length_range`` (issue 12); None otherwise."""
+    """The ``[min, max]`` cable length the winch of ``cable`` allows
+    (``quadrotors[*].winches[*].length_range``, SPEC §5); None for a cable without a winch
+    or a config without the key."""
     c = system["cables"][cable]
     w = c.get("winch")
     if w is None:
@@ -589,9 +590,13 @@ def _check_length(system: dict, i: int, v: float, source: str, where: str) -> No
 
 
 def initial_task(system: dict) -> np.ndarray:
-    """The task state of the system config (payload at the origin), SPEC §6 order, SI."""
+    """The task state of the system config, SPEC §6 order, SI: the payload at the config's
+    ``environment.payload_position`` (SPEC §5), or at the origin without an environment."""
     m = len(system["cables"])
     x = np.zeros(3 + 3 * m)
+    env = system.get("environment")
+    if isinstance(env, Mapping) and env.get("payload_position") is not None:
+        x[:3] = env["payload_position"]
     for i, c in enumerate(system["cables"]):
         x[_index(m, i, "azimuth")] = math.radians(c["azimuth"])
         x[_index(m, i, "inclination")] = math.radians(c["inclination"])

@@ -51,6 +51,9 @@ _API = {
     # optimisation
     "load_optimization": "optimize.spec",
     "run_optimization": "optimize.run",
+    # maneuvers (closed-loop simulation)
+    "load_maneuver": "maneuver.spec",
+    "simulate_study": "maneuver.run",
 }
 
 __all__ = [
@@ -70,6 +73,7 @@ __all__ = [
     "dump_yaml",
     "evaluate_batch",
     "evaluate_point",
+    "load_maneuver",
     "load_optimization",
     "load_study",
     "load_system",
@@ -78,6 +82,7 @@ __all__ = [
     "read_results",
     "run_optimization",
     "run_study",
+    "simulate_study",
     "validate_system",
 ]
 
@@ -94,6 +99,8 @@ if TYPE_CHECKING:
     from .config.overrides import override_system
     from .config.schema import validate_system
     from .config.yamlio import dump_yaml, load_yaml
+    from .maneuver.run import simulate_study
+    from .maneuver.spec import load_maneuver
     from .model.pipeline import METRICS, BatchResult, evaluate_batch, evaluate_point
     from .model.system import SystemBatch, build_system
     from .optimize.run import run_optimization

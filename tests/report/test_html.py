@@ -298,8 +298,13 @@ def test_report_in_headless_chromium(chromium, report, tmp_path):
 # --------------------------------------------------------------------------------------
 # real runs of the shipped studies (reduced grids)
 # --------------------------------------------------------------------------------------
-SHIPPED = tuple(  # grid studies (an optimisation study's report: tests/optimize/test_run.py)
-    sorted(p.stem for p in STUDIES.glob("*.yaml") if "\noptimize:" not in p.read_text())
+SHIPPED = tuple(  # grid studies (an optimisation study's report: tests/optimize/test_run.py,
+    # a maneuver study's: tests/maneuver/test_run.py)
+    sorted(
+        p.stem
+        for p in STUDIES.glob("*.yaml")
+        if "\noptimize:" not in p.read_text() and "\nmaneuver:" not in p.read_text()
+    )
 )
 
 

@@ -7,8 +7,15 @@ import shutil
 from typing import Any
 
 import pytest
+from hypothesis import settings
 
 from tests.support import shipped_config
+
+# No per-example deadline anywhere: CI machines are shared and their speed drifts, and a
+# property that holds is not made false by a slow example (tests that set their own
+# settings keep them; this is the default they start from).
+settings.register_profile("vacts", deadline=None)
+settings.load_profile("vacts")
 
 
 @pytest.fixture

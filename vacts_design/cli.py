@@ -74,6 +74,11 @@ def _parser() -> argparse.ArgumentParser:
 
     rep = sub.add_parser("report", help="rebuild figures and report.html of a run directory")
     rep.add_argument("run_dir")
+    rep.add_argument(
+        "--redraw",
+        action="store_true",
+        help="draw every figure again (default: reuse those whose data did not change)",
+    )
 
     opt = sub.add_parser(
         "optimize", help="optimise the designs of a study (differential evolution, NSGA-II, Sobol)"
@@ -320,6 +325,7 @@ def _cmd_report(args) -> int:
 
         print(f"report: {build_optimization_report(args.run_dir)}")
         return 0
+    # (maneuver.report imports its figures, and matplotlib, only to build a report)
     from .maneuver.report import build_maneuver_report, is_maneuver_run
 
     if is_maneuver_run(args.run_dir):
@@ -327,7 +333,7 @@ def _cmd_report(args) -> int:
         return 0
     from .report.html import build_report
 
-    path = build_report(args.run_dir)
+    path = build_report(args.run_dir, redraw=args.redraw)
     print(f"report: {path}")
     print(f"explore: {path.parent / 'explore.html'}")
     return 0

@@ -449,7 +449,7 @@ def test_rebuilding_gives_the_same_bytes(light_run, tmp_path):
 
     build_report(run, jobs=1)
     first = snapshot()
-    build_report(run, jobs=3)  # figures drawn in forked children: the same files
+    build_report(run, jobs=3, redraw=True)  # figures drawn in forked children: the same files
     assert snapshot() == first
     assert "report built from the stored results" in first["report.html"].decode()
     assert "2024-01-01T00:00:01.5+00:00" in first["report.html"].decode()  # the run's end
@@ -459,7 +459,6 @@ def test_a_failing_figure_child_is_redone_in_the_parent(light_run, tmp_path, mon
     import os
 
     from vacts_design.report import figures
-    from vacts_design.report import html as report_html
 
     run = tmp_path / "copy"
     shutil.copytree(light_run, run)
@@ -471,7 +470,21 @@ def test_a_failing_figure_child_is_redone_in_the_parent(light_run, tmp_path, mon
             os._exit(3)  # a child that dies without writing anything
         return real(fig, base)
 
-    monkeypatch.setattr(report_html.plots, "save_figure", flaky)
-    text = build_report(run, jobs=2).read_text()
+    monkeypatch.setattr(figures, "save_figure", flaky)
+    text = build_report(run, jobs=2, redraw=True).read_text()
     assert len(_imgs(text)) == 2 and "could not be drawn" not in text
     assert all(p.stat().st_size > 0 for p in (run / "figures").iterdir())
+
+
+def test_a_dead_drawing_process_is_redone_in_the_parent(light_run, tmp_path, monkeypatch):
+    import os
+
+    from vacts_design.report import drawing
+
+    run = tmp_path / "copy"
+    shutil.copytree(light_run, run)
+    want = {p.name: p.read_bytes() for p in (run / "figures").iterdir()}
+    monkeypatch.setattr(drawing, "_serve", lambda *a: os._exit(1))  # dies before drawing
+    text = build_report(run, jobs=2, redraw=True).read_text()
+    assert len(_imgs(text)) == 2 and "could not be drawn" not in text
+    assert {p.name: p.read_bytes() for p in (run / "figures").iterdir()} == want

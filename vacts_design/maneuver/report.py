@@ -17,10 +17,7 @@ import yaml
 
 from ..base.errors import RunError
 from ..base.version import __version__
-from ..report.figures import save_figure
 from ..report.page import fmt, render, write_page
-from .figures import FIGURES, draw
-from .output import read_timeseries
 
 __all__ = ["build_maneuver_report", "is_maneuver_run"]
 
@@ -174,6 +171,9 @@ def _limits() -> list[str]:
 
 
 def _figure(run: Path, name: str, ts: dict, ctx: dict) -> _Fig | None:
+    from ..report.figures import save_figure
+    from .figures import FIGURES, draw
+
     title = FIGURES[name][0]
     try:
         drawn = draw(name, ts, ctx)
@@ -224,6 +224,10 @@ def _kv_settings(study: dict) -> list[tuple[str, str]]:
 
 def build_maneuver_report(run_dir: str | Path) -> Path:
     """Draw the figures and write ``report.html`` of a maneuver run directory."""
+    # matplotlib and the figures only here: `vacts report` asks is_maneuver_run first
+    from .figures import FIGURES
+    from .output import read_timeseries
+
     run = Path(run_dir)
     if not is_maneuver_run(run):
         raise RunError(f"{run}: not a maneuver run directory (no timeseries.parquet)")

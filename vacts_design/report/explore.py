@@ -35,9 +35,9 @@ from typing import Any
 
 import numpy as np
 
-from . import figures as plots
+from . import plotdata as plots
 from .page import Markup, render, write_page
-from .table import Columns, read_json, read_yaml
+from .table import Columns, read_json, read_yaml, unique_sorted
 
 __all__ = ["EXPLORER_CSP", "SAMPLE_ROWS", "TOP_ROWS", "build_explorer", "sample_rows"]
 
@@ -60,14 +60,30 @@ EXPLORER_CSP = (
 )
 
 
-def _plotly_js() -> tuple[str, str]:
-    """plotly.js as shipped by the ``plotly`` package, and its version."""
-    import importlib.resources
+def _plotly_js() -> tuple[bytes, str]:
+    """plotly.js as shipped by the ``plotly`` package (UTF-8, safe inside ``<script>``), and
+    its version.
 
-    src = importlib.resources.files("plotly") / "package_data" / "plotly.min.js"
-    text = src.read_text(encoding="utf-8")
-    m = re.search(r"plotly\.js v([0-9][^\s*]*)", text[:400])
-    return text.replace("</script", "<\\/script"), (m.group(1) if m else "?")
+    Found without importing ``plotly`` (its ``__init__`` reads its version through
+    ``importlib.metadata``: ~0.1 s) and kept as bytes: 4.8 MB that are copied into the page,
+    never decoded."""
+    import importlib.util
+
+    spec = importlib.util.find_spec("plotly")
+    where = list(spec.submodule_search_locations or []) if spec is not None else []
+    path = Path(where[0]) / "package_data" / "plotly.min.js" if where else None
+    if path is not None and path.is_file():
+        data = path.read_bytes()
+    else:  # pragma: no cover - plotly installed as a zip
+        import importlib.resources
+
+        data = (importlib.resources.files("plotly") / "package_data" / "plotly.min.js").read_bytes()
+    m = re.search(rb"plotly\.js v([0-9][^\s*]*)", data[:400])
+    return data.replace(b"</script", b"<\\/script"), (m.group(1).decode() if m else "?")
+
+
+#: Where plotly.js goes in the rendered page (the page is rendered without it).
+_PLOTLY_SLOT = "/*vacts_design: plotly.js*/"
 
 
 def sample_rows(cols: Columns, limit: int = SAMPLE_ROWS) -> tuple[np.ndarray, str]:
@@ -102,13 +118,16 @@ def sample_rows(cols: Columns, limit: int = SAMPLE_ROWS) -> tuple[np.ndarray, st
                 pick = np.linspace(0, idx.size - 1, min(STATUS_ROWS, idx.size)).round()
                 keep.append(idx[pick.astype(np.int64)])
         parts.append(f"up to {STATUS_ROWS} rows of each status")
-    base = np.unique(np.concatenate(keep)) if keep else np.empty(0, np.int64)
+    # (unique_sorted, not np.unique/np.union1d: those import numpy.ma, ~0.03 s)
+    base = unique_sorted(np.concatenate(keep)) if keep else np.empty(0, np.int64)
     rest = limit - base.size
     if rest > 0:
         rng = np.random.default_rng(SEED)
         extra = rng.choice(n, size=min(n, rest + base.size), replace=False)
-        extra = extra[~np.isin(extra, base)][:rest]
-        base = np.union1d(base, extra)
+        taken = np.zeros(n, bool)
+        taken[base] = True
+        extra = extra[~taken[extra]][:rest]
+        base = unique_sorted(np.concatenate([base, extra]))
     parts.append(f"a uniform random sample (seed {SEED})")
     text = f"a deterministic sample of {base.size:,} of the {n:,} rows: " + ", ".join(parts)
     return base.astype(np.int64), text
@@ -360,8 +379,10 @@ def build_explorer(
         "sample": how,
         "n_plots": n_plots,
         "data": _script_json(data),
-        "plotly": Markup(js),
+        "plotly": Markup(_PLOTLY_SLOT),
         "plotly_version": plotly_version,
         "has_designs": bool(by_label),
     }
-    return write_page(run / "explore.html", render("explore.html.j2", context))
+    head, slot, tail = render("explore.html.j2", context).partition(_PLOTLY_SLOT)
+    assert slot, "the explorer template lost its plotly.js slot"
+    return write_page(run / "explore.html", [head.encode("utf-8"), js, tail.encode("utf-8")])

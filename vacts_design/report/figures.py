@@ -1,28 +1,30 @@
 """Publication figures of a study run: line plots, heatmaps, the four spaces, limit counts.
 
-Every function takes stored results (a mapping column name → 1-D array, as read from
-``results.parquet``; or one exported design, ``designs/LABEL-ARCH.json``) and returns a
-:class:`matplotlib.figure.Figure`.  Nothing here computes the model: it only draws what the
-run directory holds.  No pyplot (no global figure registry); the style is applied through
-:func:`matplotlib.rc_context`, so nothing leaks into the caller's matplotlib state.
+Every figure is drawn from its :class:`~vacts_design.report.plotdata.PlotData` (the numbers
+and text it shows, computed from the stored results without matplotlib) by :func:`draw`;
+:func:`line_plot`, :func:`heatmap_plot`, :func:`spaces_plot` and :func:`limits_plot` do both
+steps and take stored results (a mapping column name → 1-D array, as read from
+``results.parquet``, or :class:`~vacts_design.report.table.Columns`; or one exported design,
+``designs/LABEL-ARCH.json``) and return a :class:`matplotlib.figure.Figure`.  Nothing here
+computes the model: it only draws what the run directory holds.  No pyplot (no global figure
+registry); the style is applied through :func:`matplotlib.rc_context`, so nothing leaks into
+the caller's matplotlib state.
 
 Each returned figure carries ``fig.vacts_notes``: a list of short sentences (optima,
 reductions, infeasible counts) that the report puts in the caption, ``fig.vacts_reduction``
 (how the sweep axes the figure does not show were reduced, e.g. "best over drum radius,
 winch RotZ", also drawn on the figure) and ``fig.vacts_argmax`` (the design behind each
-point).  Aggregations run on integer codes (:mod:`vacts_design.report.table`): a table of
-10^7 rows costs a few ``bincount`` passes, never a string per row.
+point).  The labels, units and counts (:func:`axis_label`, :func:`limit_counts`, …) are those
+of :mod:`vacts_design.report.plotdata`, re-exported here.
 """
 
 from __future__ import annotations
 
-import functools
 import itertools
-import re
 import textwrap
-from collections.abc import Callable, Iterable, Mapping, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from pathlib import Path
-from typing import TYPE_CHECKING, Any
+from typing import Any
 
 import matplotlib
 import numpy as np
@@ -35,12 +37,29 @@ from matplotlib.lines import Line2D
 from matplotlib.patches import Patch, Rectangle
 from matplotlib.ticker import MaxNLocator
 from matplotlib.transforms import blended_transform_factory
-from numpy.typing import NDArray
 
-from .table import Columns, Grid, as_columns, dense_codes, reduce_groups
-
-if TYPE_CHECKING:
-    from matplotlib.typing import RcKeyType
+from .plotdata import (
+    _CYCLE,
+    _INFEASIBLE_COLOR,
+    _SUPERSCRIPT,
+    ARCH_STYLE,
+    STYLE,
+    PlotData,
+    _num,
+    arch_codes,
+    axis_columns,
+    axis_label,
+    axis_scale,
+    format_value,
+    heatmap_data,
+    limit_counts,
+    limits_data,
+    line_data,
+    metric_label,
+    resolve_column,
+    spaces_data,
+    status_counts,
+)
 
 __all__ = [
     "ARCH_STYLE",
@@ -49,6 +68,7 @@ __all__ = [
     "axis_columns",
     "axis_label",
     "axis_scale",
+    "draw",
     "format_value",
     "heatmap_plot",
     "limit_counts",
@@ -60,447 +80,6 @@ __all__ = [
     "spaces_plot",
     "status_counts",
 ]
-
-#: rc parameters of every figure (applied with ``rc_context``; never set globally).
-STYLE: dict[RcKeyType, Any] = {
-    "font.size": 9.0,
-    "axes.titlesize": 10.0,
-    "axes.labelsize": 9.0,
-    "figure.titlesize": 11.0,
-    "legend.fontsize": 8.0,
-    "legend.framealpha": 0.9,
-    "axes.grid": True,
-    "grid.alpha": 0.3,
-    "grid.linewidth": 0.6,
-    "axes.spines.top": False,
-    "axes.spines.right": False,
-    "lines.linewidth": 1.6,
-    "hatch.color": "#7f0000",
-    "hatch.linewidth": 0.6,
-    "savefig.dpi": 150,
-    "svg.hashsalt": "vacts_design",
-    "svg.fonttype": "none",
-    "image.cmap": "viridis",
-}
-
-#: Colour and line style per architecture (same in every figure).
-ARCH_STYLE: dict[str, dict[str, Any]] = {
-    "acts": {"color": "#1f77b4", "linestyle": "--"},
-    "vacts": {"color": "#d62728", "linestyle": "-"},
-}
-
-_CYCLE = (
-    "#1f77b4",
-    "#d62728",
-    "#2ca02c",
-    "#ff7f0e",
-    "#9467bd",
-    "#8c564b",
-    "#e377c2",
-    "#17becf",
-    "#bcbd22",
-    "#7f7f7f",
-)
-_LINESTYLES = ("-", "--", ":", "-.")
-_INFEASIBLE_COLOR = "#d62728"
-_UNIT_SUFFIX = re.compile(r"_(N6|N3|N|Nm|m|kg|deg|s)$")
-
-# leaf name → (label, unit, scale from stored SI/YAML unit to displayed unit)
-_LEAVES: dict[str, tuple[str, str, float]] = {
-    "drum_radius": ("drum radius", "mm", 1e3),
-    "inclination": ("inclination θ", "°", 1.0),
-    "azimuth": ("azimuth φ", "°", 1.0),
-    "rot_z": ("winch RotZ", "°", 1.0),
-    "offset": ("winch offset", "m", 1.0),
-    "exit_offset": ("exit offset along the drum", "mm", 1e3),
-    "guide_point": ("guide point", "m", 1.0),
-    "length": ("cable length", "m", 1.0),
-    "mass": ("mass", "kg", 1.0),
-    "thrust_max": ("maximum propeller thrust", "N", 1.0),
-    "thrust_min": ("minimum propeller thrust", "N", 1.0),
-    "torque_max": ("winch torque limit", "N·m", 1.0),
-    "arm_length": ("arm length", "m", 1.0),
-    "com": ("centre of mass", "m", 1.0),
-    "kf": ("thrust coefficient k_f", "N·s²", 1.0),
-    "km": ("moment coefficient k_m", "N·m·s²", 1.0),
-    "tension_min": ("minimum tension", "N", 1.0),
-    "gravity": ("gravity", "m/s²", 1.0),
-    "moment_scale": ("moment scale", "m", 1.0),
-    "yaw": ("yaw", "°", 1.0),
-    "wind": ("winding side", "-", 1.0),
-    "layout": ("propeller layout", "-", 1.0),
-    "exit": ("cable exit", "-", 1.0),
-    "architecture": ("architecture", "-", 1.0),
-}
-
-# metric base name → (label, unit); a higher value is better unless listed in _LOWER_BETTER
-_METRICS: dict[str, tuple[str, str]] = {
-    "capacity_margin": ("capacity margin γ", "N"),
-    "reciprocal_manipulability": ("reciprocal manipulability 1/w_s", "-"),
-    "manipulability": ("manipulability w_s", "-"),
-    "wrench_volume": ("available wrench-set volume", "N³"),
-    "tension_max": ("upper tension bound t̄", "N"),
-    "tension_min": ("lower tension bound t̲", "N"),
-    "thrust_window_max": ("thrust window upper end", "N"),
-    "thrust_window_min": ("thrust window lower end", "N"),
-    "thrust": ("thrust at t̄", "N"),
-    "binding_facet": ("binding facet index", "-"),
-}
-_LOWER_BETTER = {"reciprocal_manipulability"}
-
-
-# --------------------------------------------------------------------------------------
-# names, labels, columns
-# --------------------------------------------------------------------------------------
-def _styled(func: Callable[..., Figure]) -> Callable[..., Figure]:
-    @functools.wraps(func)
-    def wrapper(*args, **kwargs):
-        with matplotlib.rc_context(STYLE):
-            return func(*args, **kwargs)
-
-    return wrapper
-
-
-def _leaf(key: str) -> str:
-    """Last name of a key path: ``quadrotors[*].winches[0].drum_radius`` → ``drum_radius``."""
-    last = key.split(".")[-1]
-    return re.sub(r"\[[^\]]*\]$", "", last) if last.endswith("]") else last
-
-
-def _axis_info(key: str) -> tuple[str, str, float]:
-    if key == "architecture":
-        return _LEAVES["architecture"]
-    leaf = _leaf(key)
-    label, unit, scale = _LEAVES.get(leaf, (leaf.replace("_", " "), "-", 1.0))
-    first = key.split(".")[0]
-    if leaf == "mass":
-        if first.startswith("payload"):
-            label = "payload mass"
-        elif ".winches" in key:
-            label = "winch mass"
-        elif first.startswith("quadrotors"):
-            label = "multirotor mass"
-    m = re.match(r"cables\[(\d+)\]", key)
-    if m and leaf in ("inclination", "azimuth", "length"):
-        label += f" (cable {int(m.group(1)) + 1})"
-    m = re.match(r"quadrotors\[(\d+)\]", key)
-    if m:
-        label += f" (multirotor {int(m.group(1)) + 1})"
-    elem = re.search(r"\.\w+\[(\d+)\]$", key)
-    if elem and leaf in ("offset", "com", "guide_point"):
-        label += f" {'xyz'[int(elem.group(1))] if int(elem.group(1)) < 3 else elem.group(1)}"
-    return label, unit, scale
-
-
-def axis_label(key: str) -> str:
-    """Axis label with its unit in brackets, e.g. ``drum radius [mm]``."""
-    label, unit, _ = _axis_info(key)
-    return f"{label} [{unit}]"
-
-
-def axis_scale(key: str) -> float:
-    """Factor from the stored unit of an axis to its displayed unit (drum radius: m → mm)."""
-    return _axis_info(key)[2]
-
-
-def _metric_base(column: str) -> tuple[str, str]:
-    """``tension_max_N[0]`` → (``tension_max``, ``[0]``)."""
-    m = re.match(r"^(.*?)(\[\d+\])?$", column)
-    assert m is not None  # the pattern matches any name without a line break
-    base, idx = m.group(1), m.group(2) or ""
-    return _UNIT_SUFFIX.sub("", base), idx
-
-
-def metric_label(column: str) -> str:
-    """Axis label of a metric column, e.g. ``capacity margin γ [N]`` or ``1/w_s [-]``."""
-    base, idx = _metric_base(column)
-    label, unit = _METRICS.get(base, (base.replace("_", " "), "-"))
-    if base == "wrench_volume" and "N6" in column:
-        unit = "N⁶"
-    if idx:
-        k = int(idx[1:-1]) + 1
-        who = "multirotor" if base.startswith("thrust") else "cable"
-        label += f" ({who} {k})"
-    return f"{label} [{unit}]"
-
-
-def _metric_short(column: str) -> str:
-    base, idx = _metric_base(column)
-    return {"capacity_margin": "γ", "reciprocal_manipulability": "1/w_s"}.get(base, base + idx)
-
-
-def _metric_unit(column: str) -> str:
-    unit = metric_label(column).rsplit("[", 1)[1][:-1]
-    return "" if unit == "-" else f" {unit}"
-
-
-def resolve_column(names: Sequence[str], metric: str) -> str:
-    """Results column of a metric named by its base name (STUDIES.md: ``capacity_margin``,
-    ``tension_max[0]``) or exactly; units are part of the stored names (``capacity_margin_N``).
-
-    Raises
-    ------
-    KeyError
-        No column matches; the message lists the metric columns that exist.
-    """
-    names = list(names)
-    if metric in names:
-        return metric
-    m = re.match(r"^(.*?)(\[\d+\])?$", metric)
-    assert m is not None  # the pattern matches any name without a line break
-    base, idx = m.group(1), m.group(2) or ""
-    for suffix in ("_N", "_N3", "_N6", "_Nm", "_m", "_kg"):
-        if base + suffix + idx in names:
-            return base + suffix + idx
-    raise KeyError(f"no results column for metric {metric!r}; columns: {', '.join(names)}")
-
-
-def axis_columns(names: Iterable[str], key: str) -> list[str]:
-    """Result columns of a sweep axis: ``[key]`` or, for a vector leaf, ``[key[0], key[1], …]``."""
-    names = list(names)
-    if key in names:
-        return [key]
-    cols: list[str] = []
-    while f"{key}[{len(cols)}]" in names:
-        cols.append(f"{key}[{len(cols)}]")
-    if not cols:
-        raise KeyError(f"no results column for sweep axis {key!r}")
-    return cols
-
-
-def _num(v: Any) -> str:
-    if isinstance(v, (float, np.floating)):
-        v = float(v)
-        if v == 0:
-            return "0"
-        if v.is_integer() and abs(v) < 1e6:
-            return str(int(v))
-        return f"{v:.4g}"
-    return str(v)
-
-
-def format_value(key: str, value: Any) -> str:
-    """``key = value unit`` for legends, e.g. ``RotZ = 90°``, ``offset = [0.02, 0, 0] m``."""
-    if key == "architecture":
-        return str(value).upper()
-    label, unit, scale = _axis_info(key)
-    short = label.split(" (")[0].replace("winch ", "") if "winch" in label else label
-    if isinstance(value, tuple) and len(value) == 1:
-        value = value[0]
-    if isinstance(value, tuple):
-        text = "[" + ", ".join(_num(_scaled(v, scale)) for v in value) + "]"
-    else:
-        text = _num(_scaled(value, scale))
-    sep = "" if unit in ("°", "-") else " "
-    unit_text = "" if unit == "-" or isinstance(value, str) else f"{sep}{unit}"
-    return f"{short} = {text}{unit_text}"
-
-
-def _with_unit(key: str, shown: float) -> str:
-    """A displayed (already scaled) axis value with its unit: ``50°``, ``20 mm``."""
-    unit = _axis_info(key)[1]
-    if unit == "-":
-        return _num(shown)
-    return f"{_num(shown)}{'' if unit == '°' else ' '}{unit}"
-
-
-_SUPERSCRIPT = str.maketrans("0123456789", "⁰¹²³⁴⁵⁶⁷⁸⁹")
-
-
-def _scaled(v: Any, scale: float) -> Any:
-    if isinstance(v, (int, float, np.integer, np.floating)) and not isinstance(v, bool):
-        return float(v) * scale
-    return v
-
-
-# --------------------------------------------------------------------------------------
-# grouping helpers (integer codes, no string per row: results can hold 10^7 rows)
-# --------------------------------------------------------------------------------------
-def _row_count(data: Mapping[str, Any]) -> int:
-    if isinstance(data, Columns):
-        return data.rows
-    for v in data.values():
-        return len(v)
-    return 0
-
-
-def _axis_grid(cols: Columns, key: str) -> Grid:
-    if key == "architecture":
-        return cols.column_grid("architecture")
-    return cols.grid(axis_columns(cols.keys(), key))
-
-
-class _Keys:
-    """Rows grouped by the values of several axes (``architecture`` among them)."""
-
-    def __init__(self, cols: Columns, keys: Sequence[str]):
-        self.keys = list(keys)
-        self.grids = [_axis_grid(cols, k) for k in self.keys]
-        code = np.zeros(cols.rows, np.int64)
-        size = 1
-        for g in self.grids:
-            code = code * max(len(g), 1) + g.codes
-            size *= max(len(g), 1)
-        self.code, self.old = dense_codes(code, size)
-        self.n = len(self.old)
-
-    def values(self, j: int) -> tuple:
-        out = []
-        rest = int(self.old[j])
-        for g in reversed(self.grids):
-            n = max(len(g), 1)
-            out.append(g.values[rest % n])
-            rest //= n
-        return tuple(reversed(out))
-
-
-def _count_distinct(code: NDArray[np.int64], size: int) -> int:
-    return len(dense_codes(code, size)[1]) if code.size else 0
-
-
-def _varies_within(
-    cols: Columns, gkey: NDArray[np.int64], G: int, key: str, mask: NDArray[np.bool_]
-) -> bool:
-    """Does axis ``key`` take several values inside one group (a hidden, reduced axis)?"""
-    g = _axis_grid(cols, key)
-    na = len(g)
-    if na <= 1:
-        return False
-    if mask.all():
-        k, codes = gkey, g.codes
-    else:
-        k, codes = gkey[mask], g.codes[mask]
-    return _count_distinct(k * na + codes, G * na) > _count_distinct(k, G)
-
-
-def _arch_mask(data: Mapping[str, Any], architecture: str | None) -> np.ndarray:
-    cols = as_columns(data)
-    n = cols.rows
-    if architecture is None or "architecture" not in cols:
-        return np.ones(n, bool)
-    c = cols.coded("architecture")
-    hit = np.flatnonzero(c.labels == str(architecture))
-    if hit.size == 0 or not np.any(c.codes == hit[0]):
-        raise KeyError(f"no results rows for architecture {architecture!r}")
-    return np.asarray(c.codes) == hit[0]
-
-
-def _float(a: np.ndarray) -> np.ndarray:
-    a = np.asarray(a, dtype=float)
-    return np.where(np.isfinite(a), a, np.nan)
-
-
-def _numeric_x(values: Sequence[Any] | np.ndarray) -> tuple[np.ndarray, list[str] | None]:
-    """Numeric positions for an x axis; text values become categories 0, 1, …"""
-    try:
-        return np.asarray(values, dtype=float), None
-    except (TypeError, ValueError):
-        cats = sorted({str(v) for v in values})
-        pos = {c: i for i, c in enumerate(cats)}
-        return np.array([pos[str(v)] for v in values], dtype=float), cats
-
-
-def _axis_name(key: str) -> str:
-    return axis_label(key).split(" [")[0]
-
-
-def _nearest(grid: Grid, key: str, value: Any) -> int:
-    """Index of the grid value nearest to ``value`` (stored unit; text: equal)."""
-    vals = grid.values
-    if vals and isinstance(vals[0], str):
-        if str(value) not in vals:
-            raise KeyError(f"at: {key!r} has no value {value!r} (values: {', '.join(vals)})")
-        return vals.index(str(value))
-    target = np.atleast_1d(np.asarray(value, dtype=float)).ravel()
-    arr = np.asarray([np.atleast_1d(np.asarray(v, dtype=float)) for v in vals], dtype=float)
-    if arr.shape[1] != target.size:
-        raise KeyError(f"at: {key!r} takes {arr.shape[1]} number(s), got {value!r}")
-    return int(np.argmin(np.linalg.norm(arr - target, axis=1)))
-
-
-def _slice_rows(
-    cols: Columns, reduced: Sequence[str], at: Mapping[str, Any] | None
-) -> tuple[NDArray[np.bool_], str]:
-    """Rows of a ``slice``: the hidden axes at the grid values nearest ``at``; the phrase."""
-    at = dict(at or {})
-    norm = {re.sub(r"[\s'\"]", "", k): v for k, v in at.items()}
-    rows = np.ones(cols.rows, bool)
-    parts = []
-    for key in reduced:
-        value = at.get(key, norm.get(re.sub(r"[\s'\"]", "", key)))
-        if value is None:
-            raise KeyError(f"reduce: slice needs a value of {key!r} in at")
-        g = _axis_grid(cols, key)
-        j = _nearest(g, key, value)
-        rows &= g.codes == j
-        got = g.values[j]
-        text = format_value(key, got)
-        asked = _tuple(value)
-        if not _same(got, asked):
-            text += f" (nearest grid value to {format_value(key, asked).split(' = ', 1)[-1]})"
-        parts.append(text)
-    return rows, ", ".join(parts)
-
-
-def _tuple(v: Any) -> Any:
-    return tuple(v) if isinstance(v, list | tuple) else v
-
-
-def _same(a: Any, b: Any) -> bool:
-    try:
-        return bool(np.allclose(np.asarray(a, float), np.asarray(b, float), rtol=1e-12, atol=0))
-    except (TypeError, ValueError):
-        return str(a) == str(b)
-
-
-def _reduction(
-    cols: Columns,
-    gkey: NDArray[np.int64],
-    G: int,
-    hidden: Sequence[str],
-    mask: NDArray[np.bool_],
-    values: NDArray[np.float64],
-    reduce: str | None,
-    at: Mapping[str, Any] | None,
-    lower_better: bool,
-) -> tuple[NDArray[np.float64], NDArray[np.int64], NDArray[np.bool_], str, str]:
-    """Reduce ``values`` over the hidden axes in each group; (values, rows, has rows, how,
-    phrase): the phrase names the reduction ("best over drum radius, RotZ"), empty when no
-    hidden axis varies within a group."""
-    reduced = [k for k in hidden if _varies_within(cols, gkey, G, k, mask)]
-    best = "min" if lower_better else "max"
-    how = reduce or best
-    rows = mask & cols.admissible()
-    phrase = ""
-    if reduced:
-        names = ", ".join(_axis_name(k) for k in reduced)
-        if how == "slice":
-            sel, where = _slice_rows(cols, reduced, at)
-            rows &= sel
-            mask = mask & sel
-            phrase = f"slice at {where}"
-        elif how == "mean":
-            phrase = f"mean over {names}"
-        elif how == best:
-            phrase = f"best over {names}"
-        else:
-            phrase = f"{'maximum' if how == 'max' else 'minimum'} over {names}"
-    elif how == "slice":
-        how = best
-    red, arg = reduce_groups(gkey, G, values, how, rows)
-    # a group of excluded rows only is left out (a gap), not drawn as "not computable"
-    has = np.bincount(gkey if rows.all() else gkey[rows], minlength=G) > 0
-    return red, arg, has, how, phrase
-
-
-def _drop_arch(keys: Sequence[str], vals: tuple) -> tuple:
-    return tuple(v for k, v in zip(keys, vals, strict=True) if k != "architecture")
-
-
-def _title(fig: Figure, ax, title: str, study: str | None) -> None:
-    ax.set_title(title)
-    if study:
-        fig.suptitle(f"study: {study}", fontsize=STYLE["figure.titlesize"], fontweight="bold")
 
 
 class _NotedFigure(Figure):
@@ -514,7 +93,7 @@ class _NotedFigure(Figure):
 
 
 def _new_figure(figsize: tuple[float, float]) -> _NotedFigure:
-    fig = _NotedFigure(figsize=figsize, layout="constrained")
+    fig = _NotedFigure(figsize=(float(figsize[0]), float(figsize[1])), layout="constrained")
     FigureCanvasAgg(fig)  # the Agg canvas, explicitly: no pyplot, no global backend
     fig.vacts_notes = []
     fig.vacts_reduction = ""
@@ -522,27 +101,28 @@ def _new_figure(figsize: tuple[float, float]) -> _NotedFigure:
     return fig
 
 
-def _y_column(data: Mapping[str, Any], y: str) -> tuple[str, str, str, str, float]:
-    """(column, axis label, short name, unit suffix, display factor) of a line plot's y:
-    a metric, or a (scalar) sweep axis."""
-    try:
-        col = resolve_column(list(data.keys()), y)
-        return col, metric_label(col), _metric_short(col), _metric_unit(col), 1.0
-    except KeyError:
-        try:
-            cols = axis_columns(data.keys(), y)
-        except KeyError:
-            cols = []
-        if len(cols) != 1:
-            raise
-        label, unit, scale = _axis_info(y)
-        return cols[0], axis_label(y), label, "" if unit == "-" else f" {unit}", scale
+def _title(fig: Figure, ax, title: str, study: str | None) -> None:
+    ax.set_title(title)
+    if study:
+        fig.suptitle(f"study: {study}", fontsize=STYLE["figure.titlesize"], fontweight="bold")
+
+
+def draw(data: PlotData) -> _NotedFigure:
+    """The figure of ``data`` (its notes: those of ``data``, then the drawing's own)."""
+    drawer = _DRAWERS.get(data.kind)
+    if drawer is None:
+        raise ValueError(f"unknown figure kind {data.kind!r}")
+    with matplotlib.rc_context(STYLE):
+        fig = drawer(data.params)
+    fig.vacts_notes = [*data.notes, *fig.vacts_notes]
+    fig.vacts_reduction = data.reduction
+    fig.vacts_argmax = list(data.argmax)
+    return fig
 
 
 # --------------------------------------------------------------------------------------
 # line plots
 # --------------------------------------------------------------------------------------
-@_styled
 def line_plot(
     data: Mapping[str, Any],
     *,
@@ -594,106 +174,33 @@ def line_plot(
     at : mapping axis → value, optional
         The values of the hidden axes for ``reduce: slice`` (stored units: m, degrees).
     """
-    cols = as_columns(data)
-    ycol, ylabel, yshort, yunit, yfactor = _y_column(cols, y)
-    mask = _arch_mask(cols, architecture)
-    hue_keys = [hue] if isinstance(hue, str) else list(hue or [])
-    if (
-        "architecture" in cols
-        and "architecture" not in hue_keys
-        and np.count_nonzero(np.bincount(np.asarray(cols.coded("architecture").codes)[mask])) > 1
-    ):
-        hue_keys.append("architecture")
-    xcols = axis_columns(cols.keys(), x)
-    if len(xcols) != 1:
-        raise KeyError(f"x axis {x!r} is a vector leaf; plot one component, e.g. {xcols[0]!r}")
-    xfactor = axis_scale(x)
-    base, _ = _metric_base(ycol)
-    is_gamma = base == "capacity_margin"
-    lower_better = base in _LOWER_BETTER
-
-    xgrid = cols.column_grid(xcols[0])
-    nx = max(len(xgrid), 1)
-    keys = _Keys(cols, hue_keys)
-    G = keys.n * nx
-    gkey = keys.code * nx + xgrid.codes
-    hidden = [k for k in axes or () if k != x and k not in hue_keys]
-    yvals = cols.numeric(ycol)
-    red, arg, has, how, phrase = _reduction(
-        cols, gkey, G, hidden, mask, yvals, reduce, at, lower_better
+    return draw(
+        line_data(
+            data,
+            x=x,
+            y=y,
+            hue=hue,
+            axes=axes,
+            architecture=architecture,
+            title=title,
+            study=study,
+            mark=mark,
+            reference=reference,
+            xscale=xscale,
+            yscale=yscale,
+            reduce=reduce,
+            at=at,
+        )
     )
-    red, arg, has = red.reshape(keys.n, nx), arg.reshape(keys.n, nx), has.reshape(keys.n, nx)
-    xs_all, categories = _numeric_x(xgrid.values)
-    xs_all = xs_all * (xfactor if categories is None else 1.0)
 
-    fig = _new_figure((6.4, 4.3))
-    fig.vacts_reduction = phrase
-    if phrase:
-        if how in ("max", "min") and phrase.startswith("best"):
-            what = "highest" if how == "max" else "lowest"
-            fig.vacts_notes.append(f"each point is the {what} value ({phrase}; reduce: {how})")
-        else:
-            fig.vacts_notes.append(f"each point: {phrase} (reduce: {how})")
+
+def _draw_line(p: dict[str, Any]) -> _NotedFigure:
+    fig = _new_figure(p["figsize"])
     ax = fig.add_subplot()
-    curves = [j for j in range(keys.n) if has[j].any()]
-    groups = [(keys.values(j), j) for j in curves]
-    other = [k for k in hue_keys if k != "architecture"]
-    combos = list(dict.fromkeys(_drop_arch(hue_keys, vals) for vals, _ in groups))
-    colour_of = {c: _CYCLE[i % len(_CYCLE)] for i, c in enumerate(combos)}
-    # two hue axes (e.g. winch offset × RotZ, paper Fig. 6): colour by the first, line
-    # style by the second, unless the architecture already takes the line style
-    dashes_of: dict = {}
-    if len(other) == 2 and len(hue_keys) == 2:
-        firsts = list(dict.fromkeys(c[0] for c in combos))
-        seconds = list(dict.fromkeys(c[1] for c in combos))
-        if len(seconds) <= len(_LINESTYLES):
-            colour_of = {c: _CYCLE[firsts.index(c[0]) % len(_CYCLE)] for c in combos}
-            dashes_of = {c: _LINESTYLES[seconds.index(c[1])] for c in combos}
-    nan_x: list[float] = []
-    annotate = mark == "optimum" and len(groups) <= 4
-    finite_all: list[np.ndarray] = []
-    for gi, (vals, j) in enumerate(groups):
-        named = dict(zip(hue_keys, vals, strict=True))
-        arch = named.get("architecture")
-        sel = has[j]
-        xs = xs_all[sel]
-        ys = red[j][sel] * yfactor
-        rows_of = arg[j][sel]
-        finite_all.append(ys[np.isfinite(ys)])
-        combo = _drop_arch(hue_keys, vals)
-        style: dict[str, Any] = {}
-        if arch is not None and not other:
-            style.update(ARCH_STYLE.get(str(arch), {"color": _CYCLE[gi % len(_CYCLE)]}))
-        else:
-            style["color"] = colour_of[combo]
-            if combo in dashes_of:
-                style["linestyle"] = dashes_of[combo]
-            elif arch is not None:
-                style["linestyle"] = ARCH_STYLE.get(str(arch), {}).get("linestyle", "-")
-            elif len(combos) > len(_CYCLE):
-                style["linestyle"] = _LINESTYLES[(gi // len(_CYCLE)) % len(_LINESTYLES)]
-        if xs.size <= 30:
-            style.update(marker="o", markersize=3.5)
-        label = ", ".join(format_value(k, v) for k, v in named.items()) or yshort
-        curve = label
-        good = np.isfinite(ys)
-        nan_x.extend(xs[~good].tolist())
-        if phrase:
-            for xv, yv, r in zip(xs[good], ys[good], rows_of[good], strict=True):
-                fig.vacts_argmax.append(
-                    {"curve": curve, "x": float(xv), "value": float(yv), "row": int(r)}
-                )
-        if good.any() and mark == "optimum":
-            k = int(np.nanargmin(ys) if lower_better else np.nanargmax(ys))
-            xo, yo = xs[k], ys[k]
-            opt_text = f"{yshort}* = {yo:.3g}{yunit} at {_with_unit(x, xo)}"
-            label += f" (best {yo:.3g}{yunit} at {_with_unit(x, xo)})"
-            fig.vacts_notes.append(
-                f"{', '.join(format_value(k2, v2) for k2, v2 in named.items()) or 'best'}: "
-                f"{opt_text}"
-            )
-        (line,) = ax.plot(xs, ys, label=label, **style)
-        if good.any() and mark == "optimum":
+    for c in p["curves"]:
+        (line,) = ax.plot(c["x"], c["y"], label=c["label"], **c["style"])
+        if c["star"] is not None:
+            xo, yo = c["star"]
             ax.plot(
                 [xo],
                 [yo],
@@ -705,31 +212,26 @@ def line_plot(
                 linestyle="none",
                 zorder=5,
             )
-            if annotate:
+            if c["note"] is not None:
                 ax.annotate(
-                    opt_text,
+                    c["note"]["text"],
                     (xo, yo),
-                    xytext=(8, 8 + 12 * (gi % 3)),
+                    xytext=(8, c["note"]["dy"]),
                     textcoords="offset points",
                     fontsize=7.5,
                     color=line.get_color(),
                     arrowprops={"arrowstyle": "-", "color": line.get_color(), "lw": 0.6},
                 )
+    categories = p["categories"]
     if categories is not None:
         ax.set_xticks(range(len(categories)), categories)
-    if reference is not None and reference.get("x") is not None:
-        xr = float(reference["x"]) * xfactor
-        ref_label = str(reference.get("label") or f"reference {_with_unit(x, xr)}")
-        ax.axvline(xr, color="0.35", linestyle=":", linewidth=1.3, label=ref_label, zorder=1)
-        fig.vacts_notes.append(f"dotted line: {ref_label}")
-    if reference is not None and reference.get("y") is not None:
-        yr = float(reference["y"]) * yfactor
-        ref_label = str(reference.get("label") or f"reference {yshort} = {_num(yr)}{yunit}")
-        if reference.get("x") is not None:
-            ref_label = f"{ref_label} ({yshort} = {_num(yr)}{yunit})"
-        ax.axhline(yr, color="0.35", linestyle="-.", linewidth=1.2, label=ref_label, zorder=1)
-        fig.vacts_notes.append(f"dash-dotted line: {ref_label}")
-    if is_gamma:
+    if p["ref_x"] is not None:
+        r = p["ref_x"]
+        ax.axvline(r["at"], color="0.35", linestyle=":", linewidth=1.3, label=r["label"], zorder=1)
+    if p["ref_y"] is not None:
+        r = p["ref_y"]
+        ax.axhline(r["at"], color="0.35", linestyle="-.", linewidth=1.2, label=r["label"], zorder=1)
+    if p["gamma"]:
         ax.axhline(0.0, color="k", linewidth=0.8, zorder=1)
         ylo, yhi = ax.get_ylim()
         if ylo < 0:
@@ -737,6 +239,7 @@ def line_plot(
                 ylo, 0.0, color=_INFEASIBLE_COLOR, alpha=0.08, zorder=0, label="infeasible (γ < 0)"
             )
             ax.set_ylim(ylo, yhi)
+    nan_x = p["nan_x"]
     if nan_x:
         trans = blended_transform_factory(ax.transData, ax.transAxes)
         ax.plot(
@@ -750,31 +253,25 @@ def line_plot(
             label="not computable (e.g. cannot hover)",
             clip_on=False,
         )
-        fig.vacts_notes.append(f"{len(nan_x)} points without a value (marked × on the x axis)")
-    finite = np.concatenate(finite_all) if finite_all else np.empty(0)
-    if yscale is None and finite.size and finite.min() > 0 and finite.max() / finite.min() > 1e3:
-        yscale = "log"
-    if yscale:
-        ax.set_yscale(yscale)
-    if xscale:
-        ax.set_xscale(xscale)
-    ax.set_xlabel(axis_label(x))
-    ax.set_ylabel(ylabel)
+    if p["yscale"]:
+        ax.set_yscale(p["yscale"])
+    if p["xscale"]:
+        ax.set_xscale(p["xscale"])
+    ax.set_xlabel(p["xlabel"])
+    ax.set_ylabel(p["ylabel"])
     handles, _ = ax.get_legend_handles_labels()
+    phrase = p["legend_title"]
     if handles:
         leg = ax.legend(loc="best", ncols=2 if len(handles) > 8 else 1, title=phrase or None)
         if phrase:
             leg.get_title().set_fontsize(7.5)
-    if title is None:
-        title = f"{ylabel.split(' [')[0]} against {axis_label(x).split(' [')[0]}"
-    _title(fig, ax, title, study)
+    _title(fig, ax, p["title"], p["study"])
     return fig
 
 
 # --------------------------------------------------------------------------------------
 # heatmaps
 # --------------------------------------------------------------------------------------
-@_styled
 def heatmap_plot(
     data: Mapping[str, Any],
     *,
@@ -797,83 +294,42 @@ def heatmap_plot(
     ``reduce`` and ``at`` as in :func:`line_plot` (default: the best design of each cell),
     named on the colour bar and in ``fig.vacts_reduction``.
     """
-    cols = as_columns(data)
-    zcol = resolve_column(list(cols.keys()), z)
-    base, _ = _metric_base(zcol)
-    lower_better = base in _LOWER_BETTER
-    is_gamma = base == "capacity_margin"
-    for key in (x, y):
-        if len(axis_columns(cols.keys(), key)) != 1:
-            raise KeyError(f"heatmap axis {key!r} is a vector leaf; use one component")
-    if architecture is None and "architecture" in cols:
-        archs: list[str | None] = list(cols.labels_of("architecture"))
-    else:
-        archs = [architecture]
-    xgrid = cols.column_grid(axis_columns(cols.keys(), x)[0])
-    ygrid = cols.column_grid(axis_columns(cols.keys(), y)[0])
-    nx, ny = max(len(xgrid), 1), max(len(ygrid), 1)
-    gkey = ygrid.codes * nx + xgrid.codes
-    hidden = [k for k in axes or () if k not in (x, y)]
-    zvals = cols.numeric(zcol)
-    xv, xcats = _numeric_x(xgrid.values)
-    yv, ycats = _numeric_x(ygrid.values)
-    xs = xv * (axis_scale(x) if xcats is None else 1)
-    ys = yv * (axis_scale(y) if ycats is None else 1)
-    grids = []
-    phrase = ""
-    argmax: list[dict[str, Any]] = []
-    for arch in archs:
-        mask = _arch_mask(cols, arch)
-        red, arg, has, _how, ph = _reduction(
-            cols, gkey, nx * ny, hidden, mask, zvals, reduce, at, lower_better
+    return draw(
+        heatmap_data(
+            data,
+            x=x,
+            y=y,
+            z=z,
+            axes=axes,
+            architecture=architecture,
+            title=title,
+            study=study,
+            xscale=xscale,
+            yscale=yscale,
+            reduce=reduce,
+            at=at,
         )
-        phrase = phrase or ph
-        Z = np.where(has, red, np.nan).reshape(ny, nx)
-        if ph:
-            for cell in np.flatnonzero(np.isfinite(red) & has & (arg >= 0)):
-                cy, cx = divmod(int(cell), nx)
-                argmax.append(
-                    {
-                        "curve": (arch or "").upper(),
-                        "x": float(xs[cx]),
-                        "y": float(ys[cy]),
-                        "value": float(red[cell]),
-                        "row": int(arg[cell]),
-                    }
-                )
-        grids.append((arch, xs, xcats, ys, ycats, Z))
-    allz = np.concatenate([g[5].ravel() for g in grids])
-    finite = allz[np.isfinite(allz)]
-    npanel = len(grids)
-    fig = _new_figure((5.6 * npanel + 0.8, 4.4))
-    fig.vacts_reduction = phrase
-    fig.vacts_argmax = argmax
-    if phrase:
-        fig.vacts_notes.append(f"each cell: {phrase} (reduce: {reduce or 'best'})")
+    )
 
-    if is_gamma or (finite.size and finite.min() < 0 < finite.max()):
-        cmap = matplotlib.colormaps["RdBu"].with_extremes(bad="#c8c8c8")
-        # centred at 0; each side spans its own range so small margins stay visible
-        lo = float(finite.min()) if finite.size else -1.0
-        hi = float(finite.max()) if finite.size else 1.0
-        if lo >= 0:
-            lo = -(hi or 1.0)
-        if hi <= 0:
-            hi = -lo or 1.0
-        norm: mcolors.Normalize = mcolors.TwoSlopeNorm(vmin=lo, vcenter=0.0, vmax=hi)
+
+def _draw_heatmap(p: dict[str, Any]) -> _NotedFigure:
+    c = p["colours"]
+    cmap = matplotlib.colormaps[c["cmap"]].with_extremes(bad="#c8c8c8")
+    norm: mcolors.Normalize
+    if c["centred"]:
+        norm = mcolors.TwoSlopeNorm(vmin=c["lo"], vcenter=0.0, vmax=c["hi"])
     else:
-        cmap = matplotlib.colormaps["viridis" if not lower_better else "viridis_r"]
-        cmap = cmap.with_extremes(bad="#c8c8c8")
-        lo = float(finite.min()) if finite.size else 0.0
-        hi = float(finite.max()) if finite.size else 1.0
-        norm = mcolors.Normalize(lo, hi if hi > lo else lo + 1)
-    axs = [fig.add_subplot(1, npanel, k + 1) for k in range(npanel)]
+        norm = mcolors.Normalize(c["lo"], c["hi"])
+    xs, ys, xcats, ycats = p["xs"], p["ys"], p["xcats"], p["ycats"]
+    panels = p["panels"]
+    fig = _new_figure(p["figsize"])
+    axs = [fig.add_subplot(1, len(panels), k + 1) for k in range(len(panels))]
     mesh = None
-    for ax, (arch, xs, xcats, ys, ycats, Z) in zip(axs, grids, strict=True):
+    for ax, panel in zip(axs, panels, strict=True):
+        Z, bad = panel["Z"], panel["bad"]
         ax.grid(False)
         mesh = ax.pcolormesh(xs, ys, Z, cmap=cmap, norm=norm, shading="nearest")
         handles: list[Artist] = []
-        bad = np.isfinite(Z) & (Z < 0) if is_gamma else np.zeros(Z.shape, bool)
         if bad.any():
             if Z.shape[0] >= 2 and Z.shape[1] >= 2:
                 # pad with the cell edges so the hatching covers the border cells fully
@@ -891,40 +347,31 @@ def heatmap_plot(
                 )
             )
             handles.append(Line2D([], [], color="k", lw=1.2, label="γ = 0"))
-            fig.vacts_notes.append(
-                f"{(arch or '').upper()} {int(bad.sum())} of {Z.size} cells infeasible".strip()
-            )
         if np.isnan(Z).any():
             handles.append(Patch(facecolor="#c8c8c8", label="not computable"))
-        if np.isfinite(Z).any():
-            k = int(np.nanargmin(Z) if lower_better else np.nanargmax(Z))
-            iy, ix = np.unravel_index(k, Z.shape)
+        best = panel["best"]
+        if best is not None:
             ax.plot(
-                [xs[ix]],
-                [ys[iy]],
+                [best["x"]],
+                [best["y"]],
                 marker="*",
                 markersize=12,
                 color="gold",
                 markeredgecolor="k",
                 linestyle="none",
-                label=f"best {_metric_short(zcol)} = {Z[iy, ix]:.3g}{_metric_unit(zcol)}",
+                label=best["label"],
             )
             handles.append(ax.lines[-1])
-            fig.vacts_notes.append(
-                f"{(arch or '').upper()} best {_metric_short(zcol)} = {Z[iy, ix]:.3g}"
-                f"{_metric_unit(zcol)} at {format_value(x, xs[ix] / axis_scale(x))}, "
-                f"{format_value(y, ys[iy] / axis_scale(y))}".strip()
-            )
         if xcats:
             ax.set_xticks(range(len(xcats)), xcats)
         if ycats:
             ax.set_yticks(range(len(ycats)), ycats)
-        if xscale:
-            ax.set_xscale(xscale)
-        if yscale:
-            ax.set_yscale(yscale)
-        ax.set_xlabel(axis_label(x))
-        ax.set_ylabel(axis_label(y))
+        if p["xscale"]:
+            ax.set_xscale(p["xscale"])
+        if p["yscale"]:
+            ax.set_yscale(p["yscale"])
+        ax.set_xlabel(p["xlabel"])
+        ax.set_ylabel(p["ylabel"])
         ax.legend(
             handles=handles,
             loc="upper center",
@@ -932,11 +379,10 @@ def heatmap_plot(
             ncols=min(len(handles), 4),
             frameon=False,
         )
-        sub = title or f"{metric_label(zcol).split(' [')[0]}"
-        ax.set_title(f"{sub} — {arch.upper()}" if arch else sub)
-    assert mesh is not None  # grids is not empty (np.concatenate above)
+        ax.set_title(panel["title"])
+    assert mesh is not None  # a heatmap has at least one panel
     cbar = fig.colorbar(mesh, ax=axs, shrink=0.95)
-    cbar.set_label(metric_label(zcol) + (f"\n{phrase}" if phrase else ""))
+    cbar.set_label(p["cbar_label"])
     if isinstance(norm, mcolors.TwoSlopeNorm):  # nice ticks on both sides of 0
         loc = MaxNLocator(4)
         vmin, vmax = norm.vmin, norm.vmax
@@ -944,8 +390,8 @@ def heatmap_plot(
         ticks = np.concatenate([loc.tick_values(vmin, 0), loc.tick_values(0, vmax)])
         ticks = np.unique(ticks[(ticks >= vmin) & (ticks <= vmax)])
         cbar.set_ticks(ticks)  # type: ignore[arg-type]  # matplotlib stubs: takes array-likes
-    if study:
-        fig.suptitle(f"study: {study}", fontweight="bold")
+    if p["study"]:
+        fig.suptitle(f"study: {p['study']}", fontweight="bold")
     return fig
 
 
@@ -1116,7 +562,9 @@ def _per_multirotor(design: Mapping[str, Any], key: str, n: int) -> np.ndarray |
     return a
 
 
-@_styled
+# --------------------------------------------------------------------------------------
+# the four spaces (paper Fig. 5)
+# --------------------------------------------------------------------------------------
 def spaces_plot(
     design: Mapping[str, Any],
     *,
@@ -1137,6 +585,12 @@ def spaces_plot(
 
     ``design`` is ``designs/LABEL-ARCH.json`` of a run directory.
     """
+    return draw(spaces_data(design, label=label, title=title, study=study))
+
+
+def _draw_spaces(p: dict[str, Any]) -> _NotedFigure:
+    design: Mapping[str, Any] = p["design"]
+    label, title, study = p["label"], p["title"], p["study"]
     W = np.asarray(design["W"], dtype=float)
     lo = np.asarray(design["tension_lo"], dtype=float)
     hi = np.asarray(design["tension_hi"], dtype=float)
@@ -1338,114 +792,17 @@ def spaces_plot(
 # --------------------------------------------------------------------------------------
 # what limits the designs
 # --------------------------------------------------------------------------------------
-def arch_codes(cols: Columns) -> tuple[NDArray[np.int64], list[str]]:
-    """Architecture of each row as a code, the labels in order of first appearance."""
-    memo = cols.memo.get("arch_codes")
-    if memo is not None:
-        return memo
-    out = _arch_codes(cols)
-    cols.memo["arch_codes"] = out
-    return out
-
-
-def _arch_codes(cols: Columns) -> tuple[NDArray[np.int64], list[str]]:
-    if "architecture" not in cols:
-        return np.zeros(cols.rows, np.int64), ["design"]
-    c = cols.coded("architecture")
-    codes = np.asarray(c.codes, dtype=np.int64)
-    first = np.full(len(c.labels), cols.rows, np.int64)
-    np.minimum.at(first, codes, np.arange(cols.rows, dtype=np.int64))
-    order = [int(j) for j in np.argsort(first, kind="stable") if first[j] < cols.rows]
-    rank = np.zeros(len(c.labels), np.int64)
-    rank[order] = np.arange(len(order))
-    return rank[codes], [str(c.labels[j]) for j in order]
-
-
-def _count_by(
-    cols: Columns, name: str, arch: NDArray[np.int64], archs: list[str], rows: NDArray[np.bool_]
-) -> dict[str, dict[str, int]]:
-    """``{label: {architecture: rows}}`` of a text column over the selected rows."""
-    c = cols.coded(name)
-    A = len(archs)
-    pair = np.asarray(c.codes, dtype=np.int64)[rows] * A + arch[rows]
-    counts = np.bincount(pair, minlength=len(c.labels) * A).reshape(len(c.labels), A)
-    out: dict[str, dict[str, int]] = {}
-    for j, label in enumerate(c.labels):
-        for i, a in enumerate(archs):
-            if counts[j, i]:
-                out.setdefault(str(label), {})[a] = int(counts[j, i])
-    return out
-
-
-def status_counts(data: Mapping[str, Any]) -> dict[str, Any]:
-    """Rows per architecture and status (any status label, ``excluded`` included).
-
-    Returns ``{'architectures': [...], 'statuses': [...], 'counts': {arch: {status: n}}}``
-    with the statuses ``ok, infeasible, error`` first, then any other in sorted order.
-    """
-    cols = as_columns(data)
-    arch, archs = arch_codes(cols)
-    if "status" in cols:
-        by = _count_by(cols, "status", arch, archs, np.ones(cols.rows, bool))
-    else:
-        by = {"ok": {a: int(np.count_nonzero(arch == i)) for i, a in enumerate(archs)}}
-    known = ["ok", "infeasible", "error"]
-    statuses = known + sorted(s for s in by if s not in known)
-    counts = {a: {s: by.get(s, {}).get(a, 0) for s in statuses} for a in archs}
-    return {"architectures": archs, "statuses": statuses, "counts": counts}
-
-
-def limit_counts(data: Mapping[str, Any]) -> dict[str, Any]:
-    """Counts per reason (non-ok rows) and per binding upper-tension limit, per architecture.
-
-    Returns ``{'architectures': [...], 'reasons': {reason: {arch: n}},
-    'limits': {limit: {arch: n}}, 'limits_scope': 'infeasible' | 'all', 'cables': m}``;
-    ``limits`` counts (design, cable) pairs whose upper tension bound is set by the limit.
-    Counted on integer codes (one ``bincount`` per column, no string per row).
-    """
-    cols = as_columns(data)
-    n = cols.rows
-    arch, archs = arch_codes(cols)
-    if "status" in cols:
-        st = cols.coded("status")
-        ok = np.flatnonzero(st.labels == "ok")
-        bad = np.asarray(st.codes) != (ok[0] if ok.size else -1)
-    else:
-        bad = np.zeros(n, bool)
-    reasons: dict[str, dict[str, int]] = {}
-    if "reason" in cols and bad.any():
-        for r, v in _count_by(cols, "reason", arch, archs, bad).items():
-            reasons[r or "(no reason given)"] = v
-    limcols = [c for c in cols.keys() if re.fullmatch(r"limit_hi\[\d+\]", c)]
-    scope = "infeasible" if bad.any() else "all"
-    rows = bad if bad.any() else np.ones(n, bool)
-    limits: dict[str, dict[str, int]] = {}
-    for c in limcols:
-        for name, per in _count_by(cols, c, arch, archs, rows).items():
-            d = limits.setdefault(name, {})
-            for a, k in per.items():
-                d[a] = d.get(a, 0) + k
-    reasons = dict(sorted(reasons.items(), key=lambda kv: -sum(kv[1].values())))
-    limits = dict(sorted(limits.items(), key=lambda kv: -sum(kv[1].values())))
-    return {
-        "architectures": archs,
-        "reasons": reasons,
-        "limits": limits,
-        "limits_scope": scope,
-        "cables": len(limcols),
-        "rows": n,
-        "not_ok": int(bad.sum()),
-    }
-
-
-@_styled
 def limits_plot(
     data: Mapping[str, Any], *, study: str | None = None, counts: dict[str, Any] | None = None
 ) -> Figure:
     """What limits the designs: (a) reasons of the infeasible designs, (b) the binding
     upper-tension limit of each cable (infeasible designs; all designs if none is).
     ``counts``: :func:`limit_counts` of ``data`` when already computed."""
-    cnt = counts if counts is not None else limit_counts(data)
+    return draw(limits_data(data, study=study, counts=counts))
+
+
+def _draw_limits(p: dict[str, Any]) -> _NotedFigure:
+    cnt, study = p["counts"], p["study"]
     archs = cnt["architectures"]
     fig = _new_figure((11.0, 4.2))
     axa = fig.add_subplot(1, 2, 1)
@@ -1512,21 +869,39 @@ def limits_plot(
     return fig
 
 
+_DRAWERS: dict[str, Callable[[dict[str, Any]], _NotedFigure]] = {
+    "line": _draw_line,
+    "heatmap": _draw_heatmap,
+    "spaces": _draw_spaces,
+    "limits": _draw_limits,
+}
+
+
 # --------------------------------------------------------------------------------------
 # output
 # --------------------------------------------------------------------------------------
 def save_figure(fig: Figure, base: str | Path) -> tuple[Path, Path]:
-    """Write ``BASE.png`` (150 dpi) and ``BASE.svg``; returns both paths."""
+    """Write ``BASE.png`` (150 dpi) and ``BASE.svg``; returns both paths.
+
+    The layout (constrained, at the PNG's 150 dpi) is computed once and both files are drawn
+    from it: ``savefig`` would otherwise run the layout engine in a layout-only draw and again
+    in the real one, for each file (four full passes over the text instead of two)."""
     base = Path(base)
     base.parent.mkdir(parents=True, exist_ok=True)
     png, svg = base.with_suffix(".png"), base.with_suffix(".svg")
-    with matplotlib.rc_context(STYLE):
-        fig.savefig(png, dpi=150, metadata={"Software": None})
-        # the layout is done: the SVG takes the same positions (no second layout pass)
-        engine = fig.get_layout_engine()
-        fig.set_layout_engine("none")
+    engine = fig.get_layout_engine()
+    dpi = fig.get_dpi()
+    rc = dict(STYLE)
+    rc["figure.autolayout"] = rc["figure.constrained_layout.use"] = False  # None: no engine
+    with matplotlib.rc_context(rc):
         try:
+            if engine is not None and fig.axes:
+                fig.set_dpi(150)
+                engine.execute(fig)  # what savefig's layout draw would do, once
+            fig.set_layout_engine(None)  # positions stay; no layout-only draws
+            fig.savefig(png, dpi=150, metadata={"Software": None})
             fig.savefig(svg, metadata={"Date": None})
         finally:
+            fig.set_dpi(dpi)
             fig.set_layout_engine(engine)
     return png, svg

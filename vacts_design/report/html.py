@@ -3,12 +3,19 @@
 :func:`build_report` reads only what the run stored — the columns of ``results.parquet`` that
 its figures and tables need (:class:`~vacts_design.report.table.Columns`: text columns as
 integer codes), ``designs/*.json``, ``study.yaml``, ``system.yaml``, ``provenance.json`` —
-draws the study's figures (``figures/NAME.png`` at 150 dpi and ``.svg``), writes
+gives the study's figures (``figures/NAME.png`` at 150 dpi and ``.svg``), writes
 ``report.html`` from the template ``templates/report.html.j2`` and the interactive explorer
 ``explore.html`` (:mod:`vacts_design.report.explore`).  It never evaluates the model, so a
 report can be rebuilt anywhere the run directory is copied; it is byte-stable (the same run
 directory gives the same files: the page carries the run's provenance time, not the build
 time).
+
+A figure is drawn only when what it shows changed: its data
+(:mod:`vacts_design.report.plotdata`, no matplotlib) names its files in the run's figure
+cache (:mod:`vacts_design.report.drawing`, ``.cache/figures/``); the figures the cache lacks
+are drawn by a forked drawing process (or here, ``jobs=1``) while the report builds its
+tables and the explorer.  A rebuild of an unchanged run directory draws nothing and does not
+import matplotlib.
 
 The HTML embeds every image as a base64 ``data:`` URI, carries its CSS inline and a
 Content-Security-Policy that forbids fetching anything (``templates/base.html.j2``).
@@ -27,8 +34,10 @@ from typing import Any
 import numpy as np
 
 from ..base.errors import RunError
-from . import figures as plots
+from . import plotdata as plots
+from .drawing import PRELOAD, PRELOAD_3D, Drawer, FigureCache
 from .page import Markup, render, write_page
+from .plotdata import PlotData
 from .table import EXCLUDED, Columns
 from .table import read_json as _json
 from .table import read_yaml as _yaml
@@ -44,11 +53,50 @@ ARGMAX_ROWS = 500
 class _Fig:
     name: str
     title: str
-    caption: str | Markup
+    caption: str | Markup  # until the figure is drawn: the caption without its notes
     png: bytes | None = None
     error: str | None = None
     files: list[str] = field(default_factory=list)
     argmax: dict[str, Any] | None = None
+    data: PlotData | None = None
+    key: str = ""
+
+
+class _Figures:
+    """The figures of one report: taken from the cache or drawn by ``drawer`` (once each)."""
+
+    def __init__(self, run: Path, cache: FigureCache, drawer: Drawer):
+        self.figdir = run / "figures"
+        self.cache = cache
+        self.drawer = drawer
+        self.items: list[_Fig] = []
+        self.submitted: set[str] = set()
+
+    def add(self, fig: _Fig, data: PlotData) -> _Fig:
+        fig.data, fig.key = data, data.key()
+        fig.files = [f"figures/{fig.name}.png", f"figures/{fig.name}.svg"]
+        if fig.key not in self.submitted and not self.cache.has(fig.key):
+            self.drawer.submit(data, self.cache, fig.key)
+            self.submitted.add(fig.key)
+        self.items.append(fig)
+        return fig
+
+    def finish(self) -> None:
+        """Wait for the drawings; copy every figure's files into ``figures/``, complete its
+        caption with the notes of its drawing, read its PNG."""
+        errors = self.drawer.finish()
+        for f in self.items:
+            assert f.data is not None  # set by add
+            if f.key in errors:
+                f.png, f.files, f.error = None, [], errors[f.key]
+                continue
+            notes = [*f.data.notes, *self.cache.notes(f.key)]
+            f.caption = f.caption + _notes(notes)
+            png, _ = self.cache.install(f.key, self.figdir / f.name)
+            f.png = png.read_bytes()
+
+    def keys(self) -> set[str]:
+        return {f.key for f in self.items if f.error is None}
 
 
 # --------------------------------------------------------------------------------------
@@ -173,7 +221,9 @@ def _hue_words(hue: Any) -> str:
     return " and ".join(names)
 
 
-def _make_figures(run: Path, study: dict, cols: Columns, designs: dict) -> list[_Fig]:
+def _make_figures(
+    run: Path, study: dict, cols: Columns, designs: dict, figs: _Figures
+) -> list[_Fig]:
     figdir = run / "figures"
     figdir.mkdir(exist_ok=True)
     for old in list(figdir.glob("*.png")) + list(figdir.glob("*.svg")):
@@ -191,11 +241,11 @@ def _make_figures(run: Path, study: dict, cols: Columns, designs: dict) -> list[
         kind = str(spec.get("type", "?"))
         try:
             if kind == "line":
-                out.append(_line(figdir, i, spec, cols, axes, name))
+                out.append(_line(figs, i, spec, cols, axes, name))
             elif kind == "heatmap":
-                out.append(_heatmap(figdir, i, spec, cols, axes, name))
+                out.append(_heatmap(figs, i, spec, cols, axes, name))
             elif kind == "spaces":
-                out.extend(_spaces(figdir, i, spec, designs, name))
+                out.extend(_spaces(figs, i, spec, designs, name))
             else:
                 out.append(_Fig(f"{i:02d}-{_slug(kind)}", f"plot {i}", "", error="unknown type"))
         except Exception as exc:  # one bad declaration must not lose the whole report
@@ -235,73 +285,12 @@ def _canonical_axes(spec: dict, axes: list[str]) -> dict:
     return out
 
 
-class _Saver:
-    """Writes figures (PNG + SVG) in forked child processes while the report goes on.
-
-    Drawing and encoding a figure is most of a report's time and runs on one core; after a
-    sweep the others are idle.  With ``jobs`` > 1 and ``os.fork`` (Linux), up to ``jobs - 1``
-    children each save one figure (copy-on-write: they share the parent's memory) while the
-    parent builds the next; :meth:`finish` waits for them and reads the PNG bytes.  A child
-    that fails is retried in the parent, so the files are the same either way (byte-stable).
-    """
-
-    def __init__(self, jobs: int):
-        self.jobs = jobs if hasattr(os, "fork") else 1
-        self.children: dict[int, tuple[Any, Path]] = {}
-
-    def save(self, fig: Any, base: Path) -> None:
-        self._reap(block=False)  # children done: their slots are free
-        if self.jobs > 1 and len(self.children) < self.jobs - 1:
-            pid = os.fork()
-            if pid == 0:  # pragma: no cover - the child (coverage does not follow forks)
-                code = 1
-                try:
-                    plots.save_figure(fig, base)
-                    code = 0
-                finally:
-                    os._exit(code)
-            self.children[pid] = (fig, base)
-            return
-        plots.save_figure(fig, base)
-
-    def _reap(self, block: bool) -> None:
-        """Collect finished children (only ours: never ``waitpid(-1)``, which could take a
-        worker of the study runner's pool); ``block``: wait for the oldest."""
-        for pid in list(self.children):
-            done, status = os.waitpid(pid, 0 if block else os.WNOHANG)
-            if done == 0:  # still drawing
-                continue
-            fig, base = self.children.pop(pid)
-            if os.waitstatus_to_exitcode(status) != 0:
-                plots.save_figure(fig, base)  # the child failed: the same figure, here
-            if block:
-                return
-
-    def finish(self) -> None:
-        while self.children:
-            self._reap(block=True)
-
-
-_SAVER: _Saver | None = None
-
-
-def _save(figdir: Path, base: str, fig) -> tuple[bytes, list[str]]:
-    """Save a figure (now or in a child, see :class:`_Saver`); its PNG bytes are read once
-    every figure is written (``b""`` until then)."""
-    if _SAVER is None:
-        png, svg = plots.save_figure(fig, figdir / base)
-        return png.read_bytes(), [f"figures/{png.name}", f"figures/{svg.name}"]
-    _SAVER.save(fig, figdir / base)
-    return b"", [f"figures/{base}.png", f"figures/{base}.svg"]
-
-
-def _notes(fig) -> str:
-    notes = getattr(fig, "vacts_notes", [])
+def _notes(notes: Sequence[str]) -> str:
     return " ".join(n[:1].upper() + n[1:].rstrip(".") + "." for n in notes)
 
 
-def _reduction_sentence(fig, spec: Mapping[str, Any]) -> str:
-    phrase = getattr(fig, "vacts_reduction", "")
+def _reduction_sentence(data: PlotData, spec: Mapping[str, Any]) -> str:
+    phrase = data.reduction
     if not phrase:
         return ""
     how = spec.get("reduce") or "best"
@@ -312,12 +301,18 @@ def _reduction_sentence(fig, spec: Mapping[str, Any]) -> str:
 
 
 def _argmax_table(
-    fig, spec: Mapping[str, Any], cols: Columns, axes: list[str], x: str, ycol: str, y2: str = ""
+    data: PlotData,
+    spec: Mapping[str, Any],
+    cols: Columns,
+    axes: list[str],
+    x: str,
+    ycol: str,
+    y2: str = "",
 ) -> dict[str, Any] | None:
     """The design behind each point of a figure (``list: true``): curve, x, value, row."""
-    if not spec.get("list") or not getattr(fig, "vacts_argmax", None):
+    if not spec.get("list") or not data.argmax:
         return None
-    items = fig.vacts_argmax
+    items = data.argmax
     if spec.get("reduce") == "mean":
         return None
     keys = [k for k in axes if _has_axis(cols, k)]
@@ -342,9 +337,9 @@ def _argmax_table(
     return {"headers": head, "rows": rows, "more": more, "total": len(items)}
 
 
-def _line(figdir, i, spec, cols: Columns, axes, study) -> _Fig:
+def _line(figs: _Figures, i, spec, cols: Columns, axes, study) -> _Fig:
     x, y = spec["x"], spec["y"]
-    fig = plots.line_plot(
+    data = plots.line_data(
         cols,
         x=x,
         y=y,
@@ -371,23 +366,22 @@ def _line(figdir, i, spec, cols: Columns, axes, study) -> _Fig:
     hue = _hue_words(spec.get("hue"))
     cap = f"{metric[:1].upper() + metric[1:]} against {xl}"
     cap = f"One curve per {hue}." if hue else cap + "."
-    cap += _reduction_sentence(fig, spec)
+    cap += _reduction_sentence(data, spec)
     if ycol.startswith("capacity_margin"):
         cap += " Shaded below the γ = 0 line: infeasible designs (γ < 0)."
     if spec.get("mark") == "optimum":
         cap += " Stars mark the best point of each curve."
-    cap += " " + _notes(fig)
+    cap += " "  # + the notes, once drawn
     base = _base(spec, i, f"line-{_slug(y)}-vs-{_slug(_leaf(x))}")
-    png, files = _save(figdir, base, fig)
-    table = _argmax_table(fig, spec, cols, axes, x, ycol)
-    return _Fig(base, title, cap, png, files=files, argmax=table)
+    table = _argmax_table(data, spec, cols, axes, x, ycol)
+    return figs.add(_Fig(base, title, cap, argmax=table), data)
 
 
-def _heatmap(figdir, i, spec, cols: Columns, axes, study) -> _Fig:
+def _heatmap(figs: _Figures, i, spec, cols: Columns, axes, study) -> _Fig:
     x, y = spec["x"], spec["y"]
     z = spec.get("z", "capacity_margin")
     arch = spec.get("architecture")
-    fig = plots.heatmap_plot(
+    data = plots.heatmap_data(
         cols,
         x=x,
         y=y,
@@ -408,21 +402,20 @@ def _heatmap(figdir, i, spec, cols: Columns, axes, study) -> _Fig:
     who = f" ({arch.upper()})" if arch else ""
     title = spec.get("title") or f"{metric} over {xl} and {yl}{who}"
     cap = f"{metric[:1].upper() + metric[1:]} over {xl} and {yl}{who}."
-    cap += _reduction_sentence(fig, spec)
+    cap += _reduction_sentence(data, spec)
     if zcol.startswith("capacity_margin"):
         cap += (
             " Colour centred at γ = 0 (blue feasible, red infeasible); hatched: infeasible"
             " region (γ < 0) bounded by the black γ = 0 line; grey: not computable."
         )
-    cap += " The star marks the best cell. " + _notes(fig)
+    cap += " The star marks the best cell. "  # + the notes, once drawn
     auto = f"heatmap-{_slug(z)}-{_slug(_leaf(x))}-{_slug(_leaf(y))}"
     base = _base(spec, i, auto + (f"-{_slug(arch)}" if arch else ""))
-    png, files = _save(figdir, base, fig)
-    table = _argmax_table(fig, spec, cols, axes, x, zcol, y2=y)
-    return _Fig(base, title, cap, png, files=files, argmax=table)
+    table = _argmax_table(data, spec, cols, axes, x, zcol, y2=y)
+    return figs.add(_Fig(base, title, cap, argmax=table), data)
 
 
-def _spaces(figdir, i, spec, designs, study) -> list[_Fig]:
+def _spaces(figs: _Figures, i, spec, designs, study) -> list[_Fig]:
     label = str(spec["design"])
     mine = {k: v for k, v in designs.items() if k.rsplit("-", 1)[0] == label}
     if not mine:
@@ -432,7 +425,7 @@ def _spaces(figdir, i, spec, designs, study) -> list[_Fig]:
     for key in sorted(mine):
         d = mine[key]
         arch = str(d.get("architecture", key.rsplit("-", 1)[-1]))
-        fig = plots.spaces_plot(d, label=label, study=study)
+        data = plots.spaces_data(d, label=label, study=study)
         where = d.get("sweep") or d.get("values") or d.get("sweep_values") or {}
         at = ", ".join(plots.format_value(k, _tuple(v)) for k, v in where.items())
         cap = (
@@ -444,13 +437,10 @@ def _spaces(figdir, i, spec, designs, study) -> list[_Fig]:
             "box of tension intervals, its upper corner and the minimum-norm tension producing "
             "the task wrench. (d) The available wrench set W_a (the zonotope image of T), the "
             "task wrench and the ball of radius |γ| around it (green: inside, red: outside). "
-            + _notes(fig)
-        )
+        )  # + the notes, once drawn
         base = _base(spec, i, f"spaces-{_slug(label)}") + f"-{_slug(arch)}"
-        png, files = _save(figdir, base, fig)
-        out.append(
-            _Fig(base, f"Four spaces of design '{label}' ({arch.upper()})", cap, png, files=files)
-        )
+        title = f"Four spaces of design '{label}' ({arch.upper()})"
+        out.append(figs.add(_Fig(base, title, cap), data))
     return out
 
 
@@ -628,7 +618,7 @@ def _best_tables(cols: Columns, study: dict) -> dict[str, Any]:
     return {"missing": False, "tables": tables, "excluded": n_excluded}
 
 
-def _limits_section(cols: Columns, study_name: str, figdir: Path) -> dict[str, Any]:
+def _limits_section(cols: Columns, study_name: str, figs: _Figures) -> dict[str, Any]:
     cnt = plots.limit_counts(cols)
     archs = cnt["architectures"]
     out: dict[str, Any] = {"rows": cnt["rows"], "not_ok": cnt["not_ok"], "fig": None}
@@ -648,18 +638,18 @@ def _limits_section(cols: Columns, study_name: str, figdir: Path) -> dict[str, A
         ],
     }
     if cnt["not_ok"] or cnt["limits"]:
-        fig = plots.limits_plot(cols, study=study_name, counts=cnt)
-        png, files = _save(figdir, "limits", fig)
-        out["fig"] = _Fig(
-            "limits",
-            "What limits the designs",
-            "(a) Number of infeasible designs per reason, per architecture. (b) The limit that "
-            "sets each cable's upper tension bound t̄ (propeller saturation, winch torque, …), "
-            "counted over the "
-            + ("infeasible" if cnt["limits_scope"] == "infeasible" else "all")
-            + " designs.",
-            png,
-            files=files,
+        data = plots.limits_data(cols, study=study_name, counts=cnt)
+        out["fig"] = figs.add(
+            _Fig(
+                "limits",
+                "What limits the designs",
+                "(a) Number of infeasible designs per reason, per architecture. (b) The limit that "
+                "sets each cable's upper tension bound t̄ (propeller saturation, winch torque, …), "
+                "counted over the "
+                + ("infeasible" if cnt["limits_scope"] == "infeasible" else "all")
+                + " designs.",
+            ),
+            data,
         )
     return out
 
@@ -840,12 +830,28 @@ def _jobs(jobs: int | None) -> int:
         return 1
 
 
-def build_report(run_dir: str | Path, *, explorer: bool = True, jobs: int | None = None) -> Path:
-    """Draw the figures and write ``report.html`` (and ``explore.html``) of a run directory;
+def _spaces_declared(study: Mapping[str, Any]) -> bool:
+    plots_ = study.get("plots") or []
+    return any(isinstance(p, Mapping) and p.get("type") == "spaces" for p in plots_)
+
+
+def build_report(
+    run_dir: str | Path,
+    *,
+    explorer: bool = True,
+    jobs: int | None = None,
+    redraw: bool = False,
+    drawer: Drawer | None = None,
+) -> Path:
+    """Write the figures, ``report.html`` (and ``explore.html``) of a run directory;
     returns the report's path.
 
     ``jobs``: processes that draw figures at once (default: the CPUs this process may use,
-    at most 4; 1: all in this process).
+    at most 4; 1: all in this process).  Figures whose data did not change since the last
+    report are copied from the run's figure cache (:mod:`vacts_design.report.drawing`);
+    ``redraw`` draws every figure again.  ``drawer``: a drawing process already started
+    (:func:`~vacts_design.report.drawing.start_drawer`; ``vacts run`` starts one before its
+    sweep); it serves this report and is closed by its caller.
 
     Reads only the stored files (no model evaluation), and of ``results.parquet`` only the
     columns it shows.  Figures whose declaration cannot be drawn (unknown axis, missing
@@ -863,6 +869,22 @@ def build_report(run_dir: str | Path, *, explorer: bool = True, jobs: int | None
     if not results.is_file():
         raise RunError(f"{run}: not a run directory (no results.parquet)")
     study = _yaml(run / "study.yaml")
+    cache = FigureCache(run, redraw=redraw)
+    own = drawer is None
+    if drawer is None:
+        n = _jobs(jobs)
+        preload = PRELOAD + (PRELOAD_3D if _spaces_declared(study) else ())
+        # nothing to reuse: the drawing process imports matplotlib while the results are read
+        drawer = Drawer(n, start=n > 1 and cache.cold(), preload=preload)
+    try:
+        return _build(run, study, cache, drawer, explorer)
+    finally:
+        if own:
+            drawer.close()
+
+
+def _build(run: Path, study: dict, cache: FigureCache, drawer: Drawer, explorer: bool) -> Path:
+    results = run / "results.parquet"
     system = _yaml(run / "system.yaml")
     prov = _json(run / "provenance.json")
     cols = Columns(results)
@@ -876,23 +898,15 @@ def build_report(run_dir: str | Path, *, explorer: bool = True, jobs: int | None
     desc = str(study.get("description") or "")
     _, archs = plots.arch_codes(cols)
 
-    global _SAVER
-    _SAVER = _Saver(_jobs(jobs))
-    try:
-        figs = _make_figures(run, study, cols, designs)
-        limits = _limits_section(cols, name, run / "figures")
-    finally:
-        _SAVER.finish()
-        _SAVER = None
+    drawn = _Figures(run, cache, drawer)
+    figs = _make_figures(run, study, cols, designs, drawn)
+    limits = _limits_section(cols, name, drawn)
     all_figs = [*figs, *([limits["fig"]] if limits["fig"] else [])]
-    for f in all_figs:
-        if f.png == b"":
-            f.png = (run / f.files[0]).read_bytes()
 
     from ..base.version import __version__
 
     version = _find(prov, r"vacts_design", r"package.*version") or __version__
-    if explorer:
+    if explorer:  # while the figures are drawn
         from .explore import build_explorer
 
         build_explorer(run, cols=cols, study=study, designs=designs, version=str(version))
@@ -923,7 +937,9 @@ def build_report(run_dir: str | Path, *, explorer: bool = True, jobs: int | None
         "limits": limits,
         "designs": _designs_section(run, designs) if designs else None,
         "provenance": _provenance_section(prov),
-        "files": _files_section(run, all_figs, explorer),
         "excluded": EXCLUDED,
     }
+    drawn.finish()
+    cache.prune(drawn.keys())
+    context["files"] = _files_section(run, all_figs, explorer)
     return write_page(run / "report.html", render("report.html.j2", context))

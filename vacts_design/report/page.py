@@ -17,7 +17,7 @@ import base64
 import math
 import os
 import tempfile
-from collections.abc import Mapping
+from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
@@ -91,13 +91,18 @@ def render(template: str, context: Mapping[str, Any] | None = None, **kw: Any) -
     return environment().get_template(template).render(values)
 
 
-def write_page(path: str | os.PathLike[str], text: str) -> Path:
-    """Write ``text`` to ``path`` atomically (a temporary file renamed into place)."""
+def write_page(path: str | os.PathLike[str], text: str | Sequence[bytes]) -> Path:
+    """Write ``text`` (or UTF-8 ``bytes`` parts, one after the other) to ``path``
+    atomically (a temporary file renamed into place)."""
     out = Path(path)
     fd, tmp = tempfile.mkstemp(prefix=f".{out.stem}-", suffix=out.suffix, dir=out.parent)
     try:
-        with os.fdopen(fd, "w", encoding="utf-8") as fh:
-            fh.write(text)
+        with os.fdopen(fd, "wb") as fh:
+            if isinstance(text, str):
+                fh.write(text.encode("utf-8"))
+            else:
+                for part in text:
+                    fh.write(part)
         os.chmod(tmp, 0o644)
         os.replace(tmp, out)
     except BaseException:

@@ -219,10 +219,10 @@ class Columns(Mapping[str, Any]):
         else:
             self._read([name])
             col = self._arrays[name]
-            import pyarrow as pa
-            import pyarrow.compute as pc
+            if col.null_count:  # (pyarrow.compute: ~0.05 s of imports, only when needed)
+                import pyarrow as pa
+                import pyarrow.compute as pc
 
-            if col.null_count:
                 col = pc.fill_null(pc.cast(col, pa.float64()), float("nan"))
             out = np.asarray(_numpy(col), dtype=np.float64)
             del col
@@ -242,10 +242,11 @@ class Columns(Mapping[str, Any]):
         else:
             self._read([name])
             import pyarrow as pa
-            import pyarrow.compute as pc
 
             col = self._arrays[name]
-            if not pa.types.is_dictionary(col.type):
+            if not pa.types.is_dictionary(col.type):  # results.parquet stores dictionaries
+                import pyarrow.compute as pc
+
                 col = pc.dictionary_encode(col)
             arr = cast(
                 pa.DictionaryArray,
@@ -254,15 +255,21 @@ class Columns(Mapping[str, Any]):
             dictionary = [("" if v is None else str(v)) for v in arr.dictionary.to_pylist()]
             idx = arr.indices
             if idx.null_count:  # a null label: the empty text
+                import pyarrow.compute as pc
+
                 dictionary.append("")
                 idx = pc.fill_null(idx, pa.scalar(len(dictionary) - 1, idx.type))
-            codes = np.asarray(_numpy(idx), dtype=np.int64)
+            codes = _numpy(idx)  # the indices' buffer (int32), no copy
             # equal labels of several chunks' dictionaries become one code
             uniq = sorted(set(dictionary))
             pos = {v: i for i, v in enumerate(uniq)}
-            remap = np.asarray([pos[v] for v in dictionary], dtype=np.int64)
-            # int32 codes: half the memory of intp for 10^7 rows (numpy indexes with either)
-            small = (remap[codes] if len(remap) else codes).astype(np.int32)
+            remap = np.asarray([pos[v] for v in dictionary], dtype=np.int32)
+            # int32 codes: half the memory of intp for 10^7 rows (numpy indexes with either);
+            # one gather (none when the dictionary is sorted already)
+            if len(remap) and not np.array_equal(remap, np.arange(len(remap))):
+                small = remap[codes]
+            else:
+                small = np.array(codes, dtype=np.int32)
             out = Coded(cast(NDArray[np.intp], small), np.asarray(uniq, dtype=object))
             del col, arr, idx, codes
             self._arrays.pop(name, None)
@@ -322,10 +329,14 @@ class Columns(Mapping[str, Any]):
             u, inv = np.unique(v, return_inverse=True)
             grid = Grid(inv.ravel().astype(np.int32), [float(x) for x in u])
         else:
+            v = self.numeric(name)
+            sampled = _sampled_grid(v)
+            if sampled is not None:
+                self._grids[name] = sampled
+                return sampled
             import pyarrow as pa
             import pyarrow.compute as pc
 
-            v = self.numeric(name)
             # a hash table: no sort of the rows
             v = np.ascontiguousarray(v)  # as Arrow without a copy (pa.array imports pandas)
             buf = pa.py_buffer(v)  # type: ignore[arg-type]  # pyarrow-stubs: numpy buffers
@@ -378,6 +389,56 @@ class Columns(Mapping[str, Any]):
     def subset(self, rows: NDArray) -> Columns:
         """A small in-memory copy of some rows (every column; for tests and single designs)."""
         return Columns({n: np.asarray(self[n])[rows] for n in self.names})
+
+
+#: Rows :func:`_sampled_grid` looks at to find the values of a sweep axis.
+GRID_SAMPLE = 1 << 14
+
+
+def _sampled_grid(v: NDArray[np.float64]) -> Grid | None:
+    """Codes of a column of few distinct values (a sweep axis) without hashing every row:
+    the values are found on a fixed pseudo-random sample of rows, every row is then looked up
+    among them (``searchsorted``) and checked bit for bit.  None when a row's value is not
+    among them (a value the sample missed, NaN, -0.0 beside 0.0): hash the column instead."""
+    n = v.size
+    if n <= GRID_SAMPLE:
+        return None
+    # a multiplicative (Weyl) sequence: spread over the rows, never aligned with a grid's
+    # period (a plain stride could see one value of the fastest axis only)
+    pick = (np.arange(GRID_SAMPLE, dtype=np.uint64) * np.uint64(0x9E3779B97F4A7C15)) % np.uint64(n)
+    cand = unique_sorted(v[pick.astype(np.int64)])
+    if cand.size > 4096 or not np.isfinite(cand).all():
+        return None
+    codes: NDArray[np.int32] | None = None
+    if cand.size >= 2:  # evenly spaced values (linspace, range): the code is arithmetic
+        step = (cand[-1] - cand[0]) / (cand.size - 1)
+        if step > 0:
+            x = np.subtract(v, cand[0])
+            x *= 1.0 / step
+            np.rint(x, out=x)
+            np.clip(x, 0, cand.size - 1, out=x)
+            codes = x.astype(np.int32)
+            del x
+            if not np.array_equal(cand[codes].view(np.int64), v.view(np.int64)):
+                codes = None
+    if codes is None:
+        codes = np.searchsorted(cand, v).astype(np.int32)
+        np.minimum(codes, cand.size - 1, out=codes)
+        if not np.array_equal(cand[codes].view(np.int64), v.view(np.int64)):
+            return None
+    return Grid(codes, [float(x) for x in cand])
+
+
+def unique_sorted(a: NDArray) -> NDArray:
+    """The sorted distinct values of ``a`` (``np.unique`` without ``return_*`` imports
+    ``numpy.ma``: ~0.03 s of a report)."""
+    s = np.sort(a, kind="stable")
+    if s.size < 2:
+        return s
+    keep = np.empty(s.size, bool)
+    keep[0] = True
+    np.not_equal(s[1:], s[:-1], out=keep[1:])
+    return s[keep]
 
 
 def read_yaml(path: Path) -> dict:

@@ -15,13 +15,15 @@ the cache.
 
 :class:`Drawer` draws what the cache lacks: in this process (``jobs=1``), or in a *drawing
 process* forked from this one (``jobs`` > 1, Linux) that imports matplotlib while this one
-goes on with the report, then forks one child per figure, up to ``jobs`` at once
-(copy-on-write: they share its imports).  :func:`start_drawer` starts one ahead of time:
-``vacts run`` does, before its sweep, at the lowest priority (``nice`` 19), so that
-matplotlib is imported on whatever core the sweep leaves idle and the figures are drawn
-while the report reads the results, builds its tables and the explorer.  Whatever a drawing
-process did not deliver (it died, a child failed) is drawn here at :meth:`Drawer.finish`:
-the files are the same either way.
+goes on with the report (reading the results, the tables, the explorer), then forks one
+child per figure, up to ``jobs`` at once (copy-on-write: they share its imports).  Whatever
+a drawing process did not deliver (it died, a child failed) is drawn here at
+:meth:`Drawer.finish`: the files are the same either way.
+
+(A drawing process forked before ``vacts run``'s sweep, importing matplotlib at ``nice`` 19,
+was tried and left out: the sweep keeps both cores busy until its last chunk (the issue's
+10^6 study: 20 chunks of ~0.17 s per core, so ~0.1 s of idle core to gain), and figure
+children forked from it would inherit ``nice`` 19, starved whenever the machine is busy.)
 """
 
 from __future__ import annotations
@@ -45,7 +47,7 @@ from typing import Any
 from ..base.errors import RunError
 from .plotdata import PlotData
 
-__all__ = ["CACHE_DIR", "Drawer", "FigureCache", "draw_entry", "start_drawer"]
+__all__ = ["CACHE_DIR", "Drawer", "FigureCache", "draw_entry"]
 
 #: The cache of a run directory, relative to it.
 CACHE_DIR = Path(".cache") / "figures"
@@ -211,8 +213,7 @@ class Drawer:
     """Draws figures into a :class:`FigureCache` (see the module doc).
 
     ``jobs`` > 1 (and ``os.fork``): a drawing process is forked now (``start=True``) or at
-    the first :meth:`submit`, importing ``preload`` first; ``nice`` raises its niceness
-    (``vacts run``: 19, the cores the sweep leaves idle).  ``jobs`` = 1: figures are drawn
+    the first :meth:`submit`, importing ``preload`` first.  ``jobs`` = 1: figures are drawn
     in this process, at :meth:`finish`.  A drawer serves one report: :meth:`finish` waits
     for every figure submitted, :meth:`close` ends the drawing process in any case.
     """
@@ -222,11 +223,9 @@ class Drawer:
         jobs: int = 1,
         *,
         start: bool = False,
-        nice: int = 0,
         preload: tuple[str, ...] = PRELOAD,
     ):
         self.jobs = max(1, int(jobs)) if hasattr(os, "fork") else 1
-        self.nice = nice
         self.preload = preload
         self.pid: int | None = None
         self.fd: int | None = None
@@ -246,9 +245,6 @@ class Drawer:
             try:
                 os.close(w)
                 _die_with_parent()
-                if self.nice:
-                    with contextlib.suppress(OSError):
-                        os.nice(self.nice)
                 _serve(r, self.jobs, self.preload)
                 code = 0
             finally:
@@ -330,12 +326,3 @@ class Drawer:
 
 def _complete(cache_dir: Path, key: str) -> bool:
     return all((cache_dir / f"{key}.{ext}").is_file() for ext in ("png", "svg", "json"))
-
-
-def start_drawer(jobs: int, *, spaces: bool = False, nice: int = 19) -> Drawer | None:
-    """A drawing process started now for a report to come (``vacts run``: before the
-    sweep), or None where it would not help (``jobs`` = 1, no ``os.fork``)."""
-    if jobs < 2 or not hasattr(os, "fork"):
-        return None
-    preload = PRELOAD + (PRELOAD_3D if spaces else ())
-    return Drawer(jobs, start=True, nice=nice, preload=preload)

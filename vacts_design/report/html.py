@@ -841,7 +841,6 @@ def build_report(
     explorer: bool = True,
     jobs: int | None = None,
     redraw: bool = False,
-    drawer: Drawer | None = None,
 ) -> Path:
     """Write the figures, ``report.html`` (and ``explore.html``) of a run directory;
     returns the report's path.
@@ -849,9 +848,7 @@ def build_report(
     ``jobs``: processes that draw figures at once (default: the CPUs this process may use,
     at most 4; 1: all in this process).  Figures whose data did not change since the last
     report are copied from the run's figure cache (:mod:`vacts_design.report.drawing`);
-    ``redraw`` draws every figure again.  ``drawer``: a drawing process already started
-    (:func:`~vacts_design.report.drawing.start_drawer`; ``vacts run`` starts one before its
-    sweep); it serves this report and is closed by its caller.
+    ``redraw`` draws every figure again.
 
     Reads only the stored files (no model evaluation), and of ``results.parquet`` only the
     columns it shows.  Figures whose declaration cannot be drawn (unknown axis, missing
@@ -870,17 +867,11 @@ def build_report(
         raise RunError(f"{run}: not a run directory (no results.parquet)")
     study = _yaml(run / "study.yaml")
     cache = FigureCache(run, redraw=redraw)
-    own = drawer is None
-    if drawer is None:
-        n = _jobs(jobs)
-        preload = PRELOAD + (PRELOAD_3D if _spaces_declared(study) else ())
-        # nothing to reuse: the drawing process imports matplotlib while the results are read
-        drawer = Drawer(n, start=n > 1 and cache.cold(), preload=preload)
-    try:
+    n = _jobs(jobs)
+    preload = PRELOAD + (PRELOAD_3D if _spaces_declared(study) else ())
+    # nothing to reuse: the drawing process imports matplotlib while the results are read
+    with Drawer(n, start=n > 1 and cache.cold(), preload=preload) as drawer:
         return _build(run, study, cache, drawer, explorer)
-    finally:
-        if own:
-            drawer.close()
 
 
 def _build(run: Path, study: dict, cache: FigureCache, drawer: Drawer, explorer: bool) -> Path:

@@ -337,10 +337,6 @@ class _Keys:
         return tuple(reversed(out))
 
 
-def _count_distinct(code: NDArray[np.int64], size: int) -> int:
-    return len(dense_codes(code, size)[1]) if code.size else 0
-
-
 def _varies_within(
     cols: Columns, gkey: NDArray[np.int64], G: int, key: str, mask: NDArray[np.bool_]
 ) -> bool:
@@ -353,7 +349,13 @@ def _varies_within(
         k, codes = gkey, g.codes
     else:
         k, codes = gkey[mask], g.codes[mask]
-    return _count_distinct(k * na + codes, G * na) > _count_distinct(k, G)
+    if k.size == 0:
+        return False
+    # one code per group (any of its rows'): the axis varies within a group iff some row of
+    # it has another (two gathers, no count of the distinct (group, value) pairs)
+    one = np.zeros(G, codes.dtype)
+    one[k] = codes
+    return bool(np.any(one[k] != codes))
 
 
 def _arch_mask(data: Mapping[str, Any], architecture: str | None) -> np.ndarray:

@@ -10,7 +10,8 @@ The study is the issue's: inclination 10-80°, drum radius 3-50 mm, RotZ 0-180°
 - ``vacts run --jobs 2`` of 10^6 points, report included: designs per second (target
   >= 3e5);
 - ``vacts report`` of that run against its sweep phase (provenance: chunks + concat),
-  best of ``--repeat`` (target <= 25 %);
+  best of ``--repeat`` (target <= 25 %), twice: warm (the run's figures cached by its own
+  report, as ``vacts report RUN`` finds them) and cold (``--redraw``: every figure drawn);
 - ``vacts report`` of a 10^7-point run (computed with ``--no-report``): peak RSS (target
   <= 1.5 GiB);
 - w_s per design, Gram determinants against the SVD reference, and ``evaluate_batch``'s
@@ -114,27 +115,39 @@ def report_rows(mode: str, jobs: int, repeat: int, skip_1e7: bool, log) -> list[
                      f">= {TARGET_E2E:.0e} pt/s" if target else "(context)",
                      (e2e >= TARGET_E2E) if target else None)
             )  # fmt: skip
-        reports = []
-        for _ in range(1 if big else max(1, repeat)):
+        if big:  # no report yet: nothing cached, every figure drawn
             log(f"report: vacts report of the {n:,}-point run")
-            reports.append(measured(_vacts("report", str(run))).check())
-        mr = min(reports, key=lambda r: r.wall_s)
-        ratio = mr.wall_s / sweep if sweep > 0 else float("nan")
-        if big:
+            mr = measured(_vacts("report", str(run))).check()
+            ratio = mr.wall_s / sweep if sweep > 0 else float("nan")
             rows.append(
                 _row("vacts report (10^7 run): peak memory", n, mr.wall_s, n / mr.wall_s,
                      f"{mr.maxrss_bytes / GiB:.2f} GiB; {ratio:.2f} of sweep {sweep:.1f} s",
                      _rss(mr), "max RSS <= 1.5 GiB", mr.maxrss_bytes <= TARGET_RSS)
             )  # fmt: skip
         else:
+            # warm: `vacts report` of the run as `vacts run` left it (its figures are in the
+            # run's figure cache: none is drawn, matplotlib is not imported); cold:
+            # `--redraw` (every figure drawn, as a report of a run without one).  Alternated.
+            runs: dict[str, list] = {"warm": [], "cold": []}
+            for _ in range(max(1, repeat)):
+                for how, extra in (("warm", []), ("cold", ["--redraw"])):
+                    log(f"report: vacts report {' '.join(extra)} of the {n:,}-point run ({how})")
+                    runs[how].append(measured(_vacts("report", str(run), *extra)).check())
             target = mode in ("default", "full")
-            rows.append(
-                _row("vacts report / sweep phase", n, mr.wall_s, n / mr.wall_s,
-                     f"{ratio:.2f} of {sweep:.2f} s", _rss(mr),
-                     f"<= {TARGET_REPORT:.0%}" if target else "(context)",
-                     (ratio <= TARGET_REPORT) if target else None,
-                     {"walls_s": [r.wall_s for r in reports]})
-            )  # fmt: skip
+            for how, label in (
+                ("warm", "vacts report / sweep phase (warm: figures cached)"),
+                ("cold", "vacts report --redraw / sweep (cold: all drawn)"),
+            ):
+                mr = min(runs[how], key=lambda r: r.wall_s)
+                ratio = mr.wall_s / sweep if sweep > 0 else float("nan")
+                rows.append(
+                    _row(label, n, mr.wall_s, n / mr.wall_s,
+                         f"{ratio:.2f} of {sweep:.2f} s; CPU {mr.user_s + mr.sys_s:.2f} s",
+                         _rss(mr), f"<= {TARGET_REPORT:.0%}" if target else "(context)",
+                         (ratio <= TARGET_REPORT) if target else None,
+                         {"walls_s": [r.wall_s for r in runs[how]],
+                          "cpu_s": [r.user_s + r.sys_s for r in runs[how]]})
+                )  # fmt: skip
         if not (OUT / "keep").exists():
             shutil.rmtree(run, ignore_errors=True)
     log("report: manipulability per design (det / svd) and evaluate_batch's defaults")

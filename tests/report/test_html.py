@@ -488,3 +488,102 @@ def test_a_dead_drawing_process_is_redone_in_the_parent(light_run, tmp_path, mon
     text = build_report(run, jobs=2, redraw=True).read_text()
     assert len(_imgs(text)) == 2 and "could not be drawn" not in text
     assert {p.name: p.read_bytes() for p in (run / "figures").iterdir()} == want
+
+
+# --------------------------------------------------------------------------------------
+# the figure cache: a report redraws exactly the figures whose input changed, and a figure
+# taken from the cache is byte for byte the one drawn afresh
+# --------------------------------------------------------------------------------------
+_LINE = "01-line-capacity_margin-vs-inclination"
+
+
+@pytest.fixture
+def draws(monkeypatch) -> list[str]:
+    """The kinds of the figures drawn (in this process: ``jobs=1``)."""
+    from vacts_design.report import drawing
+
+    seen: list[str] = []
+    real = drawing.draw_entry
+
+    def counting(data, cache_dir, key):
+        seen.append(data.kind)
+        return real(data, cache_dir, key)
+
+    monkeypatch.setattr(drawing, "draw_entry", counting)
+    return seen
+
+
+def _figures(run: Path) -> dict[str, bytes]:
+    return {p.name: p.read_bytes() for p in sorted((run / "figures").iterdir())}
+
+
+def test_a_warm_rebuild_draws_nothing_and_gives_the_same_bytes(light_run, tmp_path, draws):
+    from vacts_design.report.drawing import CACHE_DIR
+
+    run = tmp_path / "copy"
+    shutil.copytree(light_run, run)  # light_run's report drew both figures (cold)
+    text = build_report(run, jobs=1).read_text()
+    assert draws == []
+    assert _figures(run) == _figures(light_run)
+    assert (run / "explore.html").read_bytes() == (light_run / "explore.html").read_bytes()
+    assert _imgs(text) == _imgs((light_run / "report.html").read_text())
+    assert len(list((run / CACHE_DIR).iterdir())) == 6  # two figures: PNG, SVG, notes
+
+
+def test_editing_a_plot_spec_or_the_data_redraws(light_run, tmp_path, draws):
+    import pyarrow as pa
+    import pyarrow.compute as pc
+    import pyarrow.parquet as pq
+
+    from vacts_design.report.drawing import CACHE_DIR
+
+    run = tmp_path / "copy"
+    shutil.copytree(light_run, run)
+    before = _figures(run)
+    study = yaml.safe_load((run / "study.yaml").read_text())
+    study["plots"][0]["title"] = "Another title"
+    (run / "study.yaml").write_text(yaml.safe_dump(study, allow_unicode=True))
+    build_report(run, jobs=1)
+    assert draws == ["line"]  # the limits chart is taken from the cache
+    after = _figures(run)
+    assert after[f"{_LINE}.png"] != before[f"{_LINE}.png"]
+    assert after["limits.png"] == before["limits.png"]
+    assert len(list((run / CACHE_DIR).iterdir())) == 6  # the stale entry is pruned
+    fresh = tmp_path / "fresh"  # the same edit drawn without a cache: the same files
+    shutil.copytree(run, fresh)
+    shutil.rmtree(fresh / CACHE_DIR)
+    build_report(fresh, jobs=1)
+    assert _figures(fresh) == after
+    draws.clear()
+    path = run / "results.parquet"  # now the data: every γ 1.5 times larger
+    table = pq.read_table(path)
+    i = table.schema.get_field_index("capacity_margin_N")
+    table = table.set_column(i, "capacity_margin_N", pc.multiply(table[i], pa.scalar(1.5)))
+    pq.write_table(table, path)
+    build_report(run, jobs=1)
+    assert "line" in draws and _figures(run)[f"{_LINE}.png"] != after[f"{_LINE}.png"]
+
+
+def test_a_warm_report_does_not_import_matplotlib(light_run, tmp_path):
+    run = tmp_path / "copy"
+    shutil.copytree(light_run, run)
+    code = f"""
+import sys
+from vacts_design.report.html import build_report
+build_report({str(run)!r}, jobs=2)
+assert not any(m == "matplotlib" or m.startswith("matplotlib.") for m in sys.modules), "mpl"
+"""
+    proc = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
+    assert proc.returncode == 0, proc.stderr
+
+
+def test_a_symlinked_figure_cache_is_refused(light_run, tmp_path):
+    from vacts_design.report.drawing import CACHE_DIR
+
+    run = tmp_path / "copy"
+    shutil.copytree(light_run, run)
+    shutil.rmtree(run / CACHE_DIR)
+    (tmp_path / "elsewhere").mkdir()
+    (run / CACHE_DIR).symlink_to(tmp_path / "elsewhere")
+    with pytest.raises(RunError, match="symbolic link"):
+        build_report(run, jobs=1)

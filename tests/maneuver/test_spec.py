@@ -198,16 +198,78 @@ def test_bad_input_is_one_line_with_file_and_key_path(tmp_path, capsys, what, do
     assert not (tmp_path / "o").exists()
 
 
-def test_rigid_body_and_acts_lengths_are_refused(tmp_path):
-    doc = edit(system=str(CONFIGS / "rigid_body_6.yaml"))
-    with pytest.raises(StudyError, match=r"system: expected a system with a point-mass payload"):
-        load_maneuver(write(tmp_path, doc))
+def test_acts_lengths_are_refused(tmp_path):
     acts = yaml.safe_load((CONFIGS / "prototype.yaml").read_text())
     acts["architecture"] = "acts"
     (tmp_path / "acts.yaml").write_text(yaml.safe_dump(acts))
     doc = edit(system=str(tmp_path / "acts.yaml"))
     with pytest.raises(StudyError, match=r"no cable-length target \(architecture acts"):
         load_maneuver(write(tmp_path, doc))
+
+
+RIGID = str(CONFIGS / "rigid_body_6.yaml")
+
+
+def test_rigid_body_orientation_targets_in_spec_order(tmp_path):
+    doc = edit(system=RIGID)
+    doc["maneuver"]["segments"][1]["to"] = {
+        "payload.orientation": [5.0, -2.0, 10.0],
+        "payload.orientation[2]": 12.0,
+        "cables[0].azimuth": 45.0,
+        "cables[*].length": 1.1,
+    }
+    s = load_maneuver(write(tmp_path, doc))
+    names = task_names(6, 6)
+    assert names[3:6] == [f"payload.orientation[{k}]" for k in range(3)]
+    got = dict(s.segments[1].targets)
+    assert got[3] == pytest.approx(math.radians(5.0)) and got[4] == pytest.approx(-math.radians(2))
+    assert got[5] == pytest.approx(math.radians(12.0))  # the later key wins
+    assert got[names.index("cables[0].azimuth")] == pytest.approx(math.radians(45.0))
+    assert got[names.index("cables[5].length")] == 1.1
+
+
+RIGID_BAD = [
+    ("orientation on a point mass", {"payload.orientation": [0, 0, 5]}, BASE["system"],
+     "no payload.orientation target (the payload is a point mass"),
+    ("orientation not a triple", {"payload.orientation": [0, 5]}, RIGID,
+     "an orientation [roll, pitch, yaw] (degrees)"),
+    ("orientation index", {"payload.orientation[3]": 1.0}, RIGID,
+     "payload.orientation or payload.orientation[0..2]"),
+    ("pitch singular", {"payload.orientation[1]": 90.0}, RIGID, "a pitch in (-90, 90) degrees"),
+    ("roll not a number", {"payload.orientation[0]": "x"}, RIGID, "a roll angle (degrees)"),
+]  # fmt: skip
+
+
+@pytest.mark.parametrize(
+    ("what", "to", "system", "expected"), RIGID_BAD, ids=[b[0] for b in RIGID_BAD]
+)
+def test_bad_orientation_targets_are_one_line(tmp_path, capsys, what, to, system, expected):
+    doc = edit(system=system)
+    doc["maneuver"]["segments"][1]["to"] = to
+    p = write(tmp_path, doc)
+    with pytest.raises(StudyError) as e:
+        load_maneuver(p)
+    msg = str(e.value)
+    assert msg.startswith(f"{p}: maneuver.segments[1].to"), msg
+    assert expected in msg and "\n" not in msg, msg
+    assert main(["validate", str(p)]) == 2
+    assert capsys.readouterr().out == ""
+
+
+def test_pairs_need_a_rigid_body_and_their_cables_are_no_targets(tmp_path):
+    doc = edit(system=str(CONFIGS / "pairs_rigid_body.yaml"))
+    doc["maneuver"]["segments"][1]["to"] = {"cables[2].length": 1.1}
+    with pytest.raises(StudyError) as e:
+        load_maneuver(write(tmp_path, doc))
+    assert "no target on cables[2].length: quadrotors[1] carries two cables" in str(e.value)
+    doc["maneuver"]["segments"][1]["to"] = {"payload.position[2]": 0.1}
+    s = load_maneuver(write(tmp_path, doc))  # the start: the pairs' consistent geometry
+    assert s.segments[1].targets == ((2, 0.1),)
+    cfg = yaml.safe_load((CONFIGS / "pairs_rigid_body.yaml").read_text())
+    cfg["quadrotors"][0] = {**cfg["quadrotors"][0], "yaw": "optimal"}
+    (tmp_path / "opt.yaml").write_text(yaml.safe_dump(cfg))
+    with pytest.raises(StudyError, match=r"quadrotors\[0\]\.yaw optimal"):
+        load_maneuver(write(tmp_path, edit(system=str(tmp_path / "opt.yaml"))))
 
 
 def test_length_range_is_the_winch_key():

@@ -6,7 +6,10 @@ The equations are those of :mod:`vacts_design.maneuver.plant` and
 :mod:`vacts_design.maneuver.controller` (which document them and call these functions);
 everything here is explicit scalar arithmetic on small arrays, where numpy's per-call
 overhead (microseconds per operation) would dominate.  State layout of one run:
-``p(3) v_p(3) x_G(3n) v_G(3n) q(4n) ω(3n) l(m) l̇(m)``.
+``p(3) v_p(3) x_G(3n) v_G(3n) q(4n) ω(3n) l(m) l̇(m)``, followed for a rigid payload by its
+attitude quaternion and body angular velocity ``q_p(4) ω_p(3)`` (``p, v_p`` are then its
+centre of mass).  The ``rigid`` argument selects the payload; with ``rigid`` false the
+arithmetic is the point mass's, operation for operation.
 """
 
 from __future__ import annotations
@@ -66,17 +69,53 @@ def _frames(Y, r, n, R_all):  # pragma: no cover - compiled
 
 
 @njit(cache=True)
-def geometry(Y, n, m, quad, arm, dist, u, rate, s):  # pragma: no cover - compiled
-    """Per run and cable: ``|d|``, ``u = d/|d|``, the stretch rate ``u·ḋ − l̇`` and
-    ``s = r × Rᵀu`` (the cable's moment arm in the body frame)."""
+def _payload_points(y, op, att, Rp, wp, pw, pv):  # pragma: no cover - compiled
+    """Rigid payload of one run: its rotation ``Rp``, world angular velocity ``wp`` and, per
+    cable, the world vector ``pw = R_p ρ`` from the centre of mass to the attachment and
+    its velocity ``pv = ω × pw``."""
+    _rotation(y, op, Rp)
+    b0, b1, b2 = y[op + 4], y[op + 5], y[op + 6]
+    for a in range(3):
+        wp[a] = Rp[a, 0] * b0 + Rp[a, 1] * b1 + Rp[a, 2] * b2
+    for i in range(att.shape[0]):
+        for a in range(3):
+            pw[i, a] = Rp[a, 0] * att[i, 0] + Rp[a, 1] * att[i, 1] + Rp[a, 2] * att[i, 2]
+        pv[i, 0] = wp[1] * pw[i, 2] - wp[2] * pw[i, 1]
+        pv[i, 1] = wp[2] * pw[i, 0] - wp[0] * pw[i, 2]
+        pv[i, 2] = wp[0] * pw[i, 1] - wp[1] * pw[i, 0]
+
+
+@njit(cache=True, inline="always")
+def _sigma(Rp, att, i, u0, u1, u2, out, k):  # pragma: no cover - compiled
+    """``σ = ρ × R_pᵀu`` (body frame): the payload's moment arm of cable i, into out[k]."""
+    b0 = Rp[0, 0] * u0 + Rp[1, 0] * u1 + Rp[2, 0] * u2
+    b1 = Rp[0, 1] * u0 + Rp[1, 1] * u1 + Rp[2, 1] * u2
+    b2 = Rp[0, 2] * u0 + Rp[1, 2] * u1 + Rp[2, 2] * u2
+    out[k, 0] = att[i, 1] * b2 - att[i, 2] * b1
+    out[k, 1] = att[i, 2] * b0 - att[i, 0] * b2
+    out[k, 2] = att[i, 0] * b1 - att[i, 1] * b0
+
+
+@njit(cache=True)
+def geometry(Y, n, m, quad, arm, rigid, att, dist, u, rate, s, sp):  # pragma: no cover
+    """Per run and cable: ``|d|``, ``u = d/|d|``, the stretch rate ``u·ḋ − l̇``,
+    ``s = r × Rᵀu`` (the cable's moment arm in the multirotor's body frame) and, for a rigid
+    payload, ``σ = ρ × R_pᵀu`` (its moment arm in the payload's body frame; 0 otherwise)."""
     N = Y.shape[0]
     R_all = np.empty((n, 3, 3))
     ov = 6 + 3 * n
     ow = 6 + 10 * n
     ol = 6 + 13 * n
+    op = ol + 2 * m
+    Rp = np.empty((3, 3))
+    wp = np.empty(3)
+    pw = np.zeros((m, 3))
+    pv = np.zeros((m, 3))
     for r in range(N):
         y = Y[r]
         _frames(Y, r, n, R_all)
+        if rigid:
+            _payload_points(y, op, att, Rp, wp, pw, pv)
         for i in range(m):
             j = quad[i]
             R = R_all[j]
@@ -88,12 +127,20 @@ def geometry(Y, n, m, quad, arm, dist, u, rate, s):  # pragma: no cover - compil
             v0 = R[0, 0] * w0 + R[0, 1] * w1 + R[0, 2] * w2
             v1 = R[1, 0] * w0 + R[1, 1] * w1 + R[1, 2] * w2
             v2 = R[2, 0] * w0 + R[2, 1] * w1 + R[2, 2] * w2
-            d0 = y[6 + 3 * j] + r0 - y[0]
-            d1 = y[6 + 3 * j + 1] + r1 - y[1]
-            d2 = y[6 + 3 * j + 2] + r2 - y[2]
-            e0 = y[ov + 3 * j] + v1 * r2 - v2 * r1 - y[3]
-            e1 = y[ov + 3 * j + 1] + v2 * r0 - v0 * r2 - y[4]
-            e2 = y[ov + 3 * j + 2] + v0 * r1 - v1 * r0 - y[5]
+            if rigid:
+                d0 = y[6 + 3 * j] + r0 - (y[0] + pw[i, 0])
+                d1 = y[6 + 3 * j + 1] + r1 - (y[1] + pw[i, 1])
+                d2 = y[6 + 3 * j + 2] + r2 - (y[2] + pw[i, 2])
+                e0 = y[ov + 3 * j] + v1 * r2 - v2 * r1 - (y[3] + pv[i, 0])
+                e1 = y[ov + 3 * j + 1] + v2 * r0 - v0 * r2 - (y[4] + pv[i, 1])
+                e2 = y[ov + 3 * j + 2] + v0 * r1 - v1 * r0 - (y[5] + pv[i, 2])
+            else:
+                d0 = y[6 + 3 * j] + r0 - y[0]
+                d1 = y[6 + 3 * j + 1] + r1 - y[1]
+                d2 = y[6 + 3 * j + 2] + r2 - y[2]
+                e0 = y[ov + 3 * j] + v1 * r2 - v2 * r1 - y[3]
+                e1 = y[ov + 3 * j + 1] + v2 * r0 - v0 * r2 - y[4]
+                e2 = y[ov + 3 * j + 2] + v0 * r1 - v1 * r0 - y[5]
             L = np.sqrt(d0 * d0 + d1 * d1 + d2 * d2)
             u0, u1, u2 = d0 / L, d1 / L, d2 / L
             dist[r, i] = L
@@ -105,12 +152,28 @@ def geometry(Y, n, m, quad, arm, dist, u, rate, s):  # pragma: no cover - compil
             s[r, i, 0] = A1 * b2 - A2 * b1
             s[r, i, 1] = A2 * b0 - A0 * b2
             s[r, i, 2] = A0 * b1 - A1 * b0
+            if rigid:
+                _sigma(Rp, att, i, u0, u1, u2, sp[r], i)
+            else:
+                sp[r, i, 0], sp[r, i, 1], sp[r, i, 2] = 0.0, 0.0, 0.0
+
+
+@njit(cache=True, inline="always")
+def _payload_term(rigid, Ipi, sp, i, k):  # pragma: no cover - compiled
+    """``σ_iᵀ I_C⁻¹ σ_k``: the payload rotation's share of the constraint matrix K."""
+    if not rigid:
+        return 0.0
+    acc = 0.0
+    for a in range(3):
+        for b in range(3):
+            acc += sp[i, a] * Ipi[a, b] * sp[k, b]
+    return acc
 
 
 @njit(cache=True)
 def evaluate(
     Y, thrust, moment, winch, taut, mp, fe, mass, inertia, com, arm, quad, tau_s, winched, g,
-    dY, ten, ap_out, ldd_out, dist_out, u_out,
+    rigid, Ip, Ipi, att, dY, ten, ap_out, ldd_out, dist_out, u_out,
 ):  # fmt: skip  # pragma: no cover - compiled
     """State derivative ``dY`` and tensions ``ten`` (see :meth:`Plant.evaluate`)."""
     N = Y.shape[0]
@@ -120,14 +183,21 @@ def evaluate(
     oq = 6 + 6 * n
     ow = 6 + 10 * n
     ol = 6 + 13 * n
+    op = ol + 2 * m
     R_all = np.empty((n, 3, 3))
     aG = np.empty((n, 3))
     wd = np.empty((n, 3))
     ub = np.empty((m, 3))
     s = np.empty((m, 3))
+    sp = np.zeros((m, 3))
     K = np.empty((m, m))
     rhs = np.empty(m)
     ap0 = np.empty(3)
+    Rp = np.empty((3, 3))
+    wpw = np.empty(3)
+    pw = np.zeros((m, 3))
+    pv = np.zeros((m, 3))
+    wpd = np.zeros(3)
     for r in range(N):
         y = Y[r]
         out = dY[r]
@@ -147,6 +217,16 @@ def evaluate(
             wd[j, 0], wd[j, 1], wd[j, 2] = m0 / I0, m1 / I1, m2 / I2
         for a in range(3):
             ap0[a] = g[a] + fe[r, a] / mp[r]
+        if rigid:
+            # the payload's free rotation (body frame): ω̇ = I⁻¹(−ω × Iω)
+            _payload_points(y, op, att, Rp, wpw, pw, pv)
+            b0, b1, b2 = y[op + 4], y[op + 5], y[op + 6]
+            h0 = Ip[0, 0] * b0 + Ip[0, 1] * b1 + Ip[0, 2] * b2
+            h1 = Ip[1, 0] * b0 + Ip[1, 1] * b1 + Ip[1, 2] * b2
+            h2 = Ip[2, 0] * b0 + Ip[2, 1] * b1 + Ip[2, 2] * b2
+            g0, g1, g2 = -(b1 * h2 - b2 * h1), -(b2 * h0 - b0 * h2), -(b0 * h1 - b1 * h0)
+            for a in range(3):
+                wpd[a] = Ipi[a, 0] * g0 + Ipi[a, 1] * g1 + Ipi[a, 2] * g2
         # constraint rows of the cables
         for i in range(m):
             j = quad[i]
@@ -159,12 +239,20 @@ def evaluate(
             v0 = R[0, 0] * w0 + R[0, 1] * w1 + R[0, 2] * w2
             v1 = R[1, 0] * w0 + R[1, 1] * w1 + R[1, 2] * w2
             v2 = R[2, 0] * w0 + R[2, 1] * w1 + R[2, 2] * w2
-            d0 = y[6 + 3 * j] + r0 - y[0]
-            d1 = y[6 + 3 * j + 1] + r1 - y[1]
-            d2 = y[6 + 3 * j + 2] + r2 - y[2]
-            e0 = y[ov + 3 * j] + v1 * r2 - v2 * r1 - y[3]
-            e1 = y[ov + 3 * j + 1] + v2 * r0 - v0 * r2 - y[4]
-            e2 = y[ov + 3 * j + 2] + v0 * r1 - v1 * r0 - y[5]
+            if rigid:
+                d0 = y[6 + 3 * j] + r0 - (y[0] + pw[i, 0])
+                d1 = y[6 + 3 * j + 1] + r1 - (y[1] + pw[i, 1])
+                d2 = y[6 + 3 * j + 2] + r2 - (y[2] + pw[i, 2])
+                e0 = y[ov + 3 * j] + v1 * r2 - v2 * r1 - (y[3] + pv[i, 0])
+                e1 = y[ov + 3 * j + 1] + v2 * r0 - v0 * r2 - (y[4] + pv[i, 1])
+                e2 = y[ov + 3 * j + 2] + v0 * r1 - v1 * r0 - (y[5] + pv[i, 2])
+            else:
+                d0 = y[6 + 3 * j] + r0 - y[0]
+                d1 = y[6 + 3 * j + 1] + r1 - y[1]
+                d2 = y[6 + 3 * j + 2] + r2 - y[2]
+                e0 = y[ov + 3 * j] + v1 * r2 - v2 * r1 - y[3]
+                e1 = y[ov + 3 * j + 1] + v2 * r0 - v0 * r2 - y[4]
+                e2 = y[ov + 3 * j + 2] + v0 * r1 - v1 * r0 - y[5]
             L = np.sqrt(d0 * d0 + d1 * d1 + d2 * d2)
             u0, u1, u2 = d0 / L, d1 / L, d2 / L
             dist_out[r, i] = L
@@ -189,6 +277,19 @@ def evaluate(
             qf = u0 * (aG[j, 0] + R[0, 0] * loc0 + R[0, 1] * loc1 + R[0, 2] * loc2 - ap0[0])
             qf += u1 * (aG[j, 1] + R[1, 0] * loc0 + R[1, 1] * loc1 + R[1, 2] * loc2 - ap0[1])
             qf += u2 * (aG[j, 2] + R[2, 0] * loc0 + R[2, 1] * loc1 + R[2, 2] * loc2 - ap0[2])
+            if rigid:
+                # minus the attachment's free acceleration beyond the centre of mass's:
+                # R_p (ω̇0 × ρ + ω × (ω × ρ)), body-frame terms rotated to the world
+                b0, b1, b2 = y[op + 4], y[op + 5], y[op + 6]
+                q0 = b1 * att[i, 2] - b2 * att[i, 1]
+                q1 = b2 * att[i, 0] - b0 * att[i, 2]
+                q2 = b0 * att[i, 1] - b1 * att[i, 0]
+                k0 = wpd[1] * att[i, 2] - wpd[2] * att[i, 1] + (b1 * q2 - b2 * q1)
+                k1 = wpd[2] * att[i, 0] - wpd[0] * att[i, 2] + (b2 * q0 - b0 * q2)
+                k2 = wpd[0] * att[i, 1] - wpd[1] * att[i, 0] + (b0 * q1 - b1 * q0)
+                for a in range(3):
+                    qf -= u_out[r, i, a] * (Rp[a, 0] * k0 + Rp[a, 1] * k1 + Rp[a, 2] * k2)
+                _sigma(Rp, att, i, u0, u1, u2, sp, i)
             target = (ld * ld + l * ldd - (e0 * e0 + e1 * e1 + e2 * e2)) / L
             rhs[i] = qf - target if taut[r, i] else 0.0
         for i in range(m):
@@ -207,6 +308,8 @@ def evaluate(
                     v += dot / mass[j]
                     for a in range(3):
                         v += s[i, a] * s[k, a] / inertia[j, a]
+                if rigid:
+                    v += _payload_term(rigid, Ipi, sp, i, k)
                 K[i, k] = v
         _solve(K, rhs, m)
         # accelerations with the cables
@@ -228,6 +331,12 @@ def evaluate(
             wd[j, 0] += -t * (A[1] * ub[i, 2] - A[2] * ub[i, 1]) / inertia[j, 0]
             wd[j, 1] += -t * (A[2] * ub[i, 0] - A[0] * ub[i, 2]) / inertia[j, 1]
             wd[j, 2] += -t * (A[0] * ub[i, 1] - A[1] * ub[i, 0]) / inertia[j, 2]
+            if rigid:
+                # ω̇_p += I⁻¹ (ρ × t R_pᵀu) = t I⁻¹ σ
+                for a in range(3):
+                    wpd[a] += t * (
+                        Ipi[a, 0] * sp[i, 0] + Ipi[a, 1] * sp[i, 1] + Ipi[a, 2] * sp[i, 2]
+                    )
         for j in range(n):
             qw, qx, qy, qz = y[oq + 4 * j], y[oq + 4 * j + 1], y[oq + 4 * j + 2], y[oq + 4 * j + 3]
             w0, w1, w2 = y[ow + 3 * j], y[ow + 3 * j + 1], y[ow + 3 * j + 2]
@@ -243,10 +352,19 @@ def evaluate(
         for i in range(m):
             out[ol + i] = y[ol + m + i]
             out[ol + m + i] = ldd_out[r, i]
+        if rigid:
+            qw, qx, qy, qz = y[op], y[op + 1], y[op + 2], y[op + 3]
+            w0, w1, w2 = y[op + 4], y[op + 5], y[op + 6]
+            out[op] = -0.5 * (qx * w0 + qy * w1 + qz * w2)
+            out[op + 1] = 0.5 * (qw * w0 + qy * w2 - qz * w1)
+            out[op + 2] = 0.5 * (qw * w1 + qz * w0 - qx * w2)
+            out[op + 3] = 0.5 * (qw * w2 + qx * w1 - qy * w0)
+            for a in range(3):
+                out[op + 4 + a] = wpd[a]
 
 
 @njit(cache=True)
-def impulse(Y, active, mp, mass, inertia, arm, quad, lam):  # pragma: no cover - compiled
+def impulse(Y, active, mp, mass, inertia, arm, quad, rigid, Ipi, att, lam):  # pragma: no cover
     """Apply the impulses that zero the active cables' stretch rates (in place on ``Y``);
     ``lam`` receives them (N s)."""
     N = Y.shape[0]
@@ -254,11 +372,13 @@ def impulse(Y, active, mp, mass, inertia, arm, quad, lam):  # pragma: no cover -
     m = quad.shape[0]
     ov = 6 + 3 * n
     ow = 6 + 10 * n
+    op = 6 + 13 * n + 2 * m
     dist = np.empty((N, m))
     u = np.empty((N, m, 3))
     rate = np.empty((N, m))
     s = np.empty((N, m, 3))
-    geometry(Y, n, m, quad, arm, dist, u, rate, s)
+    sp = np.empty((N, m, 3))
+    geometry(Y, n, m, quad, arm, rigid, att, dist, u, rate, s, sp)
     K = np.empty((m, m))
     b = np.empty(m)
     for r in range(N):
@@ -275,6 +395,8 @@ def impulse(Y, active, mp, mass, inertia, arm, quad, lam):  # pragma: no cover -
                     v += dot / mass[j]
                     for a in range(3):
                         v += s[r, i, a] * s[r, k, a] / inertia[j, a]
+                if rigid:
+                    v += _payload_term(rigid, Ipi, sp[r], i, k)
                 K[i, k] = v
         _solve(K, b, m)
         y = Y[r]
@@ -290,10 +412,16 @@ def impulse(Y, active, mp, mass, inertia, arm, quad, lam):  # pragma: no cover -
             # Δω = I⁻¹ (arm × (−L Rᵀu)) = −L s / I
             for a in range(3):
                 y[ow + 3 * j + a] -= L * s[r, i, a] / inertia[j, a]
+            if rigid:
+                # Δω_p = I_C⁻¹ (ρ × L R_pᵀu) = L I_C⁻¹ σ
+                for a in range(3):
+                    y[op + 4 + a] += L * (
+                        Ipi[a, 0] * sp[r, i, 0] + Ipi[a, 1] * sp[r, i, 1] + Ipi[a, 2] * sp[r, i, 2]
+                    )
 
 
 @njit(cache=True)
-def project_positions(Y, taut, mp, mass, arm, quad, iterations):  # pragma: no cover
+def project_positions(Y, taut, mp, mass, arm, quad, rigid, att, iterations):  # pragma: no cover
     """Move the payload and multirotor centres (mass-weighted) so that the taut cables'
     ``|d| = l`` (Gauss-Newton, ``iterations`` passes), in place."""
     N = Y.shape[0]
@@ -304,10 +432,11 @@ def project_positions(Y, taut, mp, mass, arm, quad, iterations):  # pragma: no c
     u = np.empty((N, m, 3))
     rate = np.empty((N, m))
     s = np.empty((N, m, 3))
+    sp = np.empty((N, m, 3))
     K = np.empty((m, m))
     b = np.empty(m)
     for _ in range(iterations):
-        geometry(Y, n, m, quad, arm, dist, u, rate, s)
+        geometry(Y, n, m, quad, arm, rigid, att, dist, u, rate, s, sp)
         for r in range(N):
             y = Y[r]
             for i in range(m):
@@ -427,26 +556,32 @@ def attitude_control(
 
 
 def warmup() -> None:
-    """Compile (or load from numba's cache) every function here on a tiny problem."""
+    """Compile (or load from numba's cache) every function here on a tiny problem (a point
+    mass and a rigid payload: the same compiled code, ``rigid`` is an argument)."""
     n = m = 1
     quad = np.zeros(1, dtype=np.intp)
-    Y = np.zeros((1, 6 + 13 * n + 2 * m))
-    Y[0, 2] = -1.0
-    Y[0, 6 + 6 * n] = 1.0
-    Y[0, 6 + 13 * n] = 1.0
     one = np.ones(1)
     z = np.zeros((1, 3))
     arm = np.zeros((1, 3))
     taut = np.ones((1, 1), dtype=np.bool_)
-    out = [np.empty((1, Y.shape[1])), np.empty((1, 1)), np.empty((1, 3)), np.empty((1, 1))]
-    out += [np.empty((1, 1)), np.empty((1, 1, 3))]
     g = np.array([0.0, 0.0, -9.81])
-    evaluate(
-        Y, one[None], z[None], np.zeros((1, 1)), taut, one, z, one, np.ones((1, 3)), z, arm,
-        quad, one, True, g, *out,
-    )  # fmt: skip
-    impulse(Y.copy(), taut, one, one, np.ones((1, 3)), arm, quad, np.zeros((1, 1)))
-    project_positions(Y.copy(), taut, one, one, arm, quad, 1)
+    eye = np.eye(3)
+    for rigid in (False, True):
+        Y = np.zeros((1, 6 + 13 * n + 2 * m + (7 if rigid else 0)))
+        Y[0, 2] = -1.0
+        Y[0, 6 + 6 * n] = 1.0
+        Y[0, 6 + 13 * n] = 1.0
+        if rigid:
+            Y[0, 6 + 13 * n + 2 * m] = 1.0
+        out = [np.empty((1, Y.shape[1])), np.empty((1, 1)), np.empty((1, 3)), np.empty((1, 1))]
+        out += [np.empty((1, 1)), np.empty((1, 1, 3))]
+        evaluate(
+            Y, one[None], z[None], np.zeros((1, 1)), taut, one, z, one, np.ones((1, 3)), z, arm,
+            quad, one, True, g, rigid, eye, eye, arm, *out,
+        )  # fmt: skip
+        impulse(Y.copy(), taut, one, one, np.ones((1, 3)), arm, quad, rigid, eye, arm,
+                np.zeros((1, 1)))  # fmt: skip
+        project_positions(Y.copy(), taut, one, one, arm, quad, rigid, arm, 1)
     alloc = np.eye(4)[None]
     attitude_control(
         np.array([[[0.0, 0.0, 1.0]]]), np.zeros((1, 1)), np.eye(3)[None, None], z[None],

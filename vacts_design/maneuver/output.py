@@ -26,6 +26,13 @@ COLUMNS: dict[str, tuple[str, str]] = {
     "payload_position": ("payload_position", "_m"),
     "payload_velocity": ("payload_velocity", "_mps"),
     "payload_acceleration": ("payload_acceleration", "_mps2"),
+    # rigid payload only: orientation (roll, pitch, yaw), world angular velocity and
+    # acceleration, the centre of mass's acceleration, the attachment points (world)
+    "payload_orientation": ("payload_orientation", "_deg"),
+    "payload_angular_velocity": ("payload_angular_velocity", "_radps"),
+    "payload_angular_acceleration": ("payload_angular_acceleration", "_radps2"),
+    "payload_com_acceleration": ("payload_com_acceleration", "_mps2"),
+    "attachment_position": ("attachment_position", "_m"),
     "multirotor_position": ("multirotor_position", "_m"),
     "multirotor_tilt": ("multirotor_tilt", "_deg"),
     "cable_length": ("cable_length", "_m"),
@@ -54,12 +61,15 @@ COLUMNS: dict[str, tuple[str, str]] = {
 #: Desired trajectory (K + 1, ...), the same for every run.
 DESIRED: dict[str, tuple[str, str]] = {
     "payload_position_desired": ("payload_position_desired", "_m"),
+    "payload_orientation_desired": ("payload_orientation_desired", "_deg"),  # rigid payload
     "cable_length_desired": ("cable_length_desired", "_m"),
     "azimuth_desired": ("azimuth_desired", "_deg"),
     "inclination_desired": ("inclination_desired", "_deg"),
     "winch_speed_desired": ("winch_speed_desired", "_mps"),
 }
-_NAME = re.compile(r"^(?P<base>[a-z_]+?)(?P<unit>_m|_mps2|_mps|_deg|_Nm|_N)?(?P<idx>(\[\d+\])*)$")
+_NAME = re.compile(
+    r"^(?P<base>[a-z_]+?)(?P<unit>_radps2|_radps|_m|_mps2|_mps|_deg|_Nm|_N)?(?P<idx>(\[\d+\])*)$"
+)
 
 
 def _columns(name: str, unit: str, arr: np.ndarray, out: dict[str, Any]) -> None:
@@ -90,6 +100,8 @@ def timeseries_table(log: dict[str, Any], margin: dict[str, Any] | None) -> pa.T
             tension_max=margin["tension_max"],
         )
     for key, (name, unit) in DESIRED.items():
+        if key not in data:
+            continue
         v = np.asarray(data[key])
         _columns(name, unit, np.tile(v, (N,) + (1,) * (v.ndim - 1)), cols)
     for key, (name, unit) in COLUMNS.items():

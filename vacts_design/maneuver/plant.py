@@ -1,17 +1,25 @@
-"""The multibody plant: a point-mass payload, n rigid multirotors, m winches and cables.
+"""The multibody plant: a payload (point mass or rigid body), n rigid multirotors, m winches
+and cables.
 
 State of one run (``Layout``; world frame, SI units)::
 
     p, v_p            payload position and velocity                     (3, 3)
+                      (rigid body: of its centre of mass C)
     x_G, v_G          centre of mass of multirotor j (with its winches)  (n·3, n·3)
     q                 attitude quaternion [w, x, y, z] body → world       (n·4)
     ω                 angular velocity, body frame                        (n·3)
     l, l̇              paid-out cable length of each winch and its rate   (m, m)
+    q_p, ω_p          rigid body only: payload attitude quaternion        (4, 3)
+                      [w, x, y, z] and angular velocity, payload frame
 
-Physics (Newton-Euler about each centre of mass; the paper's eqs. 12, 18-21 without their
+Physics (Newton-Euler about each centre of mass; the paper's eqs. 12-13, 18-21 without their
 simplifications):
 
-* payload (eq. 12): ``m_p p̈ = m_p g + f_e + Σ t_i u_i``;
+* payload (eq. 12): ``m_p p̈ = m_p g + f_e + Σ t_i u_i``; a rigid body (eq. 13, about its
+  centre of mass C, payload frame): ``I_C ω̇_p + ω_p × I_C ω_p = Σ ρ_i × (t_i R_pᵀ u_i)``,
+  ``ρ_i = x_Bi − x_C`` from C to the attachment B_i, the cable pulling at B_i (f_e acts at
+  C).  Its orientation is a unit quaternion, renormalised after every attitude tick
+  (:meth:`Plant.project`);
 * multirotor j (eqs. 20-21): ``m_j ẍ_G = m_j g + f_z R e_z − Σ t_k u_k`` and
   ``I_j ω̇ + ω × I_j ω = m_prop + (−x_G) × f_z e_z + Σ r_k × (−t_k Rᵀ u_k)``, where
   ``r_k = x_Ik − x_G`` joins the centre of mass to the point where cable k leaves the
@@ -22,7 +30,9 @@ simplifications):
 * cables: inextensible while taut, ``|x_I − p| = l``; the tensions are the Lagrange
   multipliers of these constraints, solved at every right-hand side evaluation from their
   second derivatives (``K t = q_free − (l̇² + l l̈ − |ḋ|²) / |d|``, ``K`` the constraint-space
-  inverse mass matrix, symmetric positive definite); a slack cable exerts no force.
+  inverse mass matrix, symmetric positive definite; a rigid payload adds
+  ``σ_iᵀ I_C⁻¹ σ_k``, ``σ_i = ρ_i × R_pᵀu_i``); a slack cable exerts no force.  Two cables
+  on one multirotor (s_j = 2) are two constraint rows sharing its mass and inertia.
 
 Every array carries a leading axis of runs (N): one state vector holds every run of a batch,
 so the Python cost of a step does not grow with N.
@@ -56,10 +66,22 @@ class Layout:
 
     n: int
     m: int
+    rigid: bool = False
+    """A rigid payload: its attitude ``q_p (4), ω_p (3)`` follow the cables' lengths."""
 
     @property
     def size(self) -> int:
+        return 6 + 13 * self.n + 2 * self.m + (7 if self.rigid else 0)
+
+    @property
+    def payload_offset(self) -> int:
+        """Where ``q_p`` starts (rigid payload)."""
         return 6 + 13 * self.n + 2 * self.m
+
+    def payload_attitude(self, Y: _Array) -> tuple[_Array, _Array]:
+        """Views ``q_p (N, 4)``, ``ω_p (N, 3)`` (payload frame) of a rigid payload."""
+        o = self.payload_offset
+        return Y[:, o : o + 4], Y[:, o + 4 : o + 7]
 
     def split(self, Y: _Array) -> tuple[_Array, ...]:
         """Views ``p, v_p (N, 3); x_G, v_G (N, n, 3); q (N, n, 4); ω (N, n, 3); l, l̇ (N, m)``."""
@@ -80,10 +102,13 @@ class Layout:
             Y[:, d + m : d + 2 * m],
         )
 
-    def join(self, p, vp, xG, vG, q, w, l, ld) -> _Array:
-        """The state array ``(N, size)`` of its parts (inverse of :meth:`split`)."""
+    def join(self, p, vp, xG, vG, q, w, l, ld, qp=None, wp=None) -> _Array:
+        """The state array ``(N, size)`` of its parts (inverse of :meth:`split`; a rigid
+        payload's ``q_p, ω_p`` last)."""
         N = p.shape[0]
         parts = [p, vp, xG, vG, q, w, l, ld]
+        if self.rigid:
+            parts += [qp, wp]
         return np.concatenate([np.reshape(x, (N, -1)) for x in parts], axis=1)
 
 
@@ -161,9 +186,30 @@ class Plant:
     winched: bool
     """VACTS (winches) or ACTS (fixed lengths)."""
     gravity: _Array = field(default_factory=lambda: np.array([0.0, 0.0, -9.81]))
+    payload_inertia: _Array | None = None
+    """Rigid payload: inertia about its centre of mass, payload frame, (3, 3), kg m²
+    (None: a point mass)."""
+    payload_com: _Array | None = None
+    """Rigid payload: centre of mass x_C in the payload frame (origin P), (3,), m."""
+    attachments: _Array | None = None
+    """Rigid payload: attachment point x_Bi of each cable, payload frame, (m, 3), m."""
 
     def __post_init__(self) -> None:
-        self.layout = Layout(self.n, self.m)
+        self.rigid = self.payload_inertia is not None
+        self.layout = Layout(self.n, self.m, self.rigid)
+        if self.rigid:
+            assert self.payload_com is not None and self.attachments is not None
+            self.payload_inertia = np.ascontiguousarray(self.payload_inertia, dtype=float)
+            self.payload_inertia_inv = np.ascontiguousarray(np.linalg.inv(self.payload_inertia))
+            self.payload_com = np.asarray(self.payload_com, dtype=float)
+            # ρ_i = x_Bi − x_C, payload frame
+            self.rho = np.ascontiguousarray(self.attachments - self.payload_com, dtype=float)
+        else:
+            self.payload_inertia_inv = np.eye(3)
+            self.rho = np.zeros((self.m, 3))
+        # never None (the kernels' arguments; identity and zero for a point mass)
+        self._Ip: _Array = np.eye(3) if self.payload_inertia is None else self.payload_inertia
+        self._xC: _Array = np.zeros(3) if self.payload_com is None else self.payload_com
         E = np.zeros((self.n, self.m))
         E[self.quad, np.arange(self.m)] = 1.0
         self.incidence = E
@@ -179,16 +225,49 @@ class Plant:
     # geometry
     # ----------------------------------------------------------------------------------
     def cables(self, Y: _Array) -> dict[str, _Array]:
-        """Cable geometry of states ``Y (N, S)``: length ``|d|`` of ``d = x_I − p``, direction
-        ``u = d/|d|`` (payload → multirotor), stretch rate ``u·ḋ − l̇`` and moment arm
-        ``s = r × Rᵀu`` (body frame)."""
+        """Cable geometry of states ``Y (N, S)``: length ``|d|`` of ``d = x_I − x_B`` (the
+        payload point: the point mass, or the attachment B_i of a rigid body), direction
+        ``u = d/|d|`` (payload → multirotor), stretch rate ``u·ḋ − l̇``, moment arm
+        ``s = r × Rᵀu`` (multirotor body frame) and ``σ = ρ × R_pᵀu`` (payload frame; 0 for a
+        point mass)."""
         N, m = Y.shape[0], self.m
         dist = np.empty((N, m))
         u = np.empty((N, m, 3))
         rate = np.empty((N, m))
         s = np.empty((N, m, 3))
-        _k.geometry(Y, self.n, m, self.quad, self.arm, dist, u, rate, s)
-        return {"dist": dist, "u": u, "rate": rate, "s": s}
+        sp = np.empty((N, m, 3))
+        _k.geometry(Y, self.n, m, self.quad, self.arm, self.rigid, self.rho, dist, u, rate, s, sp)
+        return {"dist": dist, "u": u, "rate": rate, "s": s, "sigma": sp}
+
+    def payload_frame(self, Y: _Array) -> tuple[_Array, _Array, _Array, _Array]:
+        """The payload frame of states ``Y``: origin ``x_P`` and its velocity (N, 3), rotation
+        ``R_p`` (N, 3, 3) and world angular velocity ``ω_p`` (N, 3); a point mass is its own
+        frame (identity, zero rate)."""
+        p, vp = self.layout.split(Y)[:2]
+        N = Y.shape[0]
+        if not self.rigid:
+            return p, vp, np.broadcast_to(np.eye(3), (N, 3, 3)), np.zeros((N, 3))
+        qp, wb = self.layout.payload_attitude(Y)
+        Rp = quat_to_rot(qp)
+        w = np.einsum("nab,nb->na", Rp, wb)
+        rc = Rp @ self._xC
+        return p - rc, vp - np.cross(w, rc), Rp, w
+
+    def constraint_matrix(self, Y: _Array, r: int) -> _Array:
+        """``K = J M⁻¹ Jᵀ`` of every cable of run ``r`` (m, m): the impulse a unit tension
+        change of cable k makes in the stretch rate of cable i."""
+        geo = self.cables(Y)
+        u, s = geo["u"][r], geo["s"][r]
+        q = self.quad
+        uu = u @ u.T
+        K = uu / self.payload_mass[r]
+        same = q[:, None] == q[None, :]
+        rot = (s / self.inertia[q]) @ s.T
+        K = K + np.where(same, uu / self.mass[q][:, None] + rot, 0.0)
+        if self.rigid:
+            sg = geo["sigma"][r]
+            K = K + sg @ self.payload_inertia_inv @ sg.T
+        return K
 
     # ----------------------------------------------------------------------------------
     # the right-hand side
@@ -197,8 +276,8 @@ class Plant:
         """State derivative and cable tensions of states ``Y (N, S)`` under ``inp``.
 
         Returns ``dY (N, S)``, ``tension (N, m)`` (N; 0 for slack cables), the payload
-        acceleration ``a_p (N, 3)``, the winch acceleration ``ldd (N, m)``, and ``dist``,
-        ``u`` of :meth:`cables`.
+        acceleration ``a_p (N, 3)`` (a rigid body's: of its centre of mass), the winch
+        acceleration ``ldd (N, m)``, and ``dist``, ``u`` of :meth:`cables`.
         """
         N, m = Y.shape[0], self.m
         dY = np.empty_like(Y)
@@ -210,7 +289,8 @@ class Plant:
         _k.evaluate(
             Y, inp.thrust, inp.moment, inp.winch_speed, inp.taut, self.payload_mass,
             self.external_force, self.mass, self.inertia, self.com, self.arm, self.quad,
-            self.servo_time_constant, self.winched, self.gravity, dY, ten, ap, ldd, dist, u,
+            self.servo_time_constant, self.winched, self.gravity, self.rigid, self._Ip,
+            self.payload_inertia_inv, self.rho, dY, ten, ap, ldd, dist, u,
         )  # fmt: skip
         return {"dY": dY, "tension": ten, "a_p": ap, "ldd": ldd, "dist": dist, "u": u}
 
@@ -280,20 +360,30 @@ class Plant:
         as a tension does)."""
         Y = np.array(Y, dtype=float, copy=True, order="C")
         lam = np.zeros(active.shape)
-        _k.impulse(Y, active, self.payload_mass, self.mass, self.inertia, self.arm, self.quad, lam)
+        _k.impulse(
+            Y, active, self.payload_mass, self.mass, self.inertia, self.arm, self.quad,
+            self.rigid, self.payload_inertia_inv, self.rho, lam,
+        )  # fmt: skip
         return Y, lam
 
     def project(self, Y: _Array, taut: NDArray[np.bool_], iterations: int = 2) -> _Array:
         """Drift control: move the taut cables back onto ``|d| = l`` (translations of the
         payload and multirotors, mass-weighted, Gauss-Newton) and their stretch rate to
-        ``l̇`` (:meth:`velocity_impulse`), and renormalise the quaternions."""
+        ``l̇`` (:meth:`velocity_impulse`), and renormalise the quaternions (a rigid payload's
+        too)."""
         lay = self.layout
         Y = np.array(Y, dtype=float, copy=True, order="C")
         q = lay.split(Y)[4]
         q /= np.sqrt(np.sum(q * q, axis=-1, keepdims=True))
+        if self.rigid:
+            qp = lay.payload_attitude(Y)[0]
+            qp /= np.sqrt(np.sum(qp * qp, axis=-1, keepdims=True))
         if not taut.any():
             return Y
-        _k.project_positions(Y, taut, self.payload_mass, self.mass, self.arm, self.quad, iterations)
+        _k.project_positions(
+            Y, taut, self.payload_mass, self.mass, self.arm, self.quad, self.rigid, self.rho,
+            iterations,
+        )  # fmt: skip
         Y, _ = self.velocity_impulse(Y, taut)
         return Y
 
@@ -310,6 +400,9 @@ def energy(plant: Plant, Y: _Array) -> _Array:
     ke = 0.5 * plant.payload_mass * np.sum(vp * vp, axis=-1)
     ke = ke + 0.5 * np.sum(plant.mass * np.sum(vG * vG, axis=-1), axis=-1)
     ke = ke + 0.5 * np.sum(plant.inertia * w * w, axis=(-1, -2))
+    if plant.rigid:
+        wp = plant.layout.payload_attitude(Y)[1]
+        ke = ke + 0.5 * np.einsum("na,ab,nb->n", wp, plant._Ip, wp)
     pe = -plant.payload_mass * (p @ g) - np.sum(plant.mass * (xG @ g), axis=-1)
     return ke + pe
 
@@ -323,4 +416,7 @@ def momentum(plant: Plant, Y: _Array) -> tuple[_Array, _Array]:
     R = quat_to_rot(q)
     spin = np.einsum("njab,njb->nja", R, plant.inertia * w)
     L = mp * np.cross(p, vp) + np.sum(m * np.cross(xG, vG) + spin, axis=1)
+    if plant.rigid:
+        qp, wp = plant.layout.payload_attitude(Y)
+        L = L + np.einsum("nab,nb->na", quat_to_rot(qp), wp @ plant._Ip.T)
     return P, L

@@ -33,12 +33,19 @@ from scipy.integrate import solve_ivp
 
 from ..base.errors import ComputationError
 from ..model.dynamics import tension_distribution
-from ..model.geometry import cable_direction
+from ..model.geometry import cable_direction, rot_z, rpy_matrix
 from ..model.statics import attitude
 from ..model.system import build_system
-from ..model.winch import drum_exit
-from .controller import Controller
+from .controller import Controller, PayloadBody, rpy_of
 from .plant import Inputs, Plant, quat_to_rot, rot_to_quat
+from .rest import (
+    cable_exits,
+    payload_body,
+    radial_headings,
+    rigid_rest,
+    rigid_start,
+    world_directions,
+)
 from .spec import ManeuverStudy, initial_task
 from .trajectory import Trajectory
 
@@ -83,6 +90,16 @@ class Setup:
     settle_ticks: int
     disturbances: dict[str, Any]
     system: dict = field(repr=False, default_factory=dict)
+    payload: PayloadBody | None = None
+    """A rigid payload (None: a point mass)."""
+    pair_positions: _Array | None = None
+    """Rigid payload with two cables on a multirotor: the multirotors' centroids at the
+    start (n, 3), where :func:`rigid_rest` holds the multirotors carrying two cables."""
+
+    @property
+    def lead(self) -> int:
+        """Payload coordinates at the head of the task vector: 3 (point mass) or 6."""
+        return 3 if self.payload is None else 6
 
     @property
     def times(self) -> _Array:
@@ -91,14 +108,23 @@ class Setup:
 
     def headings(self, xd: _Array) -> _Array:
         """Heading ψ of each multirotor (T, n) along the desired trajectory ``xd`` (T, k)."""
-        return headings(self.quad, self.heading_mode, self.heading_fixed, xd)
+        return headings(self.quad, self.heading_mode, self.heading_fixed, xd, self.lead)
 
 
-def headings(quad: NDArray[np.intp], modes: Sequence[str], fixed: _Array, xd: _Array) -> _Array:
+def headings(
+    quad: NDArray[np.intp], modes: Sequence[str], fixed: _Array, xd: _Array, lead: int = 3
+) -> _Array:
     """Heading ψ of each multirotor (T, n) along the desired trajectory ``xd`` (T, k):
-    ``radial`` follows the desired azimuth of its cable, a fixed yaw stays, ``optimal``
-    keeps the heading the wrench analysis finds at the initial configuration (``fixed``)."""
+    ``radial`` follows the desired azimuth of its cable (a rigid payload: the world azimuth
+    of its cable, or of its two cables' sum), a fixed yaw stays, ``optimal`` keeps the
+    heading the wrench analysis finds at the initial configuration (``fixed``)."""
     out = np.broadcast_to(fixed, (xd.shape[0], len(modes))).copy()
+    if lead == 6:
+        radial = radial_headings(quad, world_directions(xd, len(quad)), len(modes))
+        for j, mode in enumerate(modes):
+            if mode == "radial":
+                out[:, j] = radial[:, j]
+        return out
     for j, mode in enumerate(modes):
         if mode == "radial":
             i = int(np.flatnonzero(quad == j)[0])
@@ -143,7 +169,8 @@ def build_setup(
 
     n, m = sysb.n_multirotors, sysb.n_cables
     quad = np.array(sysb.cable_quadrotor, dtype=np.intp)
-    if len(set(quad.tolist())) != m:
+    rigid = sysb.dim == 6
+    if len(set(quad.tolist())) != m and not rigid:
         raise ComputationError(
             f"{source}: the maneuver simulator needs one cable per multirotor "
             "(two cables on one multirotor need a rigid-body payload)"
@@ -167,45 +194,27 @@ def build_setup(
         mode = sysb.yaw_mode[j]
         modes.append(mode)
         fixed[j] = sysb.yaw_angle[0, j] if mode == "fixed" else heading0[j]
-    # where each cable leaves its multirotor: the guide point, the centre of mass (ACTS),
-    # or the drum's tangent point at the initial equilibrium (held fixed: its motion, at most
-    # the drum radius, is neglected)
-    exit_pt = np.zeros((m, 3))
-    tpt = np.zeros(m)
-    drum_r = np.zeros(m)
-    tmax = np.full(m, np.inf)
-    w0 = np.zeros(m)
-    ts = np.ones(m)
-    jd = np.zeros(m)
+    body = payload_body(sysb) if rigid else None
+    pair_positions = None
     x_t = trajectory.initial
-    u0 = cable_direction(x_t[3 : 3 + 2 * m : 2], x_t[4 : 4 + 2 * m : 2])
-    t0 = _hover_tensions(u0, mp, g)
-    psi0 = headings(quad, modes, fixed, x_t[None])[0]
-    f0 = t0[:, None] * u0 + (mass * g)[quad][:, None] * np.array([0.0, 0.0, 1.0])
-    R0 = attitude(f0, psi0[quad])
-    for i in range(m):
-        j = int(quad[i])
-        ex = sysb.multirotors[j].exits[0]
-        if ex.kind == "com":
-            exit_pt[i] = com[j]
-            continue
-        w = system["cables"][i]["winch"]
-        spec = quads[j]["winches"][w]
-        drum_r[i] = ex.drum_radius[0]
-        tmax[i] = ex.torque_max[0]
-        w0[i] = spec["no_load_speed"]
-        ts[i] = spec["time_constant"]
-        jd[i] = spec["drum_inertia"]
-        if ex.kind == "guide":
-            exit_pt[i] = ex.point[0]
-            tpt[i] = ex.drum_radius[0]
-        else:
-            u_b = R0[i].T @ u0[i]
-            x_I, tau = drum_exit(
-                u_b, ex.offset[0], ex.R_w[0], ex.drum_radius[0], ex.exit_offset[0], ex.wind[0]
-            )
-            exit_pt[i] = x_I
-            tpt[i] = float(tau)
+    if not rigid:
+        u0 = cable_direction(x_t[3 : 3 + 2 * m : 2], x_t[4 : 4 + 2 * m : 2])
+        t0 = _hover_tensions(u0, mp, g)
+        psi0 = headings(quad, modes, fixed, x_t[None])[0]
+        f0 = t0[:, None] * u0 + (mass * g)[quad][:, None] * np.array([0.0, 0.0, 1.0])
+        R0 = attitude(f0, psi0[quad])  # per cable: its multirotor's rest attitude
+    else:
+        u0 = world_directions(x_t[None], m)[0]
+        psi0 = headings(quad, modes, fixed, x_t[None], 6)[0]
+        R0 = np.broadcast_to(rot_z(psi0), (n, 3, 3))[quad]  # level: the first guess
+    ex = cable_exits(sysb, system, quad, R0, u0)
+    if rigid:
+        assert body is not None
+        delta, pair_positions = rigid_start(ex, body, x_t, quad, mass, modes, fixed, mp, gvec)
+        if pair_positions is not None:
+            trajectory = trajectory.shifted(delta)
+    exit_pt, tpt, drum_r, tmax = ex.point, ex.torque_per_tension, ex.drum_radius, ex.torque_max
+    w0, ts, jd = ex.no_load_speed, ex.time_constant, ex.drum_inertia
     c = controller
     ctrl = Controller(
         n=n,
@@ -232,6 +241,7 @@ def build_setup(
         torque_max=tmax,
         no_load_speed=w0,
         winched=winched,
+        payload=body,
     )
     return Setup(
         name=name,
@@ -258,6 +268,8 @@ def build_setup(
         settle_ticks=int(settle_ticks),
         disturbances=dict(disturbances),
         system=system,
+        payload=body,
+        pair_positions=pair_positions,
     )
 
 
@@ -318,6 +330,8 @@ def equilibrium(setup: Setup, plant: Plant) -> tuple[_Array, Inputs]:
     """Rest at the start of the trajectory, for each run's true payload mass and external
     force: tensions of eq. (14), thrust vectors of eq. (20), attitudes from thrust and
     heading, propeller moments of eq. (21), every velocity zero."""
+    if setup.payload is not None:
+        return _rigid_equilibrium(setup, plant)
     m, n, quad = setup.m, setup.n, setup.quad
     x = setup.trajectory.initial
     N = plant.runs
@@ -353,7 +367,39 @@ def equilibrium(setup: Setup, plant: Plant) -> tuple[_Array, Inputs]:
     return Y, inp
 
 
+def _rigid_equilibrium(setup: Setup, plant: Plant) -> tuple[_Array, Inputs]:
+    """:func:`equilibrium` of a rigid payload (:func:`rigid_rest`): the payload at rest in
+    its start pose, its centre of mass in the state."""
+    assert setup.payload is not None
+    m, n, quad = setup.m, setup.n, setup.quad
+    x = setup.trajectory.initial
+    N = plant.runs
+    g = -setup.gravity[2]
+    rest = rigid_rest(
+        x, setup.payload, quad, setup.mass, setup.exit, setup.gravity, setup.heading_mode,
+        setup.heading_fixed, plant.payload_mass, plant.external_force, setup.pair_positions,
+    )  # fmt: skip
+    t, uw, R, xJ, f = rest["t"], rest["u"], rest["R"], rest["xJ"], rest["f"]
+    Rp = rpy_matrix(x[3:6])
+    pC = np.broadcast_to(x[:3] + Rp @ setup.payload.com, (N, 3)).copy()
+    qp = np.broadcast_to(rot_to_quat(Rp), (N, 4)).copy()
+    xG = xJ + np.einsum("njab,jb->nja", R, setup.com)
+    z3 = np.zeros((N, 3))
+    Y = plant.layout.join(
+        pC, z3, xG, np.zeros((N, n, 3)), rot_to_quat(R), np.zeros((N, n, 3)), rest["l"],
+        np.zeros((N, m)), qp, z3,
+    )  # fmt: skip
+    fz = np.sqrt(np.sum(f * f, axis=-1))
+    ub = np.einsum("nmba,nmb->nma", R[:, quad], uw)
+    cable = np.cross(setup.exit, t[..., None] * ub)
+    weight = -(setup.mass * g)[None, :, None] * R[..., 2, :]  # m_j Rᵀ g
+    mom = -np.cross(setup.com, weight) + np.einsum("jm,nma->nja", plant.incidence, cable)
+    inp = Inputs(fz, mom, np.zeros((N, m)), np.ones((N, m), dtype=bool))
+    return Y, inp
+
+
 def make_plant(setup: Setup, draws: Draws) -> Plant:
+    body = setup.payload
     return Plant(
         n=setup.n,
         m=setup.m,
@@ -367,6 +413,9 @@ def make_plant(setup: Setup, draws: Draws) -> Plant:
         servo_time_constant=setup.servo_time_constant,
         winched=setup.winched,
         gravity=setup.gravity,
+        payload_inertia=None if body is None else body.inertia,
+        payload_com=None if body is None else body.com,
+        attachments=None if body is None else body.attachments,
     )
 
 
@@ -412,17 +461,6 @@ def lcp(K: _Array, b: _Array, tol: float = 1e-12) -> NDArray[np.bool_]:
     raise ComputationError("no consistent set of taut cables (degenerate constraint matrix)")
 
 
-def _constraint_matrix(plant: Plant, geo: dict[str, _Array], r: int) -> _Array:
-    """``K = J M⁻¹ Jᵀ`` of every cable of run ``r`` (m, m)."""
-    u, s = geo["u"][r], geo["s"][r]
-    q = plant.quad
-    uu = u @ u.T
-    K = uu / plant.payload_mass[r]
-    same = q[:, None] == q[None, :]
-    rot = (s / plant.inertia[q]) @ s.T
-    return K + np.where(same, uu / plant.mass[q][:, None] + rot, 0.0)
-
-
 def settle(plant: Plant, Y: _Array, inp: Inputs, stats: TickStats) -> tuple[_Array, Inputs]:
     """Make the set of taut cables consistent at the start of an integration.
 
@@ -449,7 +487,7 @@ def settle(plant: Plant, Y: _Array, inp: Inputs, stats: TickStats) -> tuple[_Arr
         near = np.asarray(taut[r] | (gap[r] > -SLACK_TOLERANCE), dtype=bool)
         idx = np.flatnonzero(near)
         if catch[r]:
-            K = _constraint_matrix(sub, sub.cables(Y[r : r + 1]), 0)[np.ix_(idx, idx)]
+            K = sub.constraint_matrix(Y[r : r + 1], 0)[np.ix_(idx, idx)]
             hit = np.zeros(plant.m, dtype=bool)
             hit[idx[lcp(K, geo["rate"][r, idx])]] = True
             Yr, lam = sub.velocity_impulse(Y[r : r + 1], hit[None])
@@ -457,7 +495,7 @@ def settle(plant: Plant, Y: _Array, inp: Inputs, stats: TickStats) -> tuple[_Arr
             Y[r] = Yr[0]
         # the stretch accelerations without tension, b = K t of the all-near solution
         tn = sub.evaluate(Y[r : r + 1], _with_taut(_row(inp, r), near[None]))["tension"][0]
-        K = _constraint_matrix(sub, sub.cables(Y[r : r + 1]), 0)[np.ix_(idx, idx)]
+        K = sub.constraint_matrix(Y[r : r + 1], 0)[np.ix_(idx, idx)]
         keep = np.zeros(plant.m, dtype=bool)
         keep[idx[lcp(K, K @ tn[idx])]] = True
         stats.released += int(np.sum(taut[r] & ~keep))
@@ -490,6 +528,9 @@ def _sub_plant(plant: Plant, r: int) -> Plant:
         servo_time_constant=plant.servo_time_constant,
         winched=plant.winched,
         gravity=plant.gravity,
+        payload_inertia=plant.payload_inertia,
+        payload_com=plant.payload_com,
+        attachments=plant.attachments,
     )
 
 
@@ -570,7 +611,7 @@ def integrate_tick(
 def _columns_shape(setup: Setup, N: int) -> dict[str, tuple[int, ...]]:
     K1, n, m = setup.ticks + 1, setup.n, setup.m
     n_p = setup.controller.allocation.shape[-1]
-    return {
+    shapes = {
         "payload_position": (N, K1, 3),
         "payload_velocity": (N, K1, 3),
         "payload_acceleration": (N, K1, 3),
@@ -592,6 +633,17 @@ def _columns_shape(setup: Setup, N: int) -> dict[str, tuple[int, ...]]:
         "winch_torque": (N, K1, m),
         "constraint_error": (N, K1),
     }
+    if setup.payload is not None:
+        shapes.update(
+            {
+                "payload_orientation": (N, K1, 3),
+                "payload_angular_velocity": (N, K1, 3),
+                "payload_angular_acceleration": (N, K1, 3),
+                "payload_com_acceleration": (N, K1, 3),
+                "attachment_position": (N, K1, m, 3),
+            }
+        )
+    return shapes
 
 
 _FLAGS = ("winch_saturated", "slack", "propeller_saturated")
@@ -638,7 +690,9 @@ def simulate_batch(
     log = {k: np.full(shape, np.nan) for k, shape in _columns_shape(setup, N).items()}
     flags = {k: np.zeros((N, K + 1, m if k != "propeller_saturated" else n), bool) for k in _FLAGS}
     stats = TickStats()
-    L = slice(3 + 2 * m, 3 + 3 * m)
+    o = setup.lead
+    L = slice(o + 2 * m, o + 3 * m)
+    rigid = setup.payload is not None
     noise = draws.noise
     drift = np.zeros(N)
     for k in range(K + 1):
@@ -647,11 +701,14 @@ def simulate_batch(
         rc = np.einsum("njab,jb->nja", R, setup.com)
         xJ = xG - rc
         vJ = vG - np.cross(np.einsum("njab,njb->nja", R, w), rc)
+        Rp = wp = None
+        if rigid:
+            p, vp, Rp, wp = plant.payload_frame(Y)  # the frame origin P, not C
         pm, vpm, xJm, vJm = p, vp, xJ, vJ
         if noise is not None:
             pm, vpm = p + noise[:, k, 0, 0], vp + noise[:, k, 1, 0]
             xJm, vJm = xJ + noise[:, k, 0, 1:], vJ + noise[:, k, 1, 1:]
-        meas = ctrl.measure(pm, vpm, xJm, vJm, R, w)
+        meas = ctrl.measure(pm, vpm, xJm, vJm, R, w, Rp, wp)
         tension = plant.evaluate(Y, inp)["tension"]
         f_des = ctrl.thrust_command(meas, xd[k : k + 1], vd[k : k + 1], ad[k : k + 1])
         cmd, limit, clipped = ctrl.winch_command(meas, vd[k, L], xd[k, L], tension)
@@ -691,6 +748,23 @@ def simulate_batch(
                 log["payload_acceleration"][:, k] = ev["a_p"]
                 log["cable_distance"][:, k] = ev["dist"]
                 u = ev["u"]
+                if rigid:
+                    assert Rp is not None and wp is not None and setup.payload is not None
+                    u = np.einsum("nba,nmb->nma", Rp, u)  # the payload frame: the task's angles
+                    log["payload_orientation"][:, k] = np.degrees(rpy_of(Rp))
+                    log["payload_angular_velocity"][:, k] = wp
+                    wdot = lay.payload_attitude(ev["dY"])[1]
+                    log["payload_angular_acceleration"][:, k] = np.einsum("nab,nb->na", Rp, wdot)
+                    log["payload_com_acceleration"][:, k] = ev["a_p"]
+                    rB = np.einsum("nab,mb->nma", Rp, setup.payload.attachments)
+                    log["attachment_position"][:, k] = p[:, None, :] + rB
+                    log["payload_acceleration"][:, k] = _origin_acceleration(
+                        ev["a_p"],
+                        Rp,
+                        wp,
+                        log["payload_angular_acceleration"][:, k],
+                        setup.payload.com,
+                    )
                 log["azimuth"][:, k] = np.degrees(np.arctan2(u[..., 1], u[..., 0]))
                 log["inclination"][:, k] = np.degrees(np.arccos(np.clip(u[..., 2], -1, 1)))
                 log["thrust"][:, k] = att["thrust"]
@@ -724,8 +798,10 @@ def simulate_batch(
     out.update(flags)
     out["payload_position_desired"] = xd[:, :3]
     out["cable_length_desired"] = xd[:, L]
-    out["azimuth_desired"] = np.degrees(xd[:, 3 : 3 + 2 * m : 2])
-    out["inclination_desired"] = np.degrees(xd[:, 4 : 4 + 2 * m : 2])
+    out["azimuth_desired"] = np.degrees(xd[:, o : o + 2 * m : 2])
+    out["inclination_desired"] = np.degrees(xd[:, o + 1 : o + 2 * m : 2])
+    if rigid:
+        out["payload_orientation_desired"] = np.degrees(xd[:, 3:6])
     out["winch_speed_desired"] = vd[:, L]
     out["payload_mass"] = draws.payload_mass
     out["external_force"] = draws.external_force
@@ -744,6 +820,13 @@ def simulate_batch(
         "largest_impulse_Ns": stats.impulse,
     }
     return out
+
+
+def _origin_acceleration(a_C: _Array, Rp: _Array, w: _Array, alpha: _Array, com: _Array):
+    """Acceleration of the payload frame's origin P from its centre of mass's:
+    ``a_P = a_C − α × r − ω × (ω × r)``, ``r = R_p x_C`` (world)."""
+    r = np.einsum("nab,b->na", Rp, com)
+    return a_C - np.cross(alpha, r) - np.cross(w, np.cross(w, r))
 
 
 def concat_batches(batches: list[dict[str, Any]]) -> dict[str, Any]:

@@ -6,9 +6,14 @@ line ``STUDY_FILE: key.path: expected X, got Y`` (:class:`~vacts_design.base.err
 StudyError`), or a :class:`~vacts_design.base.errors.ConfigError` naming the system config.
 
 Targets are key paths of the task state (SPEC §6): ``payload.position`` (a vector, world
-frame, m; or one component ``payload.position[k]``), ``cables[I].azimuth``,
-``cables[I].inclination`` (degrees) and ``cables[I].length`` (m), with ``I`` an index or
-``*``.  What a segment does not name stays where it is.
+frame, m; or one component ``payload.position[k]``), ``payload.orientation`` (a rigid
+payload: ``[roll, pitch, yaw]`` in degrees, ``R_p = Rz(yaw) Ry(pitch) Rx(roll)`` as the
+config's ``payload.orientation``; or one angle ``payload.orientation[k]``),
+``cables[I].azimuth``, ``cables[I].inclination`` (degrees; a rigid payload's in its own
+frame, eq. 1) and ``cables[I].length`` (m), with ``I`` an index or ``*``.  What a segment
+does not name stays where it is.  On a multirotor carrying two cables (s_j = 2) the cables'
+angles and lengths follow from the multirotor's pose (:mod:`~vacts_design.maneuver.rest`)
+and are not targets.
 """
 
 from __future__ import annotations
@@ -67,8 +72,8 @@ _VEC3 = {
 _TARGETS = {
     "type": "object",
     "minProperties": 1,
-    "x-expected": "a non-empty mapping of task key paths (payload.position, cables[*].azimuth, "
-    "cables[*].inclination, cables[*].length) to values",
+    "x-expected": "a non-empty mapping of task key paths (payload.position, "
+    "payload.orientation, cables[*].azimuth, cables[*].inclination, cables[*].length) to values",
 }
 _SEGMENT = {
     "type": "object",
@@ -429,23 +434,25 @@ def _load_system(raw: dict, source: str, study_path: Path) -> tuple[Path, dict, 
             system = override_system(system, fixed, source=source, label="set")
         except ConfigError as err:
             raise StudyError(err.source, err.path, err.expected, err.got) from None
-    if system["payload"]["type"] != "point_mass":
-        raise StudyError(
-            source,
-            "system",
-            "a system with a point-mass payload (the maneuver simulator does not simulate "
-            "rigid-body payloads)",
-            Prose(f"payload.type {system['payload']['type']} in {sys_file}"),
-        )
+    rigid = system["payload"]["type"] == "rigid_body"
     quads = [c["quadrotor"] for c in system["cables"]]
     for i, q in enumerate(quads):
-        if quads.index(q) != i:
+        if quads.index(q) != i and not rigid:
             raise StudyError(
                 source,
                 "system",
-                "one cable per multirotor (two cables on one multirotor need a rigid-body "
-                "payload, which the simulator does not model)",
+                "one cable per multirotor with a point-mass payload (two cables on one "
+                "multirotor need a rigid-body payload: on a point they would close a rigid "
+                "triangle)",
                 Prose(f"cables[{quads.index(q)}] and cables[{i}] on quadrotors[{q}] in {sys_file}"),
+            )
+        if quads.index(q) != i and system["quadrotors"][q].get("yaw") == "optimal":
+            raise StudyError(
+                source,
+                "system",
+                "radial or a fixed yaw for a multirotor carrying two cables ('optimal' "
+                "maximises one cable's tension bound)",
+                Prose(f"quadrotors[{q}].yaw optimal in {sys_file}"),
             )
     props = {4 if q["layout"] != "custom" else len(q["propellers"]) for q in system["quadrotors"]}
     if len(props) > 1:
@@ -478,24 +485,81 @@ def length_range(system: Mapping, cable: int) -> tuple[float, float] | None:
 _CABLE_LEAVES = ("azimuth", "inclination", "length")
 
 
-def task_names(m: int) -> list[str]:
-    """Names of the task coordinates in SPEC §6 order (payload, angles, lengths)."""
+def task_names(m: int, lead: int = 3) -> list[str]:
+    """Names of the task coordinates in SPEC §6 order (payload position, a rigid payload's
+    orientation when ``lead`` is 6, cable angles, lengths)."""
     names = [f"payload.position[{k}]" for k in range(3)]
+    names += [f"payload.orientation[{k}]" for k in range(lead - 3)]
     for i in range(m):
         names += [f"cables[{i}].azimuth", f"cables[{i}].inclination"]
     names += [f"cables[{i}].length" for i in range(m)]
     return names
 
 
-def _index(m: int, cable: int, leaf: str) -> int:
+def _index(m: int, cable: int, leaf: str, lead: int = 3) -> int:
     if leaf == "length":
-        return 3 + 2 * m + cable
-    return 3 + 2 * cable + (0 if leaf == "azimuth" else 1)
+        return lead + 2 * m + cable
+    return lead + 2 * cable + (0 if leaf == "azimuth" else 1)
+
+
+def task_lead(system: Mapping) -> int:
+    """Payload coordinates at the head of the task state: 3 (point mass) or 6 (rigid body:
+    position and roll/pitch/yaw)."""
+    return 6 if system["payload"]["type"] == "rigid_body" else 3
+
+
+def paired_cables(system: Mapping) -> list[int]:
+    """The cables of multirotors that carry two (s_j = 2)."""
+    quads = [c["quadrotor"] for c in system["cables"]]
+    return [i for i, q in enumerate(quads) if quads.count(q) > 1]
+
+
+def _orientation(
+    tokens: tuple, value: Any, system: dict, source: str, w: str, key: str
+) -> list[tuple[int, float, str]]:
+    """(task index, radians, path) of a ``payload.orientation`` target."""
+    if system["payload"]["type"] != "rigid_body":
+        raise StudyError(
+            source,
+            w,
+            "no payload.orientation target (the payload is a point mass: it has no orientation)",
+            key,
+        )
+    rest = tokens[2:]
+    names = ("roll", "pitch", "yaw")
+    if not rest:
+        if (
+            not isinstance(value, list | tuple)
+            or len(value) != 3
+            or not all(is_real(v) and math.isfinite(float(v)) for v in value)
+        ):
+            raise StudyError(source, w, "an orientation [roll, pitch, yaw] (degrees)", value)
+        items = list(enumerate(value))
+    elif len(rest) == 1 and isinstance(rest[0], int) and 0 <= rest[0] <= 2:
+        _check_number(value, source, w, f"a {names[rest[0]]} angle (degrees)")
+        items = [(rest[0], value)]
+    else:
+        raise StudyError(source, w, "payload.orientation or payload.orientation[0..2]", key)
+    out = []
+    for k, v in items:
+        if k == 1 and not -90 < float(v) < 90:
+            raise StudyError(
+                source,
+                w,
+                "a pitch in (-90, 90) degrees (roll/pitch/yaw are singular at ±90°)",
+                v,
+            )
+        if abs(float(v)) > 360:
+            raise StudyError(source, w, f"a {names[k]} angle within ±360 degrees", v)
+        out.append((3 + k, math.radians(float(v)), f"payload.orientation[{k}]"))
+    return out
 
 
 def _targets(spec: Mapping, system: dict, source: str, where: str) -> list[tuple[int, float, str]]:
     """(task index, value in SI, concrete path) of one ``to``/``start`` mapping."""
     m = len(system["cables"])
+    lead = task_lead(system)
+    paired = paired_cables(system)
     out: list[tuple[int, float, str]] = []
     for key, value in spec.items():
         if not isinstance(key, str):
@@ -521,12 +585,15 @@ def _targets(spec: Mapping, system: dict, source: str, where: str) -> list[tuple
             _check_number(value, source, w, "a position (m)")
             out.append((rest[0], float(value), f"payload.position[{rest[0]}]"))
             continue
+        if tokens[:2] == ("payload", "orientation"):
+            out += _orientation(tokens, value, system, source, w, key)
+            continue
         if not tokens or tokens[0] != "cables" or tokens[-1] not in _CABLE_LEAVES:
             raise StudyError(
                 source,
                 w,
-                "a task key path: payload.position, cables[I].azimuth, cables[I].inclination "
-                "or cables[I].length",
+                "a task key path: payload.position, payload.orientation, cables[I].azimuth, "
+                "cables[I].inclination or cables[I].length",
                 key,
             )
         try:
@@ -538,6 +605,15 @@ def _targets(spec: Mapping, system: dict, source: str, where: str) -> list[tuple
             if len(ctoks) != 3:
                 raise StudyError(source, w, "a path cables[I].LEAF", key)
             i, leaf = int(cast(int, ctoks[1])), str(ctoks[2])
+            if i in paired:
+                q = system["cables"][i]["quadrotor"]
+                raise StudyError(
+                    source,
+                    w,
+                    f"no target on {path}: quadrotors[{q}] carries two cables, whose "
+                    "angles and lengths follow from its pose (move the payload instead)",
+                    value,
+                )
             _check_number(value, source, w, _UNITS[leaf])
             v = float(value)
             if leaf == "inclination" and not 0 < v < 90:
@@ -551,7 +627,7 @@ def _targets(spec: Mapping, system: dict, source: str, where: str) -> list[tuple
             if leaf == "length":
                 _check_length(system, i, v, source, w)
             si = math.radians(v) if leaf != "length" else v
-            out.append((_index(m, i, leaf), si, path))
+            out.append((_index(m, i, leaf, lead), si, path))
     return out
 
 
@@ -591,38 +667,60 @@ def _check_length(system: dict, i: int, v: float, source: str, where: str) -> No
 
 def initial_task(system: dict) -> np.ndarray:
     """The task state of the system config, SPEC §6 order, SI: the payload at the config's
-    ``environment.payload_position`` (SPEC §5), or at the origin without an environment."""
+    ``environment.payload_position`` (SPEC §5), or at the origin without an environment; a
+    rigid payload in the config's ``payload.orientation`` (roll, pitch, yaw)."""
     m = len(system["cables"])
-    x = np.zeros(3 + 3 * m)
+    lead = task_lead(system)
+    x = np.zeros(lead + 3 * m)
     env = system.get("environment")
     if isinstance(env, Mapping) and env.get("payload_position") is not None:
         x[:3] = env["payload_position"]
+    if lead == 6:
+        x[3:6] = np.radians(np.asarray(system["payload"]["orientation"], dtype=float))
     for i, c in enumerate(system["cables"]):
-        x[_index(m, i, "azimuth")] = math.radians(c["azimuth"])
-        x[_index(m, i, "inclination")] = math.radians(c["inclination"])
-        x[_index(m, i, "length")] = c["length"]
+        x[_index(m, i, "azimuth", lead)] = math.radians(c["azimuth"])
+        x[_index(m, i, "inclination", lead)] = math.radians(c["inclination"])
+        x[_index(m, i, "length", lead)] = c["length"]
     return x
 
 
 def _check_hanging(system: dict, x: np.ndarray, source: str, where: str, when: str) -> None:
-    """Every cable must pull (tension ≥ 0) to hold the payload at rest (eq. 14)."""
+    """Every cable must pull (tension ≥ 0) to hold the payload at rest (eq. 14; a rigid
+    payload: the 6-D wrench matrix of eq. 16, its weight's moment about P included)."""
     from ..model.dynamics import tension_distribution
-    from ..model.geometry import cable_direction
+    from ..model.geometry import cable_direction, rpy_matrix
 
     m = len(system["cables"])
-    phi = x[3 : 3 + 2 * m : 2]
-    theta = x[4 : 4 + 2 * m : 2]
-    W = np.swapaxes(cable_direction(phi, theta), -1, -2)
+    lead = task_lead(system)
+    phi = x[lead : lead + 2 * m : 2]
+    theta = x[lead + 1 : lead + 2 * m : 2]
     mp = system["payload"]["mass"]
     g = np.array([0.0, 0.0, -system["gravity"]])
-    t = tension_distribution(W, mp * np.eye(3), None, -mp * g).tension
-    resid = W @ t + mp * g
-    if np.linalg.matrix_rank(W) < 3 or np.max(np.abs(resid)) > 1e-6 * max(1.0, mp):
+    if lead == 6:
+        Rp = rpy_matrix(x[3:6])
+        att = np.asarray(system["payload"]["attachments"], dtype=float)
+        att = att[[int(c.get("attachment", 0)) for c in system["cables"]]]
+        uw = cable_direction(phi, theta) @ Rp.T
+        W = np.concatenate([uw.T, np.cross(att @ Rp.T, uw).T], axis=0)
+        rC = Rp @ np.asarray(system["payload"]["com"], dtype=float)
+        c = np.concatenate([-mp * g, -np.cross(rC, mp * g)])
+        dim = 6
+    else:
+        W = np.swapaxes(cable_direction(phi, theta), -1, -2)
+        c = -mp * g
+        dim = 3
+    t = tension_distribution(W, np.eye(dim), None, c).tension
+    resid = W @ t - c
+    if np.linalg.matrix_rank(W) < dim or np.max(np.abs(resid)) > 1e-6 * max(1.0, mp):
         raise StudyError(
             source,
             where,
             f"cable directions that can hold the payload {when} (the cables span a plane "
-            "or a line: no tension holds the weight)",
+            "or a line: no tension holds the weight)"
+            if dim == 3
+            else f"cable directions that can hold the payload {when} (its weight and its "
+            f"moment: the wrench matrix of the {m} cables has rank "
+            f"{np.linalg.matrix_rank(W)} or misses the weight's wrench)",
             Prose("a rank-deficient wrench matrix"),
         )
     if np.any(t < -1e-9):
@@ -633,6 +731,31 @@ def _check_hanging(system: dict, x: np.ndarray, source: str, where: str, when: s
             f"cable directions where every cable pulls {when} (eq. 14)",
             Prose(f"cable {k + 1} would push with {-t[k]:.3g} N"),
         )
+
+
+def _pair_start(system: dict, x0: np.ndarray, source: str) -> np.ndarray:
+    """The change of the start's task state that makes the cables of two-cable multirotors
+    consistent with their pose (:func:`~vacts_design.maneuver.rest.rigid_start`)."""
+    from ..model.geometry import rot_z
+    from ..model.system import build_system
+    from .rest import cable_exits, payload_body, radial_headings, rigid_start, world_directions
+
+    sysb = build_system(system, size=1, source=source)
+    n, m = sysb.n_multirotors, sysb.n_cables
+    quad = np.array(sysb.cable_quadrotor, dtype=np.intp)
+    modes = list(sysb.yaw_mode)
+    fixed = np.array([sysb.yaw_angle[0, j] if modes[j] == "fixed" else 0.0 for j in range(n)])
+    u0 = world_directions(x0[None], m)[0]
+    psi = fixed.copy()
+    radial = [j for j, mode in enumerate(modes) if mode == "radial"]
+    psi[radial] = radial_headings(quad, u0, n)[radial]
+    ex = cable_exits(sysb, system, quad, rot_z(psi)[quad], u0)
+    mass = np.array([ms.mass[0] for ms in sysb.multirotors])
+    gvec = np.array([0.0, 0.0, -float(sysb.gravity[0])])
+    delta, _ = rigid_start(
+        ex, payload_body(sysb), x0, quad, mass, modes, fixed, float(sysb.payload_mass[0]), gvec
+    )
+    return delta
 
 
 # --------------------------------------------------------------------------------------
@@ -807,6 +930,8 @@ def load_maneuver(path: str | os.PathLike) -> ManeuverStudy:
     x0 = initial_task(system)
     for i, v, _ in start_list:
         x0[i] = v
+    if paired_cables(system):
+        x0 = x0 + _pair_start(system, x0, source)
     _check_hanging(system, x0, source, "maneuver.start" if start_list else "system", "at t = 0")
     segments = _segments(raw, system, duration, source)
     x = x0.copy()

@@ -1,11 +1,13 @@
 """The desired task trajectory: rest-to-rest quintic segments and holds (SPEC §6).
 
 Task state (SPEC §6, a point-mass payload): ``x_t = [x_p, φ_1, θ_1, …, φ_m, θ_m, l_1, …,
-l_m]`` (m, rad, m).  A segment from ``t_0`` lasting ``T`` moves the coordinates it names from
-their value at ``t_0`` to its targets along ``q(τ) = q_0 + (q_1 − q_0)(10τ³ − 15τ⁴ + 6τ⁵)``,
-``τ = (t − t_0)/T``: zero velocity and acceleration at both ends, peak speed
-``15/8 · |q_1 − q_0| / T`` at ``τ = ½``.  Between segments, and in ``hold`` segments, every
-coordinate stays.
+l_m]`` (m, rad, m); a rigid payload adds its orientation after ``x_p`` as roll, pitch, yaw
+(rad, ``R_p = Rz(yaw) Ry(pitch) Rx(roll)``), each interpolated by the same quintic (the
+controller turns their rates into the angular velocity, eq. 4).  A segment from ``t_0``
+lasting ``T`` moves the coordinates it names from their value at ``t_0`` to its targets
+along ``q(τ) = q_0 + (q_1 − q_0)(10τ³ − 15τ⁴ + 6τ⁵)``, ``τ = (t − t_0)/T``: zero velocity
+and acceleration at both ends, peak speed ``15/8 · |q_1 − q_0| / T`` at ``τ = ½``.  Between
+segments, and in ``hold`` segments, every coordinate stays.
 """
 
 from __future__ import annotations
@@ -65,6 +67,13 @@ class Trajectory:
             if np.any(x != q0):
                 pieces.append((float(start), float(duration), q0, x.copy()))
         return cls(x0, tuple(pieces))
+
+    def shifted(self, delta: ArrayLike) -> Trajectory:
+        """The trajectory plus a constant ``delta`` (k,) on every coordinate at every time:
+        exact for coordinates no segment names (they stay at their initial value)."""
+        d = np.asarray(delta, dtype=float)
+        pieces = tuple((s, T, q0 + d, q1 + d) for s, T, q0, q1 in self.pieces)
+        return Trajectory(self.initial + d, pieces)
 
     @property
     def size(self) -> int:

@@ -335,7 +335,7 @@ class Plant:
         """Event function: the largest ``|d| − l − slack_tol`` of a slack cable (terminal,
         rising): a slack cable that becomes taut again is caught by an impulse."""
         S = self.layout.size
-        ol = self.layout.size - 2 * self.m
+        ol = 6 + 13 * self.n  # where l starts (a rigid payload's q_p, ω_p come after l̇)
         slack = ~inp.taut
         any_slack = bool(slack.any())
 

@@ -210,7 +210,8 @@ def test_step_of_position_and_orientation_decays_as_the_second_order_system(setu
     psi = setup.headings(setup.trajectory.initial[None])[0]
     q = rot_to_quat(attitude(quat_to_rot(q)[0][:, :, 2] @ dR.T, psi))[None]
     qp = rot_to_quat(dR @ quat_to_rot(qp))
-    Y0 = plant.layout.join(p, vp, xG, vG, q, w, l, ld, qp, wp)
+    # (the exits moved with the attitudes: back onto |d| = l)
+    Y0 = plant.project(plant.layout.join(p, vp, xG, vG, q, w, l, ld, qp, wp), inp.taut)
     out = simulate_batch(setup, [0], initial=(Y0, inp))
     assert np.nanmax(out["constraint_error"]) < 1e-8 and not out["slack"].any()
     t = out["time"]

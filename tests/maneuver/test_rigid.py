@@ -303,10 +303,10 @@ def test_margin_has_the_platforms_rotational_inertia_in_the_dynamic_wrench():
 def test_rigid_study_is_reproducible_and_jobs_change_nothing(tmp_path):
     doc = yaml.safe_load((CONFIGS.parent / "studies/extra/rigid_platform_resize.yaml").read_text())
     doc["system"] = str(CONFIGS / SIX)
-    doc["maneuver"] = {
-        "duration": 0.6,
-        "segments": [{"at": 0.1, "to": {"payload.orientation[2]": 3.0,
-                                         "payload.position[0]": 0.02}, "duration": 0.4}],
+    doc["maneuver"] = {  # slow enough for the quadrotors' yaw authority (no propeller clip)
+        "duration": 1.0,
+        "segments": [{"at": 0.1, "to": {"payload.orientation[2]": 2.0,
+                                         "payload.position[0]": 0.01}, "duration": 0.8}],
     }  # fmt: skip
     doc["disturbances"] = {"mass_error": 0.05, "measurement_noise": {"position": 0.001},
                            "external_force": None, "seed": 3}  # fmt: skip
@@ -321,6 +321,10 @@ def test_rigid_study_is_reproducible_and_jobs_change_nothing(tmp_path):
     a, b = ((d / "timeseries.parquet").read_bytes() for d in dirs)
     assert a == b
     ts = read_timeseries(dirs[0] / "timeseries.parquet")
-    assert ts["payload_orientation"].shape == (2, 31, 3)
-    assert ts["payload_orientation_desired"][-1, 2] == pytest.approx(3.0)
+    assert ts["payload_orientation"].shape == (2, 51, 3)
+    assert ts["payload_orientation_desired"][-1, 2] == pytest.approx(2.0)
     assert np.isfinite(ts["capacity_margin_dynamic"]).all()
+    import json
+
+    stats = json.loads((dirs[0] / "statistics.json").read_text())["runs"]
+    assert all(0 < r["orientation_error_max_deg"] < 0.5 for r in stats)  # a 2° turn, tracked

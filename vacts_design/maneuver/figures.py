@@ -90,6 +90,39 @@ def payload_tracking(ts: dict[str, Any], ctx: dict[str, Any]) -> tuple[Figure, l
     return fig, notes
 
 
+def payload_orientation(ts: dict[str, Any], ctx: dict[str, Any]) -> tuple[Figure, list[str]] | None:
+    """A rigid payload: roll, pitch, yaw desired and actual (None for a point mass)."""
+    if "payload_orientation" not in ts or "payload_orientation_desired" not in ts:
+        return None
+    t = ts["time"]
+    fig = _figure((7.0, 5.2))
+    axs = fig.subplots(3, 1, sharex=True)
+    rpy, des = ts["payload_orientation"], ts["payload_orientation_desired"]
+    for k, (ax, name) in enumerate(zip(axs, ("roll", "pitch", "yaw"), strict=True)):
+        if rpy.shape[0] > 1:
+            _band(ax, t, rpy[:, :, k], _COLORS[2])
+        ax.plot(t, des[:, k], "k--", lw=1.2, label="desired")
+        ax.plot(t, rpy[0, :, k], color=_COLORS[2], label="simulated")
+        ax.set_ylabel(f"{name} [deg]")
+        e = rpy[0, :, k] - des[:, k]
+        ax.set_title(f"error: mean {e.mean():+.3f}°, std {e.std():.3f}°", loc="right", fontsize=7.5)
+        lo = min(float(np.nanmin(rpy[:, :, k])), float(des[:, k].min()))
+        hi = max(float(np.nanmax(rpy[:, :, k])), float(des[:, k].max()))
+        mid, half = 0.5 * (lo + hi), max(0.5 * (hi - lo) * 1.1, 1.0)
+        ax.set_ylim(mid - half, mid + half)
+    axs[0].legend(loc="lower left", ncol=2)
+    axs[-1].set_xlabel("time [s]")
+    fig.suptitle(f"Payload orientation — {ctx['name']}")
+    notes = [
+        "Desired (dashed) and simulated orientation of the rigid payload as roll, pitch, yaw "
+        "(R_p = Rz(yaw) Ry(pitch) Rx(roll); each axis spans at least 2°).",
+        "The controller's orientation error is on SO(3) (log(R_d R_pᵀ)); the statistics give "
+        "its angle.",
+        _runs_note(ts),
+    ]
+    return fig, notes
+
+
 def cable_lengths(ts: dict[str, Any], ctx: dict[str, Any]) -> tuple[Figure, list[str]]:
     """Fig. 12: cable lengths, desired and actual, with the saturation intervals shaded;
     below, the winch speeds against their limit."""
@@ -315,6 +348,7 @@ Drawer = Callable[[dict[str, Any], dict[str, Any]], "tuple[Figure, list[str]] | 
 #: name → (title, drawing function), in the report's order.
 FIGURES: dict[str, tuple[str, Drawer]] = {
     "payload_tracking": ("Payload tracking (Fig. 11)", payload_tracking),
+    "payload_orientation": ("Payload orientation (rigid body)", payload_orientation),
     "cable_lengths": ("Cable-length tracking and winch saturation (Fig. 12)", cable_lengths),
     "capacity_margin": ("Capacity margin along the trajectory", capacity_margin),
     "tensions": ("Cable tensions and their bounds", tensions),

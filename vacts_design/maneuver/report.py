@@ -152,9 +152,18 @@ def _comparison(ts: dict[str, Any], stats: dict, study: dict) -> list[str]:
     return paras
 
 
-def _limits() -> list[str]:
+def _limits(rigid: bool = False) -> list[str]:
+    payload = (
+        "The payload is a rigid body (eqs. 12-13: its inertia about the centre of mass, the "
+        "cables pulling at their attachments; orientation a unit quaternion renormalised at "
+        "every attitude tick); the controller's orientation error is on SO(3). A multirotor "
+        "carrying two cables fixes both cables' angles and lengths by its pose: they are "
+        "not targets."
+        if rigid
+        else "The payload is a point mass; one cable per multirotor."
+    )
     return [
-        "The payload is a point mass (rigid-body payloads are refused); one cable per multirotor.",
+        payload,
         "Cables are massless and inextensible while taut; a slack cable exerts no force and "
         "is caught by an inelastic impulse when it becomes taut again.",
         "Drum exits are simulated as a guide at the drum's tangent point of the initial "
@@ -414,7 +423,7 @@ def build_maneuver_report(run_dir: str | Path) -> Path:
         mc=mc,
         events=events,
         settings=_kv_settings(study),
-        limits=_limits(),
+        limits=_limits(system.get("payload", {}).get("type") == "rigid_body"),
         files=files,
         provenance=provenance,
     )

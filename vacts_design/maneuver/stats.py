@@ -43,6 +43,8 @@ def run_statistics(log: dict[str, Any], margin: dict[str, NDArray] | None) -> li
             "saturated": bool(log["winch_saturated"][r].any()),
             "slack": bool(log["slack"][r].any()),
         }
+        if "payload_orientation" in log:
+            rec.update(_orientation_errors(log, r))
         if margin is not None:
             g, gd = margin["capacity_margin"][r], margin["capacity_margin_dynamic"][r]
             rec["capacity_margin_min_N"] = _nanmin(g)
@@ -52,6 +54,23 @@ def run_statistics(log: dict[str, Any], margin: dict[str, NDArray] | None) -> li
             rec["lost_margin"] = bool(np.any(~(gd >= 0)))
         out.append(rec)
     return out
+
+
+def _orientation_errors(log: dict[str, Any], r: int) -> dict[str, Any]:
+    """A rigid payload's orientation error of run r: the rotation vector
+    ``log(R_p R_dᵀ)^∨`` (world, degrees; actual relative to desired) per axis, mean and std,
+    and its largest angle."""
+    from ..model.geometry import rpy_matrix
+    from .controller import rotation_log
+
+    R = rpy_matrix(np.radians(log["payload_orientation"][r]))
+    Rd = rpy_matrix(np.radians(log["payload_orientation_desired"]))
+    e = np.degrees(rotation_log(R @ np.swapaxes(Rd, -1, -2)))
+    return {
+        "orientation_error_mean_deg": e.mean(axis=0).tolist(),
+        "orientation_error_std_deg": e.std(axis=0).tolist(),
+        "orientation_error_max_deg": float(np.max(np.linalg.norm(e, axis=-1))),
+    }
 
 
 def _nanmin(x: NDArray) -> float | None:
@@ -77,6 +96,7 @@ def summary(records: list[dict]) -> dict[str, Any]:
         "payload_error_max_cm",
         "cable_error_mean_cm",
         "cable_error_std_cm",
+        "orientation_error_max_deg",
         "tension_min_N",
         "tension_max_N",
         "capacity_margin_min_N",

@@ -1,13 +1,14 @@
 """Closed-loop simulation speed (issue 14): simulated seconds per wall second of the resize
 maneuver (``studies/resize.yaml``: 5 s of settling + 40 s, 50 Hz controller, 200 Hz
-attitude loop, 9000 restarts of solve_ivp) for one run and for ``--runs 100``.
+attitude loop, 9000 restarts of solve_ivp) for one run and for ``--runs 100``, and of the
+rigid-payload study ``studies/extra/rigid_platform_resize.yaml`` (3 s + 30 s, one run).
 
 Each measurement is ``vacts simulate STUDY --out DIR --runs N --jobs J -q --no-report`` in
 its own process (:func:`benchmarks.common.measured`); the rate is read from the run's
 ``statistics.json``: ``runs × simulated seconds / wall seconds of the simulation phase``
 (imports, validation, γ along the trajectory and writing the time series are outside it;
 the process's wall time is in the table's seconds column).  The fastest of ``repeat`` runs
-is kept.  In ``--smoke`` mode the maneuver is shortened to 2 s and 4 runs.
+is kept.  In ``--smoke`` mode the maneuvers are shortened to 2 s (4 runs of the resize).
 """
 
 from __future__ import annotations
@@ -22,6 +23,8 @@ import yaml
 from benchmarks.common import OUT, PY, ROOT, measured
 
 RESIZE = ROOT / "studies" / "resize.yaml"
+#: The rigid-body payload (six quadrotors, a 2 kg platform): one run, a row of its own.
+RIGID = ROOT / "studies" / "extra" / "rigid_platform_resize.yaml"
 #: Monte Carlo runs per mode.
 RUNS = {"smoke": 4, "quick": 20, "default": 100, "full": 100}
 
@@ -38,6 +41,23 @@ def study_for(mode: str) -> Path:
         "segments": [{"at": 0.2, "to": {"cables[*].length": 1.05}, "duration": 1.5}],
     }
     path = OUT / "studies" / "resize-smoke.yaml"
+    path.parent.mkdir(parents=True, exist_ok=True)
+    path.write_text(yaml.safe_dump(doc, sort_keys=False), encoding="utf-8")
+    return path
+
+
+def rigid_study_for(mode: str) -> Path:
+    """The rigid-platform study; in smoke mode a 2-s version of it (a 5° turn)."""
+    if mode != "smoke":
+        return RIGID
+    doc = yaml.safe_load(RIGID.read_text(encoding="utf-8"))
+    doc["system"] = str((RIGID.parent / doc["system"]).resolve())
+    doc["name"] = "rigid-platform-smoke"
+    doc["maneuver"] = {
+        "duration": 2.0,
+        "segments": [{"at": 0.2, "to": {"payload.orientation[2]": 5.0}, "duration": 1.5}],
+    }
+    path = OUT / "studies" / "rigid-platform-smoke.yaml"
     path.parent.mkdir(parents=True, exist_ok=True)
     path.write_text(yaml.safe_dump(doc, sort_keys=False), encoding="utf-8")
     return path
@@ -100,6 +120,21 @@ def maneuver_rows(mode: str, jobs: int, repeat: int, keep: bool, log) -> dict[st
                 "extra": {k: v for k, v in r.items() if k != "measured"},
             }
         )
+    rigid_study = rigid_study_for(mode)
+    log(f"maneuver: vacts simulate {rigid_study.name} (rigid payload), 1 run ...")
+    rig = simulate(rigid_study, 1, 1, repeat, keep)
+    log(f"  {rig['simulate_s']:.1f} s, {rig['rate']:.2f} simulated s per wall s")
+    rows.append(
+        {
+            "name": f"maneuver {rigid_study.stem} 1 run --jobs 1 (sim-s/s)",
+            "size": 1,
+            "seconds": rig["wall_s"],
+            "rate": rig["rate"],
+            "ratio": f"sim phase {rig['simulate_s']:.1f} s",
+            "m": rig["measured"],
+            "extra": {k: v for k, v in rig.items() if k != "measured"},
+        }
+    )
     cost = many["simulate_s"] / one["simulate_s"]
     rows.append(
         {
@@ -110,7 +145,7 @@ def maneuver_rows(mode: str, jobs: int, repeat: int, keep: bool, log) -> dict[st
             "ratio": f"{cost:.2f}x the time for {n}x the runs",
         }
     )
-    drift = max(one["drift_m"], many["drift_m"])
+    drift = max(one["drift_m"], many["drift_m"], rig["drift_m"])
     ok = drift < 1e-8
     checks = [
         f"maneuver constraint drift (largest |d| - l before a projection, every run): "
@@ -119,5 +154,9 @@ def maneuver_rows(mode: str, jobs: int, repeat: int, keep: bool, log) -> dict[st
     return {
         "rows": rows,
         "checks": checks,
-        "doc": {"one": one | {"measured": None}, "many": many | {"measured": None}},
+        "doc": {
+            "one": one | {"measured": None},
+            "many": many | {"measured": None},
+            "rigid": rig | {"measured": None},
+        },
     }

@@ -4,7 +4,8 @@
 # wrench analysis) are replaced at the start by those of the multirotors placed at the mean
 # of their cables' ends (SPEC §5) at their rest attitudes; the cables of a pair are not
 # targets.  The platform rises 10 cm, turns 10 degrees about z and comes back.  Not in make
-# demo (its γ along the trajectory goes through the general-polytope path: ~10 ms an instant).
+# demo (its γ along the trajectory goes through the general-polytope path: 15-20 ms an
+# instant here).
 name: pairs-platform
 description: >-
   configs/pairs_rigid_body.yaml (0.8 kg platform, three quadrotors with two winches each)

@@ -123,3 +123,6 @@ def test_the_benchmark_smoke_study_is_a_valid_short_resize(tmp_path, monkeypatch
     study = load_maneuver(bench.study_for("smoke"))
     assert study.duration == 2.0 and study.settle_ticks == 0 and study.ticks == 100
     assert load_maneuver(bench.study_for("default")).ticks == 2000
+    rigid = load_maneuver(bench.rigid_study_for("smoke"))
+    assert rigid.duration == 2.0 and rigid.system["payload"]["type"] == "rigid_body"
+    assert load_maneuver(bench.rigid_study_for("default")).ticks == 1500

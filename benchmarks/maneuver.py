@@ -124,6 +124,16 @@ def maneuver_rows(mode: str, jobs: int, repeat: int, keep: bool, log) -> dict[st
     log(f"maneuver: vacts simulate {rigid_study.name} (rigid payload), 1 run ...")
     rig = simulate(rigid_study, 1, 1, repeat, keep)
     log(f"  {rig['simulate_s']:.1f} s, {rig['rate']:.2f} simulated s per wall s")
+    cost = many["simulate_s"] / one["simulate_s"]
+    rows.append(
+        {
+            "name": f"  {n} runs / 1 run, simulation phase",
+            "size": n,
+            "seconds": None,
+            "rate": None,
+            "ratio": f"{cost:.2f}x the time for {n}x the runs",
+        }
+    )
     rows.append(
         {
             "name": f"maneuver {rigid_study.stem} 1 run --jobs 1 (sim-s/s)",
@@ -133,16 +143,6 @@ def maneuver_rows(mode: str, jobs: int, repeat: int, keep: bool, log) -> dict[st
             "ratio": f"sim phase {rig['simulate_s']:.1f} s",
             "m": rig["measured"],
             "extra": {k: v for k, v in rig.items() if k != "measured"},
-        }
-    )
-    cost = many["simulate_s"] / one["simulate_s"]
-    rows.append(
-        {
-            "name": f"  {n} runs / 1 run, simulation phase",
-            "size": n,
-            "seconds": None,
-            "rate": None,
-            "ratio": f"{cost:.2f}x the time for {n}x the runs",
         }
     )
     drift = max(one["drift_m"], many["drift_m"], rig["drift_m"])

@@ -117,8 +117,10 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--repeat", type=int, default=3)
     args = p.parse_args(argv)
     from vacts_design.model.pipeline import warmup
+    from vacts_design.optimize import nsga2
 
     warmup()
+    nsga2.warmup()  # numba's compile or cache load, not a generation's cost
     out: dict[str, Any] = {}
     with tempfile.TemporaryDirectory() as d:
         tmp = Path(d)

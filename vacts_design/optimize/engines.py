@@ -17,8 +17,9 @@ has not got) and asks again, until every engine has completed its step.
   their energies and violations); then :class:`PolishEngine`, a bounded compass search from
   the best member (2N points per step, halving the step when no point improves), with the
   same feasibility rules.
-- :class:`NSGA2Engine` — pymoo's NSGA-II through ``ask``/``tell``; its ``Problem``
-  (``elementwise=False``) gets the whole population from the oracle.
+- :class:`NSGA2Engine` — pymoo's NSGA-II (``NSGA2(eliminate_duplicates=False)``, its
+  default operators), one generation per step, on arrays: :mod:`~.nsga2` gives pymoo's
+  populations bit for bit without its per-design ``Individual`` objects.
 - :class:`SobolEngine` — a scrambled Sobol sample of the budget
   (``scipy.stats.qmc.Sobol(scramble=True)``), evaluated in chunks.
 """
@@ -31,7 +32,6 @@ from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
-from pymoo.core.problem import Problem as PymooProblem
 
 from .evaluate import Evaluation
 from .spec import Problem
@@ -158,20 +158,20 @@ def better(f1: float, v1: float, f2: float, v2: float) -> bool:
 
 
 def hypervolume(F: NDArray, ref: NDArray) -> float:
-    """Hypervolume of points F (minimised) below ``ref``: exact sweep in 2-D, pymoo's
-    indicator beyond."""
+    """Hypervolume of points F (minimised) below ``ref``: exact sweep in 2-D (the points by
+    the first objective, each adding the strip below the lowest second objective so far,
+    summed in that order), pymoo's indicator beyond."""
     F = np.asarray(F, dtype=np.float64)
     F = F[(F < ref).all(axis=1)]
     if len(F) == 0:
         return 0.0
     if F.shape[1] == 2:
         P = F[np.lexsort((F[:, 1], F[:, 0]))]
-        hv, y = 0.0, float(ref[1])
-        for x0, y0 in P:
-            if y0 < y:
-                hv += (float(ref[0]) - x0) * (y - y0)
-                y = float(y0)
-        return hv
+        x, y = P[:, 0], P[:, 1]
+        low = np.minimum.accumulate(np.concatenate(([float(ref[1])], y[:-1])))
+        step = y < low
+        strips = (float(ref[0]) - x[step]) * (low[step] - y[step])
+        return float(np.cumsum(strips)[-1]) if len(strips) else 0.0
     from pymoo.indicators.hv import HV
 
     return float(HV(ref_point=ref)(F))
@@ -540,100 +540,93 @@ class PolishEngine:
 # --------------------------------------------------------------------------------------
 # NSGA-II
 # --------------------------------------------------------------------------------------
-class _Lookup(PymooProblem):
-    """A pymoo problem whose whole population (``elementwise=False``) comes from the oracle."""
+def _nsga2() -> Any:
+    """:mod:`vacts_design.optimize.nsga2`, imported on first use (pymoo and moocore)."""
+    global _NSGA2
+    if _NSGA2 is None:
+        from . import nsga2
 
-    def __init__(self, oracle: Oracle, n_var, n_obj, n_con, xl, xu):
-        super().__init__(
-            n_var=n_var, n_obj=n_obj, n_ieq_constr=n_con, xl=xl, xu=xu, elementwise=False
-        )
-        self.oracle = oracle
-
-    def _evaluate(self, X, out, *args, **kwargs):
-        F, G, _ = self.oracle.lookup(X)
-        out["F"] = F
-        out["G"] = G
+        _NSGA2 = nsga2
+    return _NSGA2
 
 
-def _pymoo_problem(oracle: Oracle, problem: Problem) -> _Lookup:
-    return _Lookup(
-        oracle,
-        problem.n_var,
-        len(problem.objectives),
-        len(problem.constraints) + 1,
-        problem.lower,
-        problem.upper,
-    )
+_NSGA2: Any = None
 
 
 class NSGA2Engine(Engine):
-    """pymoo's NSGA-II, one generation per step (``ask``, batched evaluation, ``tell``)."""
+    """pymoo's NSGA-II, one generation per step: the offspring asked
+    (:func:`~vacts_design.optimize.nsga2.offspring`, the first generation a uniform sample),
+    evaluated in the batch, then the survival (:func:`~vacts_design.optimize.nsga2.survive`).
+    :mod:`vacts_design.optimize.nsga2` is pymoo's algorithm on arrays: the populations of
+    ``NSGA2(pop_size, eliminate_duplicates=False)`` seeded alike, bit for bit, without its
+    per-individual objects (a test runs both)."""
 
     method = "nsga2"
 
     def __init__(self, problem: Problem):
         super().__init__(problem)
-        from pymoo.algorithms.moo.nsga2 import NSGA2
-
         pop = max(8, problem.population * 10)
         pop = min(pop, max(8, problem.budget // 4))
         self.pop_size = pop
         self.generations = max(1, problem.budget // pop)
-        self.problem = _pymoo_problem(self.oracle, problem)
+        self.lower = np.asarray(problem.lower, dtype=np.float64)
+        self.upper = np.asarray(problem.upper, dtype=np.float64)
+        # pymoo's Algorithm.setup: default_rng(seed); the seed as NSGA2Engine gave it to pymoo
+        self.rng = np.random.default_rng(problem.seed % (2**32))
         # duplicates cost one evaluation each in the oracle (identical rows are evaluated
-        # once); pymoo's own duplicate search costs a third of its time per generation
-        self.algorithm = NSGA2(pop_size=pop, eliminate_duplicates=False)
-        self.algorithm.setup(
-            self.problem,
-            termination=("n_gen", self.generations),
-            seed=problem.seed % (2**32),
-            verbose=False,
-        )
-        self._asked: Any = None
-        self._X: NDArray | None = None
+        # once), so, as before, no duplicate elimination
+        self.pop: Any = None  # nsga2.Population after the last survival
+        self._X: NDArray | None = None  # the offspring asked for
         self.ref_point: NDArray | None = None
-        self.lower, self.upper = problem.lower, problem.upper
 
     def request(self) -> NDArray | None:
-        if self._asked is None:
-            self._asked = self.algorithm.ask()
-            self._X = np.asarray(self._asked.get("X"), dtype=np.float64)
-        assert self._X is not None
+        ops = _nsga2()
+        if self._X is None:
+            if self.pop is None:
+                self._X = ops.sample(self.rng, self.pop_size, self.lower, self.upper)
+            else:
+                self._X = ops.offspring(self.pop, self.pop_size, self.lower, self.upper, self.rng)
         try:
-            _, G, _ = self.oracle.lookup(self._X)
+            F, G, _ = self.oracle.lookup(self._X)
         except Pending:
             return self.oracle.take_missing()
-        self.algorithm.evaluator.eval(self.problem, self._asked)
-        self.algorithm.tell(infills=self._asked)
-        self._asked = self._X = None
+        new = ops.rows(self._X, F, G)
+        n_var, n_obj = len(self.lower), F.shape[1]
+        if self.pop is None:
+            self.pop = ops.survive(new, n_var, n_obj, len(new), self.rng)
+        else:
+            D = np.concatenate([self.pop.D, new])
+            self.pop = ops.survive(D, n_var, n_obj, self.pop_size, self.rng)
+        self._X = None
         self.oracle.clear()
         self.generation += 1
-        self._record_front(float((G <= 0).all(axis=1).mean()) if len(G) else float("nan"))
+        self._record_front(float((new[:, -3] <= 0.0).mean()) if len(new) else float("nan"))
         if self.generation >= self.generations or self.evaluations + self.pop_size > self.budget:
             self.done = True
         return None
 
     def front(self) -> tuple[NDArray, NDArray, NDArray]:
-        X, F, G = self.algorithm.opt.get("X", "F", "G")
-        return (
-            np.asarray(X, dtype=np.float64),
-            np.asarray(F, dtype=np.float64),
-            np.asarray(G, dtype=np.float64),
-        )
+        """(X, F, G) of pymoo's ``opt``: the first front of the population (the least
+        violated design when none is feasible)."""
+        p = self.pop
+        if p is None:
+            return np.zeros((0, len(self.lower))), np.zeros((0, 0)), np.zeros((0, 0))
+        D = p.D[p.optimum]
+        return D[:, : p.n_var], D[:, p.n_var : p.n_var + p.n_obj], D[:, p.n_var + p.n_obj : -3]
 
     def _record_front(self, feasible_fraction: float) -> None:
-        """Best first objective and hypervolume of the current front; the feasible fraction
-        of the generation's offspring."""
-        _, F, G = self.front()
-        feas = (G <= 0).all(axis=1)
-        hv = float("nan")
-        if feas.any():
-            Ff = F[feas]
+        """Best first objective and hypervolume of the current front (its feasible designs:
+        all of it, or none); the feasible fraction of the generation's offspring."""
+        p = self.pop
+        k = p.first_front
+        hv = best = float("nan")
+        if len(k):
+            Ff = p.F[k]
             if self.ref_point is None:
                 span = np.maximum(Ff.max(axis=0) - Ff.min(axis=0), 1e-9)
                 self.ref_point = Ff.max(axis=0) + 0.1 * span
             hv = hypervolume(Ff, self.ref_point)
-        best = self.sign * float(F[feas, 0].min()) if feas.any() else float("nan")
+            best = self.sign * float(Ff[:, 0].min())
         self._record(best, feasible_fraction, hv)
 
     def result(self) -> dict[str, Any]:

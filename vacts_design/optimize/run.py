@@ -87,7 +87,7 @@ def _versions() -> dict[str, str | None]:
     import importlib.metadata
 
     out: dict[str, str | None] = {}
-    for name in ("scipy", "pymoo", "numpy"):
+    for name in ("scipy", "pymoo", "moocore", "numba", "numpy"):
         try:
             out[name] = importlib.metadata.version(name)
         except importlib.metadata.PackageNotFoundError:

@@ -9,8 +9,10 @@ inclinations and the three azimuths).
   (:func:`vacts_design.optimize.engines.advance`), every batch of rows it evaluates recorded;
   then the same rows through :func:`vacts_design.optimize.evaluate.evaluate_rows` alone, in
   the same batches.  ``ratio`` = (designs/s through the optimiser) / (designs/s of the
-  evaluation alone): 1 means the optimiser costs nothing on top of the model, the target is
-  >= 0.5 (the optimiser adds no more than the evaluator's own time).
+  evaluation alone), the best of each over the runs: 1 means the optimiser costs nothing on
+  top of the model, the target is >= 0.5 (the optimiser adds no more than the evaluator's
+  own time).  ``own_us_per_design``: the optimiser's own time (wall time of the run outside
+  the evaluation calls) per design, which does not depend on the model's speed.
 * ``big``: the wall time of one DE run of 10^5 evaluations of the six variables (population
   50 per variable: 300 members, 332 generations, polish included), target < 5 s.
 
@@ -78,10 +80,14 @@ def _through_optimiser(problem) -> dict[str, Any]:
     from vacts_design.optimize.evaluate import evaluate_rows
 
     batches: list = []
+    inside = [0.0]
 
     def evaluate(probs, X):
         batches.append([x.copy() for x in X])
-        return evaluate_rows(probs, X)
+        t = time.perf_counter()
+        out = evaluate_rows(probs, X)
+        inside[0] += time.perf_counter() - t
+        return out
 
     e = {problem.pid: make_engine(problem)}
     t0 = time.perf_counter()
@@ -98,6 +104,7 @@ def _through_optimiser(problem) -> dict[str, Any]:
         "calls": len(batches),
         "optimizer_s": wall,
         "evaluate_alone_s": alone,
+        "own_s": wall - inside[0],
         "optimizer_designs_per_s": n / wall,
         "evaluate_designs_per_s": n / alone,
         "ratio": alone / wall,
@@ -106,6 +113,21 @@ def _through_optimiser(problem) -> dict[str, Any]:
 
 def _best(runs: list[dict[str, Any]], key: str) -> dict[str, Any]:
     return min(runs, key=lambda r: r[key])
+
+
+def _best_of_each(runs: list[dict[str, Any]]) -> dict[str, Any]:
+    """The run with the fastest optimisation, with the best of each timing over the runs:
+    the ratio is (best evaluation alone) / (best optimisation), so that a slow moment of
+    the shared host in one pass does not decide it; ``own_us_per_design``: the optimiser's
+    own time (the run's wall time outside the evaluation) per design, the best run."""
+    out = dict(_best(runs, "optimizer_s"))
+    out["evaluate_alone_s"] = min(r["evaluate_alone_s"] for r in runs)
+    out["own_s"] = min(r["own_s"] for r in runs)
+    out["evaluate_designs_per_s"] = out["designs"] / out["evaluate_alone_s"]
+    out["ratio"] = out["evaluate_alone_s"] / out["optimizer_s"]
+    out["own_us_per_design"] = 1e6 * out["own_s"] / out["designs"]
+    out["ratios_per_run"] = [r["ratio"] for r in runs]
+    return out
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -129,8 +151,8 @@ def main(argv: list[str] | None = None) -> int:
         de = _problem(tmp, "de", args.de, 10, gamma)
         nsga = _problem(tmp, "nsga", args.nsga, 10, two)
         big = _problem(tmp, "big", args.big, 50, gamma)
-        out["de"] = _best([_through_optimiser(de) for _ in range(args.repeat)], "optimizer_s")
-        out["nsga2"] = _best([_through_optimiser(nsga) for _ in range(args.repeat)], "optimizer_s")
+        out["de"] = _best_of_each([_through_optimiser(de) for _ in range(args.repeat)])
+        out["nsga2"] = _best_of_each([_through_optimiser(nsga) for _ in range(args.repeat)])
         runs = []
         for _ in range(args.repeat):
             r = _through_optimiser(big)
@@ -156,7 +178,8 @@ def measure_rows(mode: str, row: Any, repeat: int = 3) -> tuple[list[Any], dict[
                 r["designs"],
                 r["optimizer_s"],
                 r["optimizer_designs_per_s"],
-                f"{r['ratio']:.2f} (alone {r['evaluate_designs_per_s']:,.0f}/s)",
+                f"{r['ratio']:.2f} (alone {r['evaluate_designs_per_s']:,.0f}/s; "
+                f"own {r['own_us_per_design']:.1f} µs/design)",
                 "",
                 f"ratio >= {TARGET_RATIO}",
                 r["ratio"] >= TARGET_RATIO,

@@ -203,7 +203,10 @@ def test_pareto_fronts_and_knees(tmp_path):
         knee = g[g["knee"]].iloc[0]
         _code, out, _ = cli("point", str(run / f"best-{arch}.yaml"), "--json")
         assert abs(json.loads(out)["capacity_margin"] - knee["capacity_margin_N"]) <= 1e-9
-    assert (run / "figures" / f"front-{par['problem'].iloc[0]}.png").is_file()
+    assert (run / "figures" / "front-p00000.png").is_file()  # ACTS and VACTS in one figure
+    assert not (run / "figures" / f"front-{par['problem'].iloc[0]}.png").exists()
+    html = (run / "report.html").read_text()
+    assert "The knee of each front" in html and "Pareto front." in html
 
 
 def test_constrained_study_figures_and_verdict(tmp_path):

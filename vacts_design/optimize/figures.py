@@ -176,19 +176,24 @@ def front_plot(
     (m1, s1), (m2, s2) = objectives[0], objectives[1]
     fig = new_figure((6.4, 4.6))
     ax = fig.subplots()
-    groups: dict[tuple[str, str], list[Mapping[str, Any]]] = {}
+    # one line per architecture, front and combination of choices (one optimisation each)
+    groups: dict[tuple[str, str, str], list[Mapping[str, Any]]] = {}
     for r in pareto:
-        groups.setdefault((str(r["architecture"]), str(r.get("front") or "")), []).append(r)
+        key = (str(r["architecture"]), str(r.get("front") or ""), str(r.get("choices") or "{}"))
+        groups.setdefault(key, []).append(r)
     markers = ["o", "s", "^", "D"]
     fronts = sorted({k[1] for k in groups})
-    for (arch, front), rows in sorted(
-        groups.items(), key=lambda kv: (_DRAW_ORDER.get(kv[0][0], 9), kv[0][1])
+    combos = sorted({k[2] for k in groups})
+    for (arch, front, choices), rows in sorted(
+        groups.items(), key=lambda kv: (_DRAW_ORDER.get(kv[0][0], 9), kv[0][1], kv[0][2])
     ):
         x = np.array([r[f"objective:{m2}"] for r in rows], float)
         y = np.array([r[f"objective:{m1}"] for r in rows], float)
         o = np.argsort(x)
-        mk = markers[fronts.index(front) % len(markers)]
+        mk = markers[(fronts.index(front) + combos.index(choices)) % len(markers)]
         lab = arch.upper() + (f" ({front})" if front else "")
+        if sum(1 for k in groups if k[:2] == (arch, front)) > 1:
+            lab += " " + _choices_text(choices)
         ax.plot(x[o], y[o], color=_color(arch), ls=_ls(arch), marker=mk, ms=3.5, lw=1.0, label=lab)
         knee = [r for r in rows if r.get("knee")]
         for k in knee:
@@ -231,6 +236,15 @@ def front_plot(
     return fig
 
 
+def _choices_text(choices: str) -> str:
+    """``{"quadrotors[*].winches[0].exit": "drum"}`` (JSON) → ``exit=drum``."""
+    try:
+        doc = json.loads(choices)
+    except ValueError:
+        return choices
+    return ", ".join(f"{str(k).rsplit('.', 1)[-1]}={v}" for k, v in doc.items()) or "-"
+
+
 @_styled
 def sensitivity_plot(rows: Sequence[Mapping[str, Any]]) -> Figure:
     """The first objective against each variable, the others at the optimum, per
@@ -262,8 +276,8 @@ def sensitivity_plot(rows: Sequence[Mapping[str, Any]]) -> Figure:
         axes[0].legend(fontsize=7)
     fig.suptitle("One-at-a-time sensitivity around the optimum")
     fig.vacts_notes.append(
-        "each panel varies one variable over its bounds, the others at the optimum (dotted); "
-        "hollow markers break a constraint"
+        "each panel varies one variable over its bounds, the others at the optimum (dotted; "
+        "the knee of a front); filled markers: admissible designs, hollow: a constraint broken"
     )
     return fig
 

@@ -322,9 +322,12 @@ def _figures(run, study, optima, pareto, history, sens) -> list[_Fig]:
                         titles,
                     )
                 )
+    # one figure per labelled front, else per grid point: its architectures (and choices)
+    # overlaid
     fronts: dict[str, list[dict[str, Any]]] = {}
     for r in pareto:
-        fronts.setdefault(str(r.get("front") or r.get("problem")), []).append(r)
+        fronts.setdefault(str(r.get("front") or f"p{int(r.get('point') or 0):05d}"), []).append(r)
+    n_points = len({int(r.get("point") or 0) for r in pareto if not r.get("front")})
     if pareto:
         cols = [k[len("objective:") :] for k in pareto[0] if k.startswith("objective:")]
         objs = [(c, dict(objectives).get(c, "max")) for c in cols]
@@ -347,7 +350,13 @@ def _figures(run, study, optima, pareto, history, sens) -> list[_Fig]:
                     if others and rows[0].get(others[0]) is not None
                     else ""
                 )
-                title = f"Pareto front '{label}'" + (f" ({sub})" if sub else "")
+                if rows[0].get("front"):
+                    title = f"Pareto front '{label}'"
+                elif n_points > 1:
+                    title = f"Pareto front, grid point {int(rows[0].get('point') or 0)}"
+                else:
+                    title = "Pareto front"
+                title += f" ({sub})" if sub else ""
                 out.append(
                     _figure(
                         run,
@@ -483,11 +492,21 @@ def _best_table(study, optima) -> tuple[str, list[str], list[list[str]]]:
         cells += [_fmt(r.get(k)) for k in keys]
         cells += [_fmt(r.get("width_y_m")), str(r.get("note") or r.get("reason") or "")]
         rows.append(cells)
-    lead = (
-        f"The best design of each of the {len(chosen)} optimisations (best over the choices"
-        + (f"; the first {limit} shown, all in optima.parquet" if len(chosen) > limit else "")
-        + "). A design is admissible when it meets every constraint; γ* is its capacity margin."
+    multi = len(opt.get("objectives") or []) > 1
+    fronts = any(r.get("kind") == "front" for r in chosen)
+    what = (
+        "The knee of each front (its admissible non-dominated design farthest from the chord "
+        "of the front's extremes; every design of the fronts is in pareto.parquet)"
+        if multi or fronts
+        else "The best design"
     )
+    lead = (
+        f"{what} of each of the {len(chosen)} optimisations (best over the choices"
+        + (f"; the first {limit} shown, all in optima.parquet" if len(chosen) > limit else "")
+        + "). A design is admissible when it meets every constraint; γ* is its capacity margin"
+        + (" (at a knee: the γ of that trade-off, not the largest γ of the front)." if multi
+           or fronts else ".")
+    )  # fmt: skip
     return lead, head, rows
 
 
@@ -582,8 +601,9 @@ def build_optimization_report(run_dir: str | Path) -> Path:
     for k, v in (prov.get("versions") or {}).items():
         if v:
             prov_rows.append((f"version {k}", str(v)))
+    listed = {k for k, v in (prov.get("versions") or {}).items() if v}
     for k, v in (prov.get("optimizer_versions") or {}).items():
-        if v:
+        if v and k not in listed:  # scipy and numpy are in both
             prov_rows.append((f"version {k}", str(v)))
     git = prov.get("git") or {}
     if git:

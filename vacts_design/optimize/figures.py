@@ -223,7 +223,9 @@ def front_plot(
         fig.vacts_notes.append(
             "crosses: the optimum of each corridor of the sweep (its formation's width and γ*); "
             "a corridor's walls stand at ±w/2 about the payload, so an off-centre formation "
-            "of the front may not fit the corridor of its width: the crosses can lie below it"
+            "of the front may not fit the corridor of its width: the crosses can lie below it; "
+            "a cross above the front is a design the front's budget did not find (a front is "
+            "an estimate from its evaluations, a corridor optimum a single-objective search)"
         )
     ax.axhline(0.0, color="0.3", lw=0.8)
     ax.set_xlabel(_metric_axis(m2) + (" (minimised)" if s2 == "min" else " (maximised)"))

@@ -255,15 +255,20 @@ def _assumptions(system: Mapping[str, Any], study: Mapping[str, Any]) -> list[st
     ]
 
 
+def _sentence(note: str) -> str:
+    """A caption sentence: the first letter capitalised unless it is a symbol (γ*, not Γ*)."""
+    first = note[:1]
+    cap = first.upper() if first.isascii() else first
+    return cap + note[1:].rstrip(".") + "."
+
+
 def _figure(run: Path, name: str, heading: str, make, *args, **kw) -> _Fig:
     try:
         fig = make(*args, **kw)
     except Exception as exc:  # one figure must not lose the report
         return _Fig(name, heading, "", error=f"{type(exc).__name__}: {exc}")
     png, svg = save_figure(fig, run / "figures" / name)
-    notes = " ".join(
-        n[:1].upper() + n[1:].rstrip(".") + "." for n in getattr(fig, "vacts_notes", [])
-    )
+    notes = " ".join(_sentence(n) for n in getattr(fig, "vacts_notes", []))
     files = [f"figures/{png.name}", f"figures/{svg.name}"]
     return _Fig(name, heading, notes, png.read_bytes(), files=files)
 
@@ -493,19 +498,23 @@ def _best_table(study, optima) -> tuple[str, list[str], list[list[str]]]:
         cells += [_fmt(r.get("width_y_m")), str(r.get("note") or r.get("reason") or "")]
         rows.append(cells)
     multi = len(opt.get("objectives") or []) > 1
-    fronts = any(r.get("kind") == "front" for r in chosen)
-    what = (
-        "The knee of each front (its admissible non-dominated design farthest from the chord "
-        "of the front's extremes; every design of the fronts is in pareto.parquet)"
-        if multi or fronts
-        else "The best design"
+    n_fronts = sum(1 for r in chosen if multi or r.get("kind") == "front")
+    knee = (
+        "its admissible non-dominated design farthest from the chord of the front's extremes; "
+        "every design of the fronts is in pareto.parquet"
     )
+    if multi:
+        what = f"The knee of each front ({knee})"
+    elif n_fronts:
+        what = f"The best design ({n_fronts} of them the knee of a front: {knee})"
+    else:
+        what = "The best design"
     lead = (
         f"{what} of each of the {len(chosen)} optimisations (best over the choices"
         + (f"; the first {limit} shown, all in optima.parquet" if len(chosen) > limit else "")
         + "). A design is admissible when it meets every constraint; γ* is its capacity margin"
-        + (" (at a knee: the γ of that trade-off, not the largest γ of the front)." if multi
-           or fronts else ".")
+        + (" (at a knee: the γ of that trade-off, not the largest γ of the front)." if n_fronts
+           else ".")
     )  # fmt: skip
     return lead, head, rows
 
@@ -538,10 +547,12 @@ def build_optimization_report(run_dir: str | Path) -> Path:
     if system.get("environment") is not None:
         constraints = [{"metric": "fits", "eq": True}, *constraints]
     ctext = "; ".join(
-        f"{c['metric']} {op} {str(c[k]).lower()}"
-        for c in constraints
-        for k, op in (("ge", "≥"), ("le", "≤"), ("eq", "="))
-        if k in c
+        dict.fromkeys(  # once each: an environment implies fits = true, a study may repeat it
+            f"{c['metric']} {op} {str(c[k]).lower()}"
+            for c in constraints
+            for k, op in (("ge", "≥"), ("le", "≤"), ("eq", "="))
+            if k in c
+        )
     )
     study_rows = [
         ("system config", Markup(f"<code>{Markup.escape(str(study.get('system', '—')))}</code>")),

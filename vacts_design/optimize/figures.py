@@ -417,7 +417,7 @@ def winner_map(rows: Sequence[Mapping[str, Any]], others: Sequence[str]) -> Figu
     handles = [
         Patch(color=colors["acts"], label="ACTS keeps the larger γ*"),
         Patch(color=colors["vacts"], label="VACTS keeps the larger γ*"),
-        Patch(color=colors["none_holds"], label="both fit, neither holds the payload (γ* < 0)"),
+        Patch(color=colors["none_holds"], label="what fits does not hold the payload (γ* < 0)"),
         Patch(color=colors["neither"], label="neither fits (×)"),
     ]
     fig.legend(handles=handles, loc="outside lower center", ncol=2, fontsize=7)

@@ -207,6 +207,7 @@ def test_pareto_fronts_and_knees(tmp_path):
     assert not (run / "figures" / f"front-{par['problem'].iloc[0]}.png").exists()
     html = (run / "report.html").read_text()
     assert "The knee of each front" in html and "Pareto front." in html
+    assert "the hypervolume of each front over its final value" in html  # convergence
 
 
 def test_constrained_study_figures_and_verdict(tmp_path):

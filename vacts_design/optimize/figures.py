@@ -106,13 +106,21 @@ def convergence_plot(
     """Best admissible objective value against evaluations (top) and the feasible fraction of
     the population (bottom), one line per problem; with more problems, per architecture the
     median and the range over the problems."""
-    fig = new_figure((7.0, 5.2))
-    ax, ax2 = fig.subplots(2, 1, sharex=True, height_ratios=(2.2, 1.0))
     by: dict[str, list[Mapping[str, Any]]] = {}
     for h in history:
         by.setdefault(str(h["problem"]), []).append(h)
     label_of = {pid: f"{rows[0]['architecture'].upper()} {pid}" for pid, rows in by.items()}
-    if len(by) <= max_lines:
+    hv_of = {pid: _floats(rows, "hypervolume") for pid, rows in by.items()}
+    hv_of = {pid: v for pid, v in hv_of.items() if np.isfinite(v).any()}
+    few = len(by) <= max_lines
+    if few and hv_of:  # fronts: the hypervolume too
+        fig = new_figure((7.0, 6.4))
+        ax, ax_hv, ax2 = fig.subplots(3, 1, sharex=True, height_ratios=(2.2, 1.0, 1.0))
+    else:
+        fig = new_figure((7.0, 5.2))
+        ax, ax2 = fig.subplots(2, 1, sharex=True, height_ratios=(2.2, 1.0))
+        ax_hv = None
+    if few:
         for pid, rows in by.items():
             arch = str(rows[0]["architecture"])
             ev = np.array([r["evaluations"] for r in rows], float)
@@ -126,7 +134,18 @@ def convergence_plot(
             )
             ax.plot(ev, best, color=_color(arch), ls=_ls(arch), label=label_of[pid], lw=1.3)
             ax2.plot(ev, frac, color=_color(arch), ls=_ls(arch), lw=1.0)
+            hv = hv_of.get(pid)
+            if ax_hv is not None and hv is not None:
+                last = hv[np.isfinite(hv)][-1]
+                ax_hv.plot(ev, hv / last if last > 0 else hv, color=_color(arch), ls=_ls(arch))
         fig.vacts_notes.append("one line per optimisation")
+        if ax_hv is not None:
+            ax_hv.set_ylabel("hypervolume\n/ final")
+            fig.vacts_notes.append(
+                "middle: the hypervolume of each front over its final value (reference point: the "
+                "first feasible front's worst values plus 10 % of its span, fixed for the run); "
+                "the best first objective of a front can stall while the front still grows"
+            )
     else:
         for arch in _ARCHS:
             mine = [rows for rows in by.values() if rows[0]["architecture"] == arch]
@@ -161,6 +180,10 @@ def convergence_plot(
     ax2.set_ylabel("feasible fraction")
     ax2.set_ylim(-0.05, 1.05)
     return fig
+
+
+def _floats(rows: Sequence[Mapping[str, Any]], key: str) -> np.ndarray:
+    return np.array([np.nan if r.get(key) is None else r[key] for r in rows], float)
 
 
 @_styled

@@ -106,13 +106,21 @@ def convergence_plot(
     """Best admissible objective value against evaluations (top) and the feasible fraction of
     the population (bottom), one line per problem; with more problems, per architecture the
     median and the range over the problems."""
-    fig = new_figure((7.0, 5.2))
-    ax, ax2 = fig.subplots(2, 1, sharex=True, height_ratios=(2.2, 1.0))
     by: dict[str, list[Mapping[str, Any]]] = {}
     for h in history:
         by.setdefault(str(h["problem"]), []).append(h)
     label_of = {pid: f"{rows[0]['architecture'].upper()} {pid}" for pid, rows in by.items()}
-    if len(by) <= max_lines:
+    hv_of = {pid: _floats(rows, "hypervolume") for pid, rows in by.items()}
+    hv_of = {pid: v for pid, v in hv_of.items() if np.isfinite(v).any()}
+    few = len(by) <= max_lines
+    if few and hv_of:  # fronts: the hypervolume too
+        fig = new_figure((7.0, 6.4))
+        ax, ax_hv, ax2 = fig.subplots(3, 1, sharex=True, height_ratios=(2.2, 1.0, 1.0))
+    else:
+        fig = new_figure((7.0, 5.2))
+        ax, ax2 = fig.subplots(2, 1, sharex=True, height_ratios=(2.2, 1.0))
+        ax_hv = None
+    if few:
         for pid, rows in by.items():
             arch = str(rows[0]["architecture"])
             ev = np.array([r["evaluations"] for r in rows], float)
@@ -126,7 +134,18 @@ def convergence_plot(
             )
             ax.plot(ev, best, color=_color(arch), ls=_ls(arch), label=label_of[pid], lw=1.3)
             ax2.plot(ev, frac, color=_color(arch), ls=_ls(arch), lw=1.0)
+            hv = hv_of.get(pid)
+            if ax_hv is not None and hv is not None:
+                last = hv[np.isfinite(hv)][-1]
+                ax_hv.plot(ev, hv / last if last > 0 else hv, color=_color(arch), ls=_ls(arch))
         fig.vacts_notes.append("one line per optimisation")
+        if ax_hv is not None:
+            ax_hv.set_ylabel("hypervolume\n/ final")
+            fig.vacts_notes.append(
+                "middle: the hypervolume of each front over its final value (reference point: the "
+                "first feasible front's worst values plus 10 % of its span, fixed for the run); "
+                "the best first objective of a front can stall while the front still grows"
+            )
     else:
         for arch in _ARCHS:
             mine = [rows for rows in by.values() if rows[0]["architecture"] == arch]
@@ -163,6 +182,10 @@ def convergence_plot(
     return fig
 
 
+def _floats(rows: Sequence[Mapping[str, Any]], key: str) -> np.ndarray:
+    return np.array([np.nan if r.get(key) is None else r[key] for r in rows], float)
+
+
 @_styled
 def front_plot(
     pareto: Sequence[Mapping[str, Any]],
@@ -176,19 +199,24 @@ def front_plot(
     (m1, s1), (m2, s2) = objectives[0], objectives[1]
     fig = new_figure((6.4, 4.6))
     ax = fig.subplots()
-    groups: dict[tuple[str, str], list[Mapping[str, Any]]] = {}
+    # one line per architecture, front and combination of choices (one optimisation each)
+    groups: dict[tuple[str, str, str], list[Mapping[str, Any]]] = {}
     for r in pareto:
-        groups.setdefault((str(r["architecture"]), str(r.get("front") or "")), []).append(r)
+        key = (str(r["architecture"]), str(r.get("front") or ""), str(r.get("choices") or "{}"))
+        groups.setdefault(key, []).append(r)
     markers = ["o", "s", "^", "D"]
     fronts = sorted({k[1] for k in groups})
-    for (arch, front), rows in sorted(
-        groups.items(), key=lambda kv: (_DRAW_ORDER.get(kv[0][0], 9), kv[0][1])
+    combos = sorted({k[2] for k in groups})
+    for (arch, front, choices), rows in sorted(
+        groups.items(), key=lambda kv: (_DRAW_ORDER.get(kv[0][0], 9), kv[0][1], kv[0][2])
     ):
         x = np.array([r[f"objective:{m2}"] for r in rows], float)
         y = np.array([r[f"objective:{m1}"] for r in rows], float)
         o = np.argsort(x)
-        mk = markers[fronts.index(front) % len(markers)]
+        mk = markers[(fronts.index(front) + combos.index(choices)) % len(markers)]
         lab = arch.upper() + (f" ({front})" if front else "")
+        if sum(1 for k in groups if k[:2] == (arch, front)) > 1:
+            lab += " " + _choices_text(choices)
         ax.plot(x[o], y[o], color=_color(arch), ls=_ls(arch), marker=mk, ms=3.5, lw=1.0, label=lab)
         knee = [r for r in rows if r.get("knee")]
         for k in knee:
@@ -218,7 +246,9 @@ def front_plot(
         fig.vacts_notes.append(
             "crosses: the optimum of each corridor of the sweep (its formation's width and γ*); "
             "a corridor's walls stand at ±w/2 about the payload, so an off-centre formation "
-            "of the front may not fit the corridor of its width: the crosses can lie below it"
+            "of the front may not fit the corridor of its width: the crosses can lie below it; "
+            "a cross above the front is a design the front's budget did not find (a front is "
+            "an estimate from its evaluations, a corridor optimum a single-objective search)"
         )
     ax.axhline(0.0, color="0.3", lw=0.8)
     ax.set_xlabel(_metric_axis(m2) + (" (minimised)" if s2 == "min" else " (maximised)"))
@@ -229,6 +259,15 @@ def front_plot(
         "stars: the knee of each front (farthest from the chord of its extremes)"
     )
     return fig
+
+
+def _choices_text(choices: str) -> str:
+    """``{"quadrotors[*].winches[0].exit": "drum"}`` (JSON) → ``exit=drum``."""
+    try:
+        doc = json.loads(choices)
+    except ValueError:
+        return choices
+    return ", ".join(f"{str(k).rsplit('.', 1)[-1]}={v}" for k, v in doc.items()) or "-"
 
 
 @_styled
@@ -262,8 +301,8 @@ def sensitivity_plot(rows: Sequence[Mapping[str, Any]]) -> Figure:
         axes[0].legend(fontsize=7)
     fig.suptitle("One-at-a-time sensitivity around the optimum")
     fig.vacts_notes.append(
-        "each panel varies one variable over its bounds, the others at the optimum (dotted); "
-        "hollow markers break a constraint"
+        "each panel varies one variable over its bounds, the others at the optimum (dotted; "
+        "the knee of a front); filled markers: admissible designs, hollow: a constraint broken"
     )
     return fig
 
@@ -401,7 +440,7 @@ def winner_map(rows: Sequence[Mapping[str, Any]], others: Sequence[str]) -> Figu
     handles = [
         Patch(color=colors["acts"], label="ACTS keeps the larger γ*"),
         Patch(color=colors["vacts"], label="VACTS keeps the larger γ*"),
-        Patch(color=colors["none_holds"], label="both fit, neither holds the payload (γ* < 0)"),
+        Patch(color=colors["none_holds"], label="what fits does not hold the payload (γ* < 0)"),
         Patch(color=colors["neither"], label="neither fits (×)"),
     ]
     fig.legend(handles=handles, loc="outside lower center", ncol=2, fontsize=7)

@@ -255,15 +255,20 @@ def _assumptions(system: Mapping[str, Any], study: Mapping[str, Any]) -> list[st
     ]
 
 
+def _sentence(note: str) -> str:
+    """A caption sentence: the first letter capitalised unless it is a symbol (γ*, not Γ*)."""
+    first = note[:1]
+    cap = first.upper() if first.isascii() else first
+    return cap + note[1:].rstrip(".") + "."
+
+
 def _figure(run: Path, name: str, heading: str, make, *args, **kw) -> _Fig:
     try:
         fig = make(*args, **kw)
     except Exception as exc:  # one figure must not lose the report
         return _Fig(name, heading, "", error=f"{type(exc).__name__}: {exc}")
     png, svg = save_figure(fig, run / "figures" / name)
-    notes = " ".join(
-        n[:1].upper() + n[1:].rstrip(".") + "." for n in getattr(fig, "vacts_notes", [])
-    )
+    notes = " ".join(_sentence(n) for n in getattr(fig, "vacts_notes", []))
     files = [f"figures/{png.name}", f"figures/{svg.name}"]
     return _Fig(name, heading, notes, png.read_bytes(), files=files)
 
@@ -322,9 +327,12 @@ def _figures(run, study, optima, pareto, history, sens) -> list[_Fig]:
                         titles,
                     )
                 )
+    # one figure per labelled front, else per grid point: its architectures (and choices)
+    # overlaid
     fronts: dict[str, list[dict[str, Any]]] = {}
     for r in pareto:
-        fronts.setdefault(str(r.get("front") or r.get("problem")), []).append(r)
+        fronts.setdefault(str(r.get("front") or f"p{int(r.get('point') or 0):05d}"), []).append(r)
+    n_points = len({int(r.get("point") or 0) for r in pareto if not r.get("front")})
     if pareto:
         cols = [k[len("objective:") :] for k in pareto[0] if k.startswith("objective:")]
         objs = [(c, dict(objectives).get(c, "max")) for c in cols]
@@ -347,7 +355,13 @@ def _figures(run, study, optima, pareto, history, sens) -> list[_Fig]:
                     if others and rows[0].get(others[0]) is not None
                     else ""
                 )
-                title = f"Pareto front '{label}'" + (f" ({sub})" if sub else "")
+                if rows[0].get("front"):
+                    title = f"Pareto front '{label}'"
+                elif n_points > 1:
+                    title = f"Pareto front, grid point {int(rows[0].get('point') or 0)}"
+                else:
+                    title = "Pareto front"
+                title += f" ({sub})" if sub else ""
                 out.append(
                     _figure(
                         run,
@@ -483,11 +497,25 @@ def _best_table(study, optima) -> tuple[str, list[str], list[list[str]]]:
         cells += [_fmt(r.get(k)) for k in keys]
         cells += [_fmt(r.get("width_y_m")), str(r.get("note") or r.get("reason") or "")]
         rows.append(cells)
-    lead = (
-        f"The best design of each of the {len(chosen)} optimisations (best over the choices"
-        + (f"; the first {limit} shown, all in optima.parquet" if len(chosen) > limit else "")
-        + "). A design is admissible when it meets every constraint; γ* is its capacity margin."
+    multi = len(opt.get("objectives") or []) > 1
+    n_fronts = sum(1 for r in chosen if multi or r.get("kind") == "front")
+    knee = (
+        "its admissible non-dominated design farthest from the chord of the front's extremes; "
+        "every design of the fronts is in pareto.parquet"
     )
+    if multi:
+        what = f"The knee of each front ({knee})"
+    elif n_fronts:
+        what = f"The best design ({n_fronts} of them the knee of a front: {knee})"
+    else:
+        what = "The best design"
+    lead = (
+        f"{what} of each of the {len(chosen)} optimisations (best over the choices"
+        + (f"; the first {limit} shown, all in optima.parquet" if len(chosen) > limit else "")
+        + "). A design is admissible when it meets every constraint; γ* is its capacity margin"
+        + (" (at a knee: the γ of that trade-off, not the largest γ of the front)." if n_fronts
+           else ".")
+    )  # fmt: skip
     return lead, head, rows
 
 
@@ -519,10 +547,12 @@ def build_optimization_report(run_dir: str | Path) -> Path:
     if system.get("environment") is not None:
         constraints = [{"metric": "fits", "eq": True}, *constraints]
     ctext = "; ".join(
-        f"{c['metric']} {op} {str(c[k]).lower()}"
-        for c in constraints
-        for k, op in (("ge", "≥"), ("le", "≤"), ("eq", "="))
-        if k in c
+        dict.fromkeys(  # once each: an environment implies fits = true, a study may repeat it
+            f"{c['metric']} {op} {str(c[k]).lower()}"
+            for c in constraints
+            for k, op in (("ge", "≥"), ("le", "≤"), ("eq", "="))
+            if k in c
+        )
     )
     study_rows = [
         ("system config", Markup(f"<code>{Markup.escape(str(study.get('system', '—')))}</code>")),
@@ -582,8 +612,9 @@ def build_optimization_report(run_dir: str | Path) -> Path:
     for k, v in (prov.get("versions") or {}).items():
         if v:
             prov_rows.append((f"version {k}", str(v)))
+    listed = {k for k, v in (prov.get("versions") or {}).items() if v}
     for k, v in (prov.get("optimizer_versions") or {}).items():
-        if v:
+        if v and k not in listed:  # scipy and numpy are in both
             prov_rows.append((f"version {k}", str(v)))
     git = prov.get("git") or {}
     if git:

@@ -242,24 +242,27 @@ def lane_eval(S):
     n["eval"] += int((state["lane_job"] >= 0).sum())
     return orig_lane(S)
 fused._samples, fused._lane_eval, fused._run_jobs = samples, lane_eval, run_jobs
-orig_normals, orig_inside = fused._normals, fused._inside
-def normals(tab, Wt, N, M1, M2):
-    d, nF = tab[0], tab[2]
+orig_unrolled, orig_facets, orig_shift = fused.unrolled_normals, fused._facets, fused._shift
+def unrolled(d, m, Wt, N):  # the facet normals: written out or walked, the same products
+    tab = state["tab"]
     pos = tab[9]
     for _ in range(tab[6]):
         k, ne = tab[pos], tab[pos + 1]
         add(mul=2 * k * ne, add_=(k - 1) * ne)  # k products and k signs, k - 1 sums
         pos += 2 + k + 2 * k * ne
-    add(mul=d * nF)
-    return orig_normals(tab, Wt, N, M1, M2)
-def inside(tab, Wt, lo, hi, P, nv, rtol, N, M1, M2, aux, gv, fv):
+    add(mul=d * tab[2])
+    return orig_unrolled(d, m, Wt, N)
+def facets(tab, Wt, rtol, N, M1, M2, aux, G):
+    state["tab"] = tab
     d, m, nF, q, nT = tab[0], tab[1], tab[2], tab[3], tab[4]
-    add(mul=2 * d * nF + 2 * d * m + (d - 2) * nF + nT * d + nF * q * 3 + d * m * 2
-            + nv * nF * (d + 1),
-        add_=2 * d * nF + 2 * d * m + nT * d + nF * q * 2 + d * m * 2 + nv * nF * (2 * d),
-        sqrt=nF + m, div=nF)
-    return orig_inside(tab, Wt, lo, hi, P, nv, rtol, N, M1, M2, aux, gv, fv)
-fused._normals, fused._inside = normals, inside
+    add(mul=2 * d * nF + 2 * d * m + (d - 2) * nF + nT * d + nF * q,
+        add_=2 * d * nF + 2 * d * m + nT * d, sqrt=nF + m, div=nF)
+    return orig_facets(tab, Wt, rtol, N, M1, M2, aux, G)
+def shift(tab, Wt, lo, hi, P, nv, N, aux, G, gv, fv):
+    d, nF, q = tab[0], tab[2], tab[3]
+    add(mul=nF * q * 2 + nv * nF * (d + 1), add_=nF * q * 2 + nv * nF * (2 * d))
+    return orig_shift(tab, Wt, lo, hi, P, nv, N, aux, G, gv, fv)
+fused.unrolled_normals, fused._facets, fused._shift = unrolled, facets, shift
 og = {{k: getattr(box_ls, k) for k in ("_gram", "_gauss", "_residual", "_lower")}}
 def gram(W, b, free, nf, Q):
     d = W.shape[1]; add(mul=d * nf * nf, add_=d * nf * nf)

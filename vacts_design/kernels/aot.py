@@ -62,6 +62,7 @@ def build(
     _release_the_gil()
 
     functions = jit_functions()
+    _without_disk_cache()
     target.mkdir(parents=True, exist_ok=True)
     with tempfile.TemporaryDirectory(dir=target, prefix=".aot-build-") as tmp:
         cc = CC(name)
@@ -83,6 +84,26 @@ def build(
         if old.is_file() and not old.name.startswith(module_name()):
             old.unlink(missing_ok=True)
     return final
+
+
+def _without_disk_cache() -> None:
+    """Compile every kernel function from its source, not from numba's on-disk cache.
+
+    The cache of a function is keyed by its own source file only: a function of
+    ``fused.py`` cached before an edit of ``box_ls.py`` still holds the old code of the
+    ``box_ls`` functions it calls, and the build would link that (the module's digest, of
+    every source, would say otherwise).  The dispatchers of the kernel modules get numba's
+    null cache for the rest of this process.
+    """
+    from numba.core.caching import NullCache
+    from numba.core.registry import CPUDispatcher
+
+    from . import box_ls, fused, normals, tension_search
+
+    for mod in (box_ls, fused, normals, tension_search):
+        for obj in vars(mod).values():
+            if isinstance(obj, CPUDispatcher):
+                vars(obj)["_cache"] = NullCache()
 
 
 def _release_the_gil() -> None:

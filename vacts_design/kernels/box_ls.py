@@ -39,12 +39,13 @@ def _gram(W, b, free, nf, Q):
     d = W.shape[1]
     for a in range(nf):
         ka = free[a]
-        for c in range(nf):
+        for c in range(a, nf):
             kc = free[c]
             q = 0.0
             for r in range(d):
                 q += W[b, r, ka] * W[b, r, kc]
             Q[a, c] = q
+            Q[c, a] = q  # the same products in the same order: symmetric bit for bit
 
 
 @njit(**LEAF)
@@ -83,14 +84,15 @@ def _gauss(Q, rhs, nf, z, ridge, pivot_tol):
 
 @njit(**LEAF)
 def _solve_free(W, b, t, p, state, free, nf, Q, rhs, z, ridge):
-    """Least squares of the free cables with the others fixed: z[:nf]; False if singular.
+    """Least squares of the free cables with the others fixed: z[:nf] (z of size max(m, d));
+    False if singular.
 
     With ``ridge`` a 1e-13 relative ridge keeps a face with more free cables than its rank
     solvable (a point inside W_a of a system with m > d); the certificate judges the result.
     """
     d, m = W.shape[1], W.shape[2]
-    for a in range(nf):
-        ka = free[a]
+    if nf == 1:
+        ka = free[0]
         acc = 0.0
         for r in range(d):
             r0 = p[b, r]
@@ -98,7 +100,20 @@ def _solve_free(W, b, t, p, state, free, nf, Q, rhs, z, ridge):
                 if state[k] != 0:
                     r0 -= W[b, r, k] * t[k]
             acc += W[b, r, ka] * r0
-        rhs[a] = acc
+        rhs[0] = acc
+    else:  # the residual of the fixed cables once (z holds it until the solve)
+        for r in range(d):
+            r0 = p[b, r]
+            for k in range(m):
+                if state[k] != 0:
+                    r0 -= W[b, r, k] * t[k]
+            z[r] = r0
+        for a in range(nf):
+            ka = free[a]
+            acc = 0.0
+            for r in range(d):
+                acc += W[b, r, ka] * z[r]
+            rhs[a] = acc
     _gram(W, b, free, nf, Q)
     if ridge:
         return _gauss(Q, rhs, nf, z, 1e-13, 1e-15)
@@ -282,7 +297,7 @@ def box_ls_active_set(W, lo, hi, p, t_out, U_out, L_out):
     B, d, m = W.shape
     Q = np.empty((m, m))
     rhs = np.empty(m)
-    z = np.empty(m)
+    z = np.empty(max(m, d))
     t = np.empty(m)
     state = np.empty(m, dtype=np.int64)
     free = np.empty(m, dtype=np.int64)
@@ -312,7 +327,7 @@ def box_ls_enumerate(W, lo, hi, p, t_out):
     n_faces = 3**m
     Q = np.empty((m, m))
     rhs = np.empty(m)
-    z = np.empty(m)
+    z = np.empty(max(m, d))
     t = np.empty(m)
     res = np.empty(d)
     state = np.empty(m, dtype=np.int64)

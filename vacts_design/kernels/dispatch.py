@@ -56,7 +56,14 @@ __all__ = [
 ]
 
 #: The kernel modules whose sources the ahead-of-time module is built from.
-KERNEL_SOURCES = ("tension_search.py", "box_ls.py", "packing.py", "fused.py", "aot.py")
+KERNEL_SOURCES = (
+    "tension_search.py",
+    "box_ls.py",
+    "packing.py",
+    "normals.py",
+    "fused.py",
+    "aot.py",
+)
 
 #: Entry point → (module, numba signature of the ahead-of-time export).
 SIGNATURES: dict[str, tuple[str, str]] = {

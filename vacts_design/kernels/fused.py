@@ -42,6 +42,7 @@ import numpy as np
 from numba import njit
 
 from .box_ls import LEAF, _active_set_one
+from .normals import unrolled_normals
 from .packing import CLASSIFY_STEP, RESULT
 
 __all__ = ["LANES", "fused_kernel"]
@@ -655,17 +656,19 @@ def _normals(tab, Wt, N, M1, M2):
 
 
 @njit(**LEAF)
-def _inside(tab, Wt, lo, hi, P, nv, rtol, N, M1, M2, aux, gv, fv):
-    """``margin._inside_pass`` of one design: the smallest facet slack ``gv[v]`` of each
-    required vertex and its facet ``fv[v]``; returns full rank (W_a has an interior)."""
+def _facets(tab, Wt, rtol, N, M1, M2, aux, G):
+    """What ``margin._inside_pass`` computes from W alone, for one design: the facet normals
+    ``N``, their norms, validity and reciprocals (``aux`` rows 0, 6, 1), the column norms
+    (row 2) and ``G[f, j] = |n̂_f · w_k|`` of the generators k outside facet f; returns
+    full rank (W_a has an interior).  The same for every design with the same W, which
+    :func:`_margin` then takes from the previous design."""
     d, m, nF, q, nT = tab[_T_D], tab[_T_M], tab[_T_NF], tab[_T_Q], tab[_T_NT]
-    _normals(tab, Wt, N, M1, M2)
+    if not unrolled_normals(d, m, Wt, N):  # the common shapes written out (kernels.normals)
+        _normals(tab, Wt, N, M1, M2)
     norm = aux[0]
     inv = aux[1]
     colnorm = aux[2]
-    a = aux[3]
     D = aux[4]
-    xc = aux[5]
     valid = aux[6]
     for f in range(nF):
         acc = 0.0
@@ -697,13 +700,32 @@ def _inside(tab, Wt, lo, hi, P, nv, rtol, N, M1, M2, aux, gv, fv):
             D[T] = acc
         gidx, comp = tab[_T_GIDX], tab[_T_COMP]
         for f in range(nF):
-            acc = 0.0
             for j in range(q):
                 k = tab[comp + f * q + j]
                 g = abs(D[tab[gidx + f * q + j]]) * inv[f]
-                acc += g * (0.5 * (hi[k] - lo[k]))
+                G[f * q + j] = g
                 if valid[f] > 0.5 and g > rtol * colnorm[k]:
                     full = True
+    return full
+
+
+@njit(**LEAF)
+def _shift(tab, Wt, lo, hi, P, nv, N, aux, G, gv, fv):
+    """Hyperplane shifting of one design from its facets (:func:`_facets`): the smallest
+    facet slack ``gv[v]`` of each required vertex and its facet ``fv[v]``
+    (``margin._inside_pass``, the same operations in the same order)."""
+    d, m, nF, q, nT = tab[_T_D], tab[_T_M], tab[_T_NF], tab[_T_Q], tab[_T_NT]
+    inv = aux[1]
+    a = aux[3]
+    xc = aux[5]
+    valid = aux[6]
+    if nT > 0 and nF > 0:
+        comp = tab[_T_COMP]
+        for f in range(nF):
+            acc = 0.0
+            for j in range(q):
+                k = tab[comp + f * q + j]
+                acc += G[f * q + j] * (0.5 * (hi[k] - lo[k]))
             a[f] = acc
     else:
         for f in range(nF):
@@ -712,7 +734,7 @@ def _inside(tab, Wt, lo, hi, P, nv, rtol, N, M1, M2, aux, gv, fv):
         for v in range(nv):
             gv[v] = _INF
             fv[v] = -1
-        return full
+        return
     for f in range(nF):
         if valid[f] < 0.5:
             a[f] = _INF
@@ -738,17 +760,14 @@ def _inside(tab, Wt, lo, hi, P, nv, rtol, N, M1, M2, aux, gv, fv):
                 bs = s
         gv[v] = best
         fv[v] = 2 * bf + (1 if bs >= 0 else 0)
-    return full
 
 
 @njit(**LEAF)
-def _qp_scale(Wt, d, m, lo, hi, p, work):
-    """``margin._scale``: ``max(1, ‖p‖, Σ_k ‖w_k‖ max(|lo_k|, |hi_k|))``."""
+def _qp_scale(colnorm, d, m, lo, hi, p, work):
+    """``margin._scale``: ``max(1, ‖p‖, Σ_k ‖w_k‖ max(|lo_k|, |hi_k|))``; ``colnorm``: the
+    ``‖w_k‖`` of :func:`_facets` (the same sums: ``0 + x²`` is ``x²``)."""
     for k in range(m):
-        colsq = Wt[k] * Wt[k]
-        for r in range(1, d):
-            colsq += Wt[r * m + k] * Wt[r * m + k]
-        work[k] = math.sqrt(colsq) * max(abs(lo[k]), abs(hi[k]))
+        work[k] = colnorm[k] * max(abs(lo[k]), abs(hi[k]))
     s = _pairwise_sum(work, m)
     psq = p[0] * p[0]
     for r in range(1, d):
@@ -764,7 +783,7 @@ def _margin(tab, W, b, Pq, qb, ms, lo_c, hi_c, rtol, tol, mw, qw, iw, out):
     and ``iw`` (int64) the bounded least squares'."""
     d, m = tab[_T_D], tab[_T_M]
     V = Pq.shape[1]
-    Wt, P, N, M1, M2, aux, gv, fv, bl = mw
+    Wt, P, N, M1, M2, aux, gv, fv, bl, G, memo = mw
     W3, lo2, hi2, p2 = qw
     state, free = iw
     scale = 1.0
@@ -772,14 +791,24 @@ def _margin(tab, W, b, Pq, qb, ms, lo_c, hi_c, rtol, tol, mw, qw, iw, out):
         scale = ms
         if not (math.isfinite(scale) and scale > 0.0):
             return False
+    # the facets of the previous design are kept (memo[0] = 1, memo[1] its full rank): a
+    # design with the same W, bit for bit, takes them (a grid sweeps W more slowly than
+    # the tension bounds)
+    same = memo[0] > 0.5
     for i in range(d):
         for k in range(m):
             x = W[b, i, k]
             if not math.isfinite(x):
+                memo[0] = 0.0
                 return False
             x = x / scale if i >= 3 else x
+            y = Wt[i * m + k]
+            if same and (x != y or (x == 0.0 and math.copysign(1.0, x) != math.copysign(1.0, y))):
+                same = False
             Wt[i * m + k] = x
             W3[0, i, k] = x
+    if not same:
+        memo[0] = 0.0
     for k in range(m):
         if not (math.isfinite(lo_c[k]) and math.isfinite(hi_c[k])) or lo_c[k] > hi_c[k]:
             return False
@@ -791,7 +820,13 @@ def _margin(tab, W, b, Pq, qb, ms, lo_c, hi_c, rtol, tol, mw, qw, iw, out):
             if not math.isfinite(x):
                 return False
             P[v * d + i] = x / scale if i >= 3 else x
-    full = _inside(tab, Wt, lo_c, hi_c, P, V, rtol, N, M1, M2, aux, gv, fv)
+    if same:
+        full = memo[1] > 0.5
+    else:
+        full = _facets(tab, Wt, rtol, N, M1, M2, aux, G)
+        memo[0] = 1.0
+        memo[1] = 1.0 if full else 0.0
+    _shift(tab, Wt, lo_c, hi_c, P, V, N, aux, G, gv, fv)
     closed = True
     for k in range(m):
         if hi_c[k] > lo_c[k]:
@@ -806,7 +841,7 @@ def _margin(tab, W, b, Pq, qb, ms, lo_c, hi_c, rtol, tol, mw, qw, iw, out):
         hint = -gv[v] if full else -_INF
         for i in range(d):
             p2[0, i] = P[v * d + i]
-        atol = tol * _qp_scale(Wt, d, m, lo_c, hi_c, p2[0], bl[0])
+        atol = tol * _qp_scale(aux[2], d, m, lo_c, hi_c, p2[0], bl[0])
         U, L = _active_set_one(
             W3, 0, lo2, hi2, p2, bl[1], state, free, bl[2][:d], bl[3][:d], bl[4], bl[5],
             bl[6:6 + m, :m], bl[6 + m], bl[7 + m],
@@ -930,6 +965,8 @@ def fused_kernel(
         np.empty(V),  # facet slack per vertex
         np.empty(V, dtype=np.int64),  # its facet
         np.empty((8 + m, max(m, d))),  # bounded least squares
+        np.empty(max(nF * tab[_T_Q], 1)),  # |n̂_f · w_k| (_facets)
+        np.zeros(2),  # the facets of the last W: [kept, full rank]
     )
     qw = (np.empty((1, d, m)), np.empty((1, m)), np.empty((1, m)), np.empty((1, d)))
     iw = (np.empty(m, dtype=np.int64), np.empty(m, dtype=np.int64))

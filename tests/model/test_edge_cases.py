@@ -572,3 +572,53 @@ def test_limits_and_statuses_are_named():
     col = res.columns()
     assert col["status"][0] == "infeasible" and col["reason"][0] == hover(2)
     assert np.isnan(col["capacity_margin_N"][0])
+
+
+def test_the_range_fast_path_agrees_with_the_element_wise_checks(monkeypatch):
+    """build_system checks an override's range from its min and max (``_in_range``) and
+    falls back to the element-wise checks, which name the bad value: both accept the same."""
+    from vacts_design.model import system as sysmod
+
+    paths = ["quadrotors[0].mass", "payload.mass", "quadrotors[0].winches[0].mass",
+             "quadrotors[1].winches[0].torque_max", "cables[2].inclination",
+             "quadrotors[0].winches[0].drum_radius", "quadrotors[0].winches[0].wind",
+             "quadrotors[0].winches[0].offset", "gravity"]  # fmt: skip
+    specials = [0.0, -0.0, 1.0, -1.0, 180.0, 180.5, -1e-300, 1e9, 1.5e9, -1e9, np.inf,
+                -np.inf, np.nan]  # fmt: skip
+    rng = np.random.default_rng(5)
+
+    def element_wise(path, arr):
+        try:
+            with monkeypatch.context() as mp:
+                mp.setattr(sysmod, "_in_range", lambda p, a: False)
+                sysmod._check_ranges({path: arr}, "<t>")
+        except ConfigError:
+            return False
+        return True
+
+    for path in paths:
+        for _ in range(60):
+            arr = rng.uniform(-2.0, 200.0, rng.integers(1, 6)) * rng.choice([1.0, 1e-3])
+            if rng.random() < 0.7:
+                arr[rng.integers(0, len(arr))] = rng.choice(specials)
+            if rng.random() < 0.3:
+                arr = np.abs(arr)
+            fast = sysmod._in_range(path, arr)
+            ok = element_wise(path, arr)
+            assert not fast or ok, (path, arr)  # the fast path never accepts a bad value
+            if path.endswith(("wind",)):
+                continue
+            assert fast == ok, (path, arr)
+
+
+def test_touched_is_the_prefix_test_it_replaces():
+    """``_Leaves.touched`` (one set lookup) says what the prefix test over the keys says."""
+    from vacts_design.model.system import _Leaves
+
+    keys = ["quadrotors[0].winches[0].drum_radius", "quadrotors[12].mass", "cables[1].inclination",
+            "payload.orientation[2]", "environment.bounds.x[0]", "gravity"]  # fmt: skip
+    leaves = _Leaves({}, {k: np.zeros(1) for k in keys}, 1)
+    probes = {k[:i] for k in keys for i in range(len(k) + 1)} | {"quadrotors[1]", "payload.com"}
+    for prefix in probes:
+        old = any(k == prefix or k.startswith((prefix + ".", prefix + "[")) for k in keys)
+        assert leaves.touched(prefix) == old, prefix

@@ -318,3 +318,30 @@ def test_yaw_of_the_whole_system_on_the_compiled_path(heading):
     np.testing.assert_allclose(a.capacity_margin, b.capacity_margin, atol=1e-9, rtol=0)
     np.testing.assert_array_equal(a.tension.limit_hi, b.tension.limit_hi)
     assert (a.status == "ok").any() and (a.status != "ok").any()
+
+
+def test_untouched_environment_arrays_are_kept_read_only_and_overrides_still_apply():
+    """build_system keeps the environment arrays no override touches (per config and size),
+    read-only; an override of one of their leaves builds them afresh, and the kept ones
+    equal a fresh build of an untouched batch."""
+    from vacts_design.model import system as sysmod
+    from vacts_design.model.system import build_system
+
+    incl = {"cables[*].inclination": np.linspace(25.0, 60.0, 7)}
+    a = build_system(VACTS, incl)
+    b = build_system(VACTS, {"cables[*].inclination": np.linspace(30.0, 50.0, 7)})
+    assert a.bounds is b.bounds and a.radius is b.radius and a.length_range is b.length_range
+    for x in (a.bounds, a.radius, a.length_range, a.payload_position, a.clearance):
+        assert not x.flags.writeable
+    sysmod._TEMPLATES.clear()
+    fresh = build_system(VACTS, incl)
+    assert fresh.bounds is not a.bounds
+    for f in ("payload_position", "bounds", "clearance", "radius", "length_range"):
+        assert np.array_equal(getattr(a, f), getattr(fresh, f)), f
+    arm = build_system(VACTS, {**incl, "quadrotors[1].arm_length": np.full(7, 0.4)})
+    assert arm.radius is not a.radius
+    assert np.array_equal(arm.radius[:, 1], np.full(7, 0.4 + sysmod.PROPELLER_RADIUS))
+    assert np.array_equal(arm.radius[:, [0, 2]], a.radius[:, [0, 2]])
+    walls = build_system(VACTS, {**incl, "environment.clearance": np.full(7, 0.3)})
+    assert walls.has_environment and np.array_equal(walls.clearance, np.full(7, 0.3))
+    assert build_system(VACTS, incl).clearance is not walls.clearance

@@ -50,6 +50,8 @@ _SPANS = {
 
 Packed = tuple[np.ndarray, np.ndarray, np.ndarray]
 
+_F8 = np.dtype(np.float64)  # (another float64 dtype object only costs an asarray)
+
 
 def pack(B: int, base: Packed | None = None, **columns) -> Packed:
     """Pack named per-design arrays (see :data:`LAYOUT`) into kernel parameters.
@@ -72,14 +74,18 @@ def pack(B: int, base: Packed | None = None, **columns) -> Packed:
     blocks: list[np.ndarray] = []
     for name, value in columns.items():
         start, width = _SPANS[name]
-        if type(value) is not np.ndarray or value.dtype != np.float64:
+        if type(value) is not np.ndarray or value.dtype is not _F8:
             value = np.asarray(value, dtype=float)
         val = value
-        if val.ndim == 0 or (val.ndim == 1 and width > 1):  # one value for every design
+        nd = val.ndim
+        if nd == 0 or (nd == 1 and width > 1):  # one value for every design
             const[start : start + width] = val
             continue
         if val.strides[0] == 0 or val.shape[0] == 1:  # a broadcast constant
-            const[start : start + width] = val[0].ravel()
+            if nd == 1:  # width 1: its first element
+                const[start] = val[0]
+            else:
+                const[start : start + width] = val[0].ravel()
             continue
         val = val.reshape(B, width)
         first = val[0]

@@ -577,11 +577,12 @@ SLICES_PER_THREAD = 2
 
 def _fused_spaces(
     sysb: SystemBatch, required: NDArray, samples: int, threads: int | None
-) -> tuple[TensionResult, MarginBatch, int, NDArray]:
+) -> tuple[TensionResult, MarginBatch, int, NDArray, NDArray]:
     """Tension space, capacity margin and W of every design by the fused kernel; the designs
     it hands back (no feasible sample, non-finite inputs, a distance its bounded least
     squares did not certify) by the staged path (:func:`_finish` and
-    :func:`capacity_margin`), and how many they were.
+    :func:`capacity_margin`), and how many they were; last, where the margin's status is
+    ``"error"`` (only a handed-back design's can be: no comparison of B strings).
 
     With ``threads`` > 1 the designs are split into contiguous ranges: a large batch runs
     each range's whole pass in its own thread (numpy releases the GIL in its loops, the
@@ -622,6 +623,7 @@ def _fused_spaces(
     m_status = np.array(["infeasible", "ok"], dtype=object)[flag]
     m_reason = np.array([REASON_OUTSIDE, ""], dtype=object)[flag]
     redo = np.flatnonzero(ints[:, 3] != 0)
+    m_error = np.zeros(B, dtype=bool)
     if len(redo):  # the staged margin for the designs the kernel handed back
         lo, hi = out["lo"][redo], out["hi"][redo]
         sub = capacity_margin(
@@ -638,8 +640,9 @@ def _fused_spaces(
             sub.vertex,
         )
         flat[redo], m_status[redo], m_reason[redo] = sub.flat, sub.status, sub.reason
+        m_error[redo] = np.asarray(sub.status) == "error"
     margin = MarginResult(gamma, inside, facet, vertex, flat, m_status, m_reason)
-    return tension, margin, len(redo), W
+    return tension, margin, len(redo), W, m_error
 
 
 def _fused_slice(
@@ -895,7 +898,7 @@ def evaluate_batch(
     u_payload: NDArray[np.float64] | None = None  # the staged path's cable directions
     if use_fused:
         required = _required(sysb)
-        tension, margin, handed, W = _fused_spaces(sysb, required, samples, threads)
+        tension, margin, handed, W, margin_error = _fused_spaces(sysb, required, samples, threads)
         extras = {"path": "fused", "staged_designs": handed}
     else:
         u_payload = cable_direction(sysb.azimuth, sysb.inclination)  # (B, m, 3)
@@ -903,8 +906,11 @@ def evaluate_batch(
         u_world = u_payload if _is_identity(R_p) else np.einsum("bij,bmj->bmi", R_p, u_payload)
         W, required = _wrench(sysb, u_payload)
         tension = tension_space(sysb, u_world, samples=samples, source=source)
-    lo = np.where(np.isnan(tension.lo), 0.0, tension.lo)
-    hi = np.where(np.isnan(tension.hi), 0.0, tension.hi)
+
+    def bounds() -> tuple[NDArray, NDArray]:  # the tension ends, 0 where there are none
+        return (np.where(np.isnan(tension.lo), 0.0, tension.lo),
+                np.where(np.isnan(tension.hi), 0.0, tension.hi))  # fmt: skip
+
     tension_error = ~_each(tension.status != STATUSES.index("error"))
     tension_ok = _each(~np.isnan(tension.lo)) & ~tension_error
     if use_fused:
@@ -912,7 +918,7 @@ def evaluate_batch(
     elif tension.polygons:
         margin = _polytope_margin(sysb, W, tension, required)
     else:
-        margin = capacity_margin(W, lo, hi, required, moment_scale=sysb.moment_scale)
+        margin = capacity_margin(W, *bounds(), required, moment_scale=sysb.moment_scale)
     gamma = np.where(tension_ok, margin.gamma, np.nan)
 
     code = np.zeros(B, np.int8)
@@ -948,7 +954,8 @@ def evaluate_batch(
         mark((st == STATUSES.index("empty")) & moment_bad, 3, j + 1)
     for i in range(sysb.n_cables if troubled else 0):
         mark(tension.status[:, i] == STATUSES.index("empty"), 4, i + 1)
-    margin_error = np.asarray(margin.status) == "error"
+    if not use_fused:
+        margin_error = np.asarray(margin.status) == "error"
     mark(tension_ok & margin_error, 7)
     mark(tension_ok & margin.flat & ~margin_error, 6)
     mark(tension_ok & (gamma < 0), 5)
@@ -976,7 +983,7 @@ def evaluate_batch(
         )
     volume = None
     if "wrench_volume" in metrics:
-        volume = np.where(tension_ok, zonotope_volume(W, lo, hi), np.nan)
+        volume = np.where(tension_ok, zonotope_volume(W, *bounds()), np.nan)
     geometry = exclusion = None
     if "geometry" in metrics or sysb.has_environment:
         if u_payload is None:  # the fused pass keeps its directions to itself

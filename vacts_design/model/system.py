@@ -9,6 +9,7 @@ broadcast from the config.  YAML units (degrees) are converted to SI radians her
 
 from __future__ import annotations
 
+import math
 from collections.abc import Mapping
 from dataclasses import dataclass
 from typing import Any
@@ -197,8 +198,39 @@ def _split_overrides(
     return data, numeric, size
 
 
+def _in_range(path: str, arr: NDArray) -> bool:
+    """Whether ``arr`` passes every check of :func:`_check_ranges`, from its smallest and
+    largest value (two passes instead of a dozen; NaN propagates into both).  False sends
+    it to the element-wise checks, which name the first bad value."""
+    if arr.size == 0 or arr.dtype.kind != "f":
+        return False
+    name = _leaf_name(path)
+    lo, hi = float(arr.min()), float(arr.max())
+    if name == "torque_max":
+        ok = lo > -math.inf and lo == lo  # no NaN nor -inf (+inf: no limit)
+    else:
+        ok = math.isfinite(lo) and math.isfinite(hi)
+        ok = ok and max(-lo, hi) <= MAX_MAGNITUDE
+    if not ok:
+        return False
+    kind, bound = _RANGES.get(name, ("any", 0.0))
+    if name == "mass" and (path.startswith("payload") or ".winches[" in path):
+        kind = ">="
+    if name == "inclination" and (lo < 0 or hi > 180):
+        return False
+    if name == "wind":
+        return False
+    if kind == ">":
+        return lo > bound
+    if kind == ">=":
+        return lo >= bound
+    return True
+
+
 def _check_ranges(numeric: dict[str, NDArray], source: str) -> None:
     for path, arr in numeric.items():
+        if _in_range(path, arr):
+            continue
         finite = np.isfinite(arr)
         name = _leaf_name(path)
         if name == "torque_max":
@@ -284,10 +316,14 @@ class _Leaves:
         # every path an override touches: itself and its prefixes up to each "[" (the
         # override ``offset[2]`` touches ``offset``)
         self._touched = {k[:i] for k in numeric for i in _cuts(k)}
+        # every key and its prefixes before each "." and "[": touched() in one lookup
+        self._under = {k[:i] for k in numeric for i, c in enumerate(k) if c in ".["}
+        self._under.update(numeric)
 
     def touched(self, prefix: str) -> bool:
-        """Whether an override sets ``prefix`` or a leaf under it."""
-        return any(k == prefix or k.startswith((prefix + ".", prefix + "[")) for k in self.numeric)
+        """Whether an override sets ``prefix`` or a leaf under it (a key equal to it, or
+        starting with it followed by ``.`` or ``[``)."""
+        return prefix in self._under
 
     def get(self, path: str, shape: tuple[int, ...] = (), degrees: bool = False) -> NDArray:
         if path not in self._touched:  # one value for every design: a read-only broadcast view
@@ -326,23 +362,35 @@ def _yaw(q, pre, j, numeric, leaves, modes, angles) -> None:
         angles[:, j] = leaves.get(f"{pre}.yaw", degrees=True)
 
 
-def _twin(data: dict, numeric: dict[str, NDArray], cq, cw, j: int) -> int | None:
+def _twin(
+    data: dict, numeric: dict[str, NDArray], cq, cw, j: int, memo: dict | None = None
+) -> int | None:
     """An earlier multirotor whose statics are the same as multirotor j's, or None.
 
     Twins have equal config entries (yaw aside, which does not enter the statics), carry
     cables on the same winches, and every swept value of one is the *same array* as the
     other's (a ``quadrotors[*]`` sweep): then their arrays are equal element by element.
+    The earlier multirotors that pass the first two tests depend on the config alone: kept
+    in ``memo`` (the config's template) when given.
     """
-    quads = data["quadrotors"]
-    strip = {k: v for k, v in quads[j].items() if k != "yaw"}
-    winches_j = [cw[i] for i, c in enumerate(cq) if c == j]
+    alike = None if memo is None else memo.get(("alike", j))
+    if alike is None:
+        quads = data["quadrotors"]
+        strip = {k: v for k, v in quads[j].items() if k != "yaw"}
+        winches_j = [cw[i] for i, c in enumerate(cq) if c == j]
+        alike = [
+            jj
+            for jj in range(j)
+            if {k: v for k, v in quads[jj].items() if k != "yaw"} == strip
+            and [cw[i] for i, c in enumerate(cq) if c == jj] == winches_j
+        ]
+        if memo is not None:
+            memo["alike", j] = alike
+    if not alike:
+        return None
     pre = f"quadrotors[{j}]"
     mine = {k[len(pre) :]: v for k, v in numeric.items() if k.startswith(pre + ".")}
-    for jj in range(j):
-        if {k: v for k, v in quads[jj].items() if k != "yaw"} != strip:
-            continue
-        if [cw[i] for i, c in enumerate(cq) if c == jj] != winches_j:
-            continue
+    for jj in alike:
         pj = f"quadrotors[{jj}]"
         theirs = {k[len(pj) :]: v for k, v in numeric.items() if k.startswith(pj + ".")}
         if theirs.keys() == mine.keys() and all(theirs[k] is mine[k] for k in mine):
@@ -458,7 +506,7 @@ def build_system(
     mj_all = np.zeros((B, len(data["quadrotors"])))
     for j, q in enumerate(data["quadrotors"]):
         pre = f"quadrotors[{j}]"
-        twin = _twin(data, numeric, cq, cw, j)
+        twin = _twin(data, numeric, cq, cw, j, memo)
         if twin is not None:  # the same multirotor as an earlier one: share its arrays
             multirotors.append(multirotors[twin])
             _yaw(q, pre, j, numeric, leaves, yaw_modes, yaw_angles)
@@ -582,7 +630,31 @@ def _environment(
     data: dict, numeric: dict[str, NDArray], leaves: _Leaves, cq: tuple, cw: tuple
 ) -> dict[str, Any]:
     """The environment arrays of :class:`SystemBatch` (SPEC §5): an absent environment is
-    :data:`~vacts_design.config.schema.DEFAULT_ENVIRONMENT` (free space)."""
+    :data:`~vacts_design.config.schema.DEFAULT_ENVIRONMENT` (free space).
+
+    When no override touches a leaf they are made of, they are the same for every batch of
+    this config and size: made once, read-only, and kept with the untouched leaves."""
+    quads = data["quadrotors"]
+    paths = ["environment"]
+    for j in range(len(quads)):
+        paths += [f"quadrotors[{j}].radius", f"quadrotors[{j}].arm_length"]
+    paths += [f"quadrotors[{cq[i]}].winches[{cw[i] or 0}].length_range" for i in range(len(cq))]
+    if any(leaves.touched(p) for p in paths):
+        return _environment_arrays(data, numeric, leaves, cq, cw)
+    env = leaves.memo.get("environment")
+    if env is None:
+        env = _environment_arrays(data, numeric, leaves, cq, cw)
+        for v in env.values():
+            if isinstance(v, np.ndarray) and v.flags.writeable:
+                v.flags.writeable = False
+        leaves.memo["environment"] = env
+    return dict(env)
+
+
+def _environment_arrays(
+    data: dict, numeric: dict[str, NDArray], leaves: _Leaves, cq: tuple, cw: tuple
+) -> dict[str, Any]:
+    """The arrays of :func:`_environment`, computed."""
     B = leaves.size
     env = data["environment"]
     has = env is not None

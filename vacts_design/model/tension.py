@@ -26,7 +26,7 @@ from collections.abc import Callable
 from dataclasses import dataclass, field
 
 import numpy as np
-from numpy.typing import NDArray
+from numpy.typing import ArrayLike, NDArray
 
 from ..base.errors import VactsError
 from ..kernels.packing import CLASSIFY_STEP
@@ -405,6 +405,12 @@ def _unpack(r: NDArray) -> _SingleInterval:
     )
 
 
+def _bcast(x: ArrayLike, shape: tuple[int, ...]) -> NDArray:
+    """``np.broadcast_to(x, shape)``, or ``x`` itself when it has that shape already (the
+    packing only reads it)."""
+    return x if type(x) is np.ndarray and x.shape == shape else np.broadcast_to(x, shape)
+
+
 def statics_pack(ms: MultirotorStatics) -> tuple[NDArray, NDArray, NDArray]:
     """The kernel parameter columns of multirotor ``ms`` alone (everything but the cable
     direction, the heading and the search bound: :data:`~vacts_design.kernels.packing.LAYOUT`),
@@ -426,20 +432,25 @@ def statics_pack(ms: MultirotorStatics) -> tuple[NDArray, NDArray, NDArray]:
                 inv_b = np.broadcast_to(1.0 / bvec[:1], bvec.shape)
             else:
                 inv_b = 1.0 / bvec
+        mass, grav = np.asarray(ms.mass), np.asarray(ms.gravity)
+        if mass.ndim == 1 and grav.ndim == 1 and mass.strides[0] == 0 == grav.strides[0]:
+            weight = np.broadcast_to(mass[:1] * grav[:1], mass.shape)  # one product: the same
+        else:
+            weight = mass * grav
         statics = pack(
             B,
-            w=ms.mass * ms.gravity,
+            w=weight,
             g=ms.gravity,
             mass=ms.mass,
-            x_G=np.broadcast_to(ms.x_G, (B, 3)),
+            x_G=_bcast(ms.x_G, (B, 3)),
             b=inv_b,
             A=amat,
             fmin=ms.thrust.thrust_min,
             fmax=ms.thrust.thrust_max,
             kind=_EXIT_KINDS[cab.kind],
-            point=np.broadcast_to(cab.point, (B, 3)),
-            offset=np.broadcast_to(cab.offset, (B, 3)),
-            R_w=np.broadcast_to(cab.R_w, (B, 3, 3)),
+            point=_bcast(cab.point, (B, 3)),
+            offset=_bcast(cab.offset, (B, 3)),
+            R_w=_bcast(cab.R_w, (B, 3, 3)),
             r_d=cab.drum_radius,
             x_off=cab.exit_offset,
             wind=cab.wind,

@@ -144,6 +144,34 @@ def distinct(quick: bool) -> dict[str, Any]:
     return out
 
 
+def tuned(quick: bool) -> dict[str, Any]:
+    """The 2-thread rows again after ``tune_malloc()`` (what every ``vacts`` command does
+    first; a library caller may call it): freed numpy temporaries reused instead of
+    page-faulted afresh.  Process-wide and for good, so it runs last."""
+    from vacts_design import evaluate_batch, load_system
+    from vacts_design.study.pool import tune_malloc
+
+    applied = tune_malloc()
+    B = 8192 if quick else 65536
+    out: dict[str, Any] = {"B": B, "applied": applied}
+    for name, (config, make) in CASES.items():
+        system = load_system(CONFIGS / config)
+        ov = make(B, np.random.default_rng(15))
+
+        def call(system=system, ov=ov):
+            return evaluate_batch(system, ov, metrics=["capacity_margin"], threads=2)
+
+        t = _fastest(call, 3 if quick else 5)
+        out[name] = {"seconds": t, "rate": B / t}
+    system = load_system(CONFIGS / "vacts_table2.yaml")
+    small = five_columns(256, np.random.default_rng(16))
+    out["B256"] = _fastest(
+        lambda: evaluate_batch(system, small, metrics=["capacity_margin"], threads=2),
+        50 if quick else 200,
+    )
+    return out
+
+
 def _half(args) -> int:
     """A forked worker's share: the five-column designs of rows b0:b1, γ sent back."""
     from vacts_design import evaluate_batch, load_system
@@ -341,6 +369,7 @@ def main(argv: list[str] | None = None) -> int:
     doc["rates"] = flop_rates(args.quick)
     doc["counts"] = operation_counts(args.quick)
     doc["limit_s"] = limit(doc["counts"], doc["rates"])
+    doc["tuned"] = tuned(args.quick)  # last: tune_malloc is process-wide
     doc["seconds"] = time.perf_counter() - t0
     text = json.dumps(doc, indent=1, default=str)
     if args.json:
@@ -387,6 +416,20 @@ def fused_rows(doc: dict[str, Any], grid_rate: float | None) -> list[dict[str, A
             if threads == 2 else "",
             (s["seconds"] <= TARGET_B256 and s["fixed"] <= TARGET_FIXED) if threads == 2
             else None)  # fmt: skip
+    tu = doc.get("tuned")
+    if tu and tu.get("applied"):
+        for case, target in (
+            ("five columns", TARGET_DISTINCT),
+            ("fully asymmetric", TARGET_DISTINCT),
+            ("rigid 6 cables", TARGET_RIGID),
+        ):
+            c, two = tu[case], d[case]["fused 2 threads"]
+            row(f"distinct {case}, 2 threads, tune_malloc", tu["B"], c["seconds"], c["rate"],
+                f"{c['rate'] / two['rate']:.2f}x untuned", f">= {target:.0e} /s",
+                c["rate"] >= target)  # fmt: skip
+        t256 = tu["B256"]
+        row("B=256 call, 2 threads, tune_malloc", 256, t256, 256 / t256, "",
+            f"<= {TARGET_B256 * 1e3:.1f} ms", t256 <= TARGET_B256)  # fmt: skip
     p = doc["processes"]
     ratio = f"2 threads {p['B'] / p['threads']:,.0f} /s; pool start {p['process_start']:.2f} s"
     row("2 forked processes (five columns)", p["B"], p["processes"], p["B"] / p["processes"], ratio)

@@ -622,3 +622,26 @@ def test_touched_is_the_prefix_test_it_replaces():
     for prefix in probes:
         old = any(k == prefix or k.startswith((prefix + ".", prefix + "[")) for k in keys)
         assert leaves.touched(prefix) == old, prefix
+
+
+def test_override_expansions_are_kept_per_config_and_bad_paths_still_fail():
+    """build_system keeps each override key's concrete paths per config (``_PATHS``): the
+    same batch again, another config with the same keys and a bad key behave as before."""
+    from vacts_design.model import system as sysmod
+
+    vacts = shipped_config("vacts_table2.yaml")
+    ov = {"quadrotors[*].mass": np.array([1.0, 1.1]), "cables[1].inclination": [30.0, 40.0]}
+    sysmod._PATHS.clear()
+    a = build_system(vacts, ov)
+    assert any(k[1] == "quadrotors[*].mass" for k in sysmod._PATHS)
+    b = build_system(vacts, ov)
+    for j in range(3):
+        assert np.array_equal(a.quadrotor_mass[:, j], [1.0, 1.1])
+        assert np.array_equal(b.quadrotor_mass[:, j], [1.0, 1.1])
+    assert np.array_equal(a.inclination, b.inclination)
+    other = set_path(vacts, "quadrotors", vacts["quadrotors"][:2])
+    other = set_path(other, "cables", [c for c in vacts["cables"] if c["quadrotor"] < 2])
+    c = build_system(other, ov)
+    assert c.quadrotor_mass.shape == (2, 2)
+    with pytest.raises(ConfigError):
+        build_system(vacts, {"quadrotors[7].mass": [1.0]})

@@ -141,10 +141,32 @@ def _leaf_name(path: str) -> str:
     return name.split("[", 1)[0]
 
 
+#: (config key, override key) → its concrete paths and the config's values there (the
+#: normalized config never changes, so neither do they).
+_PATHS: dict[tuple[str, str], list[tuple[str, Any]]] = {}
+
+
+def _concrete(data: dict, key: str, source: str, config: str | None) -> list[tuple[str, Any]]:
+    """``[(path, value)]`` of every concrete path of override ``key``, kept per config."""
+    got = None if config is None else _PATHS.get((config, key))
+    if got is None:
+        got = [(c, get_path(data, c)) for c in expand_path(data, key, source=source)]
+        if config is not None:
+            if len(_PATHS) >= 64 * _CACHE_MAX:
+                _PATHS.clear()
+            _PATHS[config, key] = got
+    return got
+
+
 def _split_overrides(
-    data: dict, overrides: Mapping[str, ArrayLike], size: int | None, source: str
+    data: dict,
+    overrides: Mapping[str, ArrayLike],
+    size: int | None,
+    source: str,
+    config: str | None = None,
 ) -> tuple[dict, dict[str, NDArray], int]:
-    """Expand wildcards, apply constant structural overrides, return numeric ones as arrays."""
+    """Expand wildcards, apply constant structural overrides, return numeric ones as arrays
+    (``config``: the cache key of ``data``, to keep the expansions)."""
     numeric: dict[str, NDArray] = {}
     sizes = set()
     structural: dict[str, Any] = {}
@@ -153,8 +175,7 @@ def _split_overrides(
         if arr.ndim == 0:
             arr = arr[None]
         as_float: dict[tuple, NDArray] = {}  # one array per shape: wildcard paths share it
-        for concrete in expand_path(data, key, source=source):
-            base = get_path(data, concrete)
+        for concrete, base in _concrete(data, key, source, config):
             if arr.dtype.kind in "fiu" and not isinstance(base, str | bool):
                 shape = np.shape(base) if isinstance(base, list) else ()
                 if shape not in as_float:
@@ -460,7 +481,9 @@ def build_system(
     given = data
     for path in overrides:
         data = with_environment(data, path)
-    data, numeric, size = _split_overrides(data, overrides, size, source)
+    # (the expansions are kept per config: not when an environment was added to it)
+    config = key if data is given else None
+    data, numeric, size = _split_overrides(data, overrides, size, source, config)
     if data is not given:  # text overrides were applied: validate the result again
         data, key = _normalized(data, source)
     _check_ranges(numeric, source)

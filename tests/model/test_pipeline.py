@@ -333,6 +333,14 @@ def test_untouched_environment_arrays_are_kept_read_only_and_overrides_still_app
     assert a.bounds is b.bounds and a.radius is b.radius and a.length_range is b.length_range
     for x in (a.bounds, a.radius, a.length_range, a.payload_position, a.clearance):
         assert not x.flags.writeable
+    # the untouched per-cable columns too; a touched one is built afresh
+    assert a.azimuth is b.azimuth and a.length is b.length and not a.azimuth.flags.writeable
+    assert a.inclination is not b.inclination
+    az = build_system(VACTS, {**incl, "cables[1].azimuth": np.full(7, 100.0)})
+    assert az.azimuth is not a.azimuth and np.array_equal(
+        az.azimuth[:, [0, 2]], a.azimuth[:, [0, 2]]
+    )
+    assert np.array_equal(az.azimuth[:, 1], np.full(7, np.deg2rad(100.0)))
     sysmod._TEMPLATES.clear()
     fresh = build_system(VACTS, incl)
     assert fresh.bounds is not a.bounds

@@ -370,6 +370,20 @@ class _Leaves:
         return np.deg2rad(out) if degrees else out
 
 
+def _per_cable(leaves: _Leaves, m: int, name: str, degrees: bool) -> NDArray:
+    """``cables[i].<name>`` of every cable, (B, m); made once per config and size (read-only)
+    when no override touches any of them."""
+    paths = [f"cables[{i}].{name}" for i in range(m)]
+    untouched = not any(leaves.touched(p) for p in paths)
+    got = leaves.memo.get(("per_cable", name)) if untouched else None
+    if got is None:
+        got = np.stack([leaves.get(p, degrees=degrees) for p in paths], -1)
+        if untouched:
+            got.flags.writeable = False
+            leaves.memo["per_cable", name] = got
+    return got
+
+
 def _yaw(q, pre, j, numeric, leaves, modes, angles) -> None:
     """Yaw policy of multirotor j: ``radial``/``optimal``, or a fixed (possibly swept) angle."""
     yaw = q["yaw"]
@@ -508,16 +522,21 @@ def build_system(
                 memo["R_p"] = R_p
         n_att = len(payload["attachments"])
         att = leaves.get("payload.attachments", (n_att, 3))
-    else:
-        com = np.broadcast_to(np.zeros(3), (B, 3))
-        inertia = np.broadcast_to(np.zeros((3, 3)), (B, 3, 3))
-        R_p = np.broadcast_to(np.eye(3), (B, 3, 3))
-        att = np.broadcast_to(np.zeros((1, 3)), (B, 1, 3))
+    else:  # (read-only views: the same for every batch of this size)
+        point = memo.get("point_mass")
+        if point is None:
+            point = memo["point_mass"] = (
+                np.broadcast_to(np.zeros(3), (B, 3)),
+                np.broadcast_to(np.zeros((3, 3)), (B, 3, 3)),
+                np.broadcast_to(np.eye(3), (B, 3, 3)),
+                np.broadcast_to(np.zeros((1, 3)), (B, 1, 3)),
+            )
+        com, inertia, R_p, att = point
     cables = data["cables"]
     m = len(cables)
-    az = np.stack([leaves.get(f"cables[{i}].azimuth", degrees=True) for i in range(m)], -1)
-    inc = np.stack([leaves.get(f"cables[{i}].inclination", degrees=True) for i in range(m)], -1)
-    length = np.stack([leaves.get(f"cables[{i}].length") for i in range(m)], -1)
+    az = _per_cable(leaves, m, "azimuth", True)
+    inc = _per_cable(leaves, m, "inclination", True)
+    length = _per_cable(leaves, m, "length", False)
     cq = tuple(int(c["quadrotor"]) for c in cables)
     cw = tuple(None if c.get("winch") is None else int(c["winch"]) for c in cables)
     ca = tuple(int(c.get("attachment", 0)) for c in cables)

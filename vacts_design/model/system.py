@@ -9,6 +9,7 @@ broadcast from the config.  YAML units (degrees) are converted to SI radians her
 
 from __future__ import annotations
 
+import math
 from collections.abc import Mapping
 from dataclasses import dataclass
 from typing import Any
@@ -140,10 +141,32 @@ def _leaf_name(path: str) -> str:
     return name.split("[", 1)[0]
 
 
+#: (config key, override key) → its concrete paths and the config's values there (the
+#: normalized config never changes, so neither do they).
+_PATHS: dict[tuple[str, str], list[tuple[str, Any]]] = {}
+
+
+def _concrete(data: dict, key: str, source: str, config: str | None) -> list[tuple[str, Any]]:
+    """``[(path, value)]`` of every concrete path of override ``key``, kept per config."""
+    got = None if config is None else _PATHS.get((config, key))
+    if got is None:
+        got = [(c, get_path(data, c)) for c in expand_path(data, key, source=source)]
+        if config is not None:
+            if len(_PATHS) >= 64 * _CACHE_MAX:
+                _PATHS.clear()
+            _PATHS[config, key] = got
+    return got
+
+
 def _split_overrides(
-    data: dict, overrides: Mapping[str, ArrayLike], size: int | None, source: str
+    data: dict,
+    overrides: Mapping[str, ArrayLike],
+    size: int | None,
+    source: str,
+    config: str | None = None,
 ) -> tuple[dict, dict[str, NDArray], int]:
-    """Expand wildcards, apply constant structural overrides, return numeric ones as arrays."""
+    """Expand wildcards, apply constant structural overrides, return numeric ones as arrays
+    (``config``: the cache key of ``data``, to keep the expansions)."""
     numeric: dict[str, NDArray] = {}
     sizes = set()
     structural: dict[str, Any] = {}
@@ -152,8 +175,7 @@ def _split_overrides(
         if arr.ndim == 0:
             arr = arr[None]
         as_float: dict[tuple, NDArray] = {}  # one array per shape: wildcard paths share it
-        for concrete in expand_path(data, key, source=source):
-            base = get_path(data, concrete)
+        for concrete, base in _concrete(data, key, source, config):
             if arr.dtype.kind in "fiu" and not isinstance(base, str | bool):
                 shape = np.shape(base) if isinstance(base, list) else ()
                 if shape not in as_float:
@@ -197,8 +219,39 @@ def _split_overrides(
     return data, numeric, size
 
 
+def _in_range(path: str, arr: NDArray) -> bool:
+    """Whether ``arr`` passes every check of :func:`_check_ranges`, from its smallest and
+    largest value (two passes instead of a dozen; NaN propagates into both).  False sends
+    it to the element-wise checks, which name the first bad value."""
+    if arr.size == 0 or arr.dtype.kind != "f":
+        return False
+    name = _leaf_name(path)
+    lo, hi = float(arr.min()), float(arr.max())
+    if name == "torque_max":
+        ok = lo > -math.inf and lo == lo  # no NaN nor -inf (+inf: no limit)
+    else:
+        ok = math.isfinite(lo) and math.isfinite(hi)
+        ok = ok and max(-lo, hi) <= MAX_MAGNITUDE
+    if not ok:
+        return False
+    kind, bound = _RANGES.get(name, ("any", 0.0))
+    if name == "mass" and (path.startswith("payload") or ".winches[" in path):
+        kind = ">="
+    if name == "inclination" and (lo < 0 or hi > 180):
+        return False
+    if name == "wind":
+        return False
+    if kind == ">":
+        return lo > bound
+    if kind == ">=":
+        return lo >= bound
+    return True
+
+
 def _check_ranges(numeric: dict[str, NDArray], source: str) -> None:
     for path, arr in numeric.items():
+        if _in_range(path, arr):
+            continue
         finite = np.isfinite(arr)
         name = _leaf_name(path)
         if name == "torque_max":
@@ -284,10 +337,14 @@ class _Leaves:
         # every path an override touches: itself and its prefixes up to each "[" (the
         # override ``offset[2]`` touches ``offset``)
         self._touched = {k[:i] for k in numeric for i in _cuts(k)}
+        # every key and its prefixes before each "." and "[": touched() in one lookup
+        self._under = {k[:i] for k in numeric for i, c in enumerate(k) if c in ".["}
+        self._under.update(numeric)
 
     def touched(self, prefix: str) -> bool:
-        """Whether an override sets ``prefix`` or a leaf under it."""
-        return any(k == prefix or k.startswith((prefix + ".", prefix + "[")) for k in self.numeric)
+        """Whether an override sets ``prefix`` or a leaf under it (a key equal to it, or
+        starting with it followed by ``.`` or ``[``)."""
+        return prefix in self._under
 
     def get(self, path: str, shape: tuple[int, ...] = (), degrees: bool = False) -> NDArray:
         if path not in self._touched:  # one value for every design: a read-only broadcast view
@@ -313,6 +370,20 @@ class _Leaves:
         return np.deg2rad(out) if degrees else out
 
 
+def _per_cable(leaves: _Leaves, m: int, name: str, degrees: bool) -> NDArray:
+    """``cables[i].<name>`` of every cable, (B, m); made once per config and size (read-only)
+    when no override touches any of them."""
+    paths = [f"cables[{i}].{name}" for i in range(m)]
+    untouched = not any(leaves.touched(p) for p in paths)
+    got = leaves.memo.get(("per_cable", name)) if untouched else None
+    if got is None:
+        got = np.stack([leaves.get(p, degrees=degrees) for p in paths], -1)
+        if untouched:
+            got.flags.writeable = False
+            leaves.memo["per_cable", name] = got
+    return got
+
+
 def _yaw(q, pre, j, numeric, leaves, modes, angles) -> None:
     """Yaw policy of multirotor j: ``radial``/``optimal``, or a fixed (possibly swept) angle."""
     yaw = q["yaw"]
@@ -326,23 +397,35 @@ def _yaw(q, pre, j, numeric, leaves, modes, angles) -> None:
         angles[:, j] = leaves.get(f"{pre}.yaw", degrees=True)
 
 
-def _twin(data: dict, numeric: dict[str, NDArray], cq, cw, j: int) -> int | None:
+def _twin(
+    data: dict, numeric: dict[str, NDArray], cq, cw, j: int, memo: dict | None = None
+) -> int | None:
     """An earlier multirotor whose statics are the same as multirotor j's, or None.
 
     Twins have equal config entries (yaw aside, which does not enter the statics), carry
     cables on the same winches, and every swept value of one is the *same array* as the
     other's (a ``quadrotors[*]`` sweep): then their arrays are equal element by element.
+    The earlier multirotors that pass the first two tests depend on the config alone: kept
+    in ``memo`` (the config's template) when given.
     """
-    quads = data["quadrotors"]
-    strip = {k: v for k, v in quads[j].items() if k != "yaw"}
-    winches_j = [cw[i] for i, c in enumerate(cq) if c == j]
+    alike = None if memo is None else memo.get(("alike", j))
+    if alike is None:
+        quads = data["quadrotors"]
+        strip = {k: v for k, v in quads[j].items() if k != "yaw"}
+        winches_j = [cw[i] for i, c in enumerate(cq) if c == j]
+        alike = [
+            jj
+            for jj in range(j)
+            if {k: v for k, v in quads[jj].items() if k != "yaw"} == strip
+            and [cw[i] for i, c in enumerate(cq) if c == jj] == winches_j
+        ]
+        if memo is not None:
+            memo["alike", j] = alike
+    if not alike:
+        return None
     pre = f"quadrotors[{j}]"
     mine = {k[len(pre) :]: v for k, v in numeric.items() if k.startswith(pre + ".")}
-    for jj in range(j):
-        if {k: v for k, v in quads[jj].items() if k != "yaw"} != strip:
-            continue
-        if [cw[i] for i, c in enumerate(cq) if c == jj] != winches_j:
-            continue
+    for jj in alike:
         pj = f"quadrotors[{jj}]"
         theirs = {k[len(pj) :]: v for k, v in numeric.items() if k.startswith(pj + ".")}
         if theirs.keys() == mine.keys() and all(theirs[k] is mine[k] for k in mine):
@@ -412,7 +495,9 @@ def build_system(
     given = data
     for path in overrides:
         data = with_environment(data, path)
-    data, numeric, size = _split_overrides(data, overrides, size, source)
+    # (the expansions are kept per config: not when an environment was added to it)
+    config = key if data is given else None
+    data, numeric, size = _split_overrides(data, overrides, size, source, config)
     if data is not given:  # text overrides were applied: validate the result again
         data, key = _normalized(data, source)
     _check_ranges(numeric, source)
@@ -437,16 +522,21 @@ def build_system(
                 memo["R_p"] = R_p
         n_att = len(payload["attachments"])
         att = leaves.get("payload.attachments", (n_att, 3))
-    else:
-        com = np.broadcast_to(np.zeros(3), (B, 3))
-        inertia = np.broadcast_to(np.zeros((3, 3)), (B, 3, 3))
-        R_p = np.broadcast_to(np.eye(3), (B, 3, 3))
-        att = np.broadcast_to(np.zeros((1, 3)), (B, 1, 3))
+    else:  # (read-only views: the same for every batch of this size)
+        point = memo.get("point_mass")
+        if point is None:
+            point = memo["point_mass"] = (
+                np.broadcast_to(np.zeros(3), (B, 3)),
+                np.broadcast_to(np.zeros((3, 3)), (B, 3, 3)),
+                np.broadcast_to(np.eye(3), (B, 3, 3)),
+                np.broadcast_to(np.zeros((1, 3)), (B, 1, 3)),
+            )
+        com, inertia, R_p, att = point
     cables = data["cables"]
     m = len(cables)
-    az = np.stack([leaves.get(f"cables[{i}].azimuth", degrees=True) for i in range(m)], -1)
-    inc = np.stack([leaves.get(f"cables[{i}].inclination", degrees=True) for i in range(m)], -1)
-    length = np.stack([leaves.get(f"cables[{i}].length") for i in range(m)], -1)
+    az = _per_cable(leaves, m, "azimuth", True)
+    inc = _per_cable(leaves, m, "inclination", True)
+    length = _per_cable(leaves, m, "length", False)
     cq = tuple(int(c["quadrotor"]) for c in cables)
     cw = tuple(None if c.get("winch") is None else int(c["winch"]) for c in cables)
     ca = tuple(int(c.get("attachment", 0)) for c in cables)
@@ -458,7 +548,7 @@ def build_system(
     mj_all = np.zeros((B, len(data["quadrotors"])))
     for j, q in enumerate(data["quadrotors"]):
         pre = f"quadrotors[{j}]"
-        twin = _twin(data, numeric, cq, cw, j)
+        twin = _twin(data, numeric, cq, cw, j, memo)
         if twin is not None:  # the same multirotor as an earlier one: share its arrays
             multirotors.append(multirotors[twin])
             _yaw(q, pre, j, numeric, leaves, yaw_modes, yaw_angles)
@@ -582,7 +672,31 @@ def _environment(
     data: dict, numeric: dict[str, NDArray], leaves: _Leaves, cq: tuple, cw: tuple
 ) -> dict[str, Any]:
     """The environment arrays of :class:`SystemBatch` (SPEC §5): an absent environment is
-    :data:`~vacts_design.config.schema.DEFAULT_ENVIRONMENT` (free space)."""
+    :data:`~vacts_design.config.schema.DEFAULT_ENVIRONMENT` (free space).
+
+    When no override touches a leaf they are made of, they are the same for every batch of
+    this config and size: made once, read-only, and kept with the untouched leaves."""
+    quads = data["quadrotors"]
+    paths = ["environment"]
+    for j in range(len(quads)):
+        paths += [f"quadrotors[{j}].radius", f"quadrotors[{j}].arm_length"]
+    paths += [f"quadrotors[{cq[i]}].winches[{cw[i] or 0}].length_range" for i in range(len(cq))]
+    if any(leaves.touched(p) for p in paths):
+        return _environment_arrays(data, numeric, leaves, cq, cw)
+    env = leaves.memo.get("environment")
+    if env is None:
+        env = _environment_arrays(data, numeric, leaves, cq, cw)
+        for v in env.values():
+            if isinstance(v, np.ndarray) and v.flags.writeable:
+                v.flags.writeable = False
+        leaves.memo["environment"] = env
+    return dict(env)
+
+
+def _environment_arrays(
+    data: dict, numeric: dict[str, NDArray], leaves: _Leaves, cq: tuple, cw: tuple
+) -> dict[str, Any]:
+    """The arrays of :func:`_environment`, computed."""
     B = leaves.size
     env = data["environment"]
     has = env is not None

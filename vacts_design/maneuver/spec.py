@@ -29,8 +29,6 @@ from typing import Any, cast
 import numpy as np
 
 from ..base.errors import ConfigError, Prose, StudyError, one_line
-from ..config.loading import load_system
-from ..config.overrides import override_system
 from ..config.paths import expand_path, format_path, parse_path
 from ..config.schema import (
     ERROR_RANK,
@@ -40,6 +38,7 @@ from ..config.schema import (
     schema_validator,
 )
 from ..config.yamlio import load_yaml
+from ..study.spec import load_system_and_set
 
 __all__ = [
     "MANEUVER_SCHEMA",
@@ -404,36 +403,7 @@ def _restate(err: ConfigError, source: str, path: str) -> StudyError:
 # the system
 # --------------------------------------------------------------------------------------
 def _load_system(raw: dict, source: str, study_path: Path) -> tuple[Path, dict, dict]:
-    sys_file = Path(raw["system"]).expanduser()
-    if not sys_file.is_absolute():
-        sys_file = study_path.parent / sys_file
-    sys_file = Path(os.path.normpath(sys_file))
-    try:
-        system = load_system(sys_file)
-    except ConfigError as err:
-        if err.path == "<file>":
-            raise StudyError(
-                source,
-                "system",
-                f"an existing, readable system config file (resolved to {sys_file}: "
-                f"{err.expected})",
-                raw["system"],
-            ) from None
-        raise
-    fixed = dict(raw.get("set") or {})
-    for key in fixed:
-        where = format_path(("set", key))
-        if not isinstance(key, str):
-            raise StudyError(source, where, "a key path like cables[*].inclination", key)
-        try:
-            parse_path(key, source=source)
-        except ConfigError as err:
-            raise _restate(err, source, where) from None
-    if fixed:
-        try:
-            system = override_system(system, fixed, source=source, label="set")
-        except ConfigError as err:
-            raise StudyError(err.source, err.path, err.expected, err.got) from None
+    sys_file, system, fixed = load_system_and_set(raw, source, study_path)
     rigid = system["payload"]["type"] == "rigid_body"
     quads = [c["quadrotor"] for c in system["cables"]]
     for i, q in enumerate(quads):

@@ -68,6 +68,7 @@ __all__ = [
     "Axis",
     "Study",
     "load_study",
+    "load_system_and_set",
     "metric_base",
 ]
 
@@ -839,7 +840,10 @@ def _one_of(keys: list[str]) -> str:
     return "a sweep axis (one of " + ", ".join(keys) + ")" if keys else "a sweep axis (none)"
 
 
-def _load_system_and_set(raw: dict, source: str, study_path: Path) -> tuple[Path, dict, dict]:
+def load_system_and_set(raw: dict, source: str, study_path: Path) -> tuple[Path, dict, dict]:
+    """The study's ``system`` file (resolved against the study's folder) with its ``set``
+    overrides applied: ``(system file, system, set)``; errors name the study file and key
+    (`vacts run`, `vacts optimize` and `vacts simulate` studies share it)."""
     sys_file = Path(raw["system"]).expanduser()
     if not sys_file.is_absolute():
         sys_file = study_path.parent / sys_file
@@ -1113,7 +1117,7 @@ def load_study(path: str | os.PathLike) -> Study:
         raise problem
     raw = dict(raw)
     study_path = Path(path).resolve()
-    sys_file, system, fixed = _load_system_and_set(raw, source, study_path)
+    sys_file, system, fixed = load_system_and_set(raw, source, study_path)
     axes, groups, shape = _build_axes(raw, system, source)
     compare = tuple(raw.get("compare") or (system["architecture"],))
     metrics = tuple(raw.get("metrics") or DEFAULT_METRICS)

@@ -11,7 +11,7 @@ import pytest
 import yaml
 from scipy.optimize import least_squares
 
-from tests.maneuver.test_plant import OPTS
+from tests.maneuver.test_plant import run_free
 from tests.support import CONFIGS, shipped_config
 from vacts_design.cli import main
 from vacts_design.config.overrides import override_system
@@ -21,10 +21,8 @@ from vacts_design.maneuver.margin import margin_along
 from vacts_design.maneuver.output import read_timeseries
 from vacts_design.maneuver.plant import Inputs, energy, momentum, quat_to_rot, rot_to_quat
 from vacts_design.maneuver.simulate import (
-    TickStats,
     draw_disturbances,
     equilibrium,
-    integrate_tick,
     make_plant,
     simulate_batch,
 )
@@ -61,18 +59,6 @@ def spinning(setup, gravity, omega=3.0, kick=0.02, seed=0):
     n, m = setup.n, setup.m
     free = Inputs(np.zeros((1, n)), np.zeros((1, n, 3)), np.zeros((1, m)), inp.taut)
     return plant, Y, free
-
-
-def run_free(plant, Y, inp, seconds, dt=0.005):
-    stats = TickStats()
-    states = [Y]
-    drift = 0.0
-    for k in range(round(seconds / dt)):
-        Y, inp = integrate_tick(plant, Y, inp, k * dt, (k + 1) * dt, OPTS, stats)
-        drift = max(drift, float(np.abs(plant.constraint_error(Y, inp.taut)).max()))
-        Y = plant.project(Y, inp.taut)
-        states.append(Y)
-    return states, inp, stats, drift
 
 
 @pytest.mark.parametrize("name", [SIX, PAIRS])

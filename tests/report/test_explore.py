@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import base64
 import importlib.util
 import json
 import os
@@ -46,7 +47,12 @@ def _data(page) -> dict:
     text = page.read_text(encoding="utf-8")
     block = re.search(r'<script type="application/json" id="explorer-data"[^>]*>(.*?)</script>',
                       text, re.S)  # fmt: skip
-    return json.loads(block.group(1))
+    data = json.loads(block.group(1))
+    for c in data["columns"]:  # numbers are embedded as base64 float64 (explore.js unpacks)
+        if isinstance(c["values"], dict):
+            raw = np.frombuffer(base64.b64decode(c["values"]["f8"]), dtype="<f8")
+            c["values"] = [float(x) if np.isfinite(x) else None for x in raw]
+    return data
 
 
 def test_large_runs_are_sampled_deterministically_with_the_best_and_every_status():

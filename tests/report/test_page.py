@@ -69,3 +69,37 @@ def test_fmt_and_data_uri():
 def test_write_page_is_atomic(tmp_path):
     out = write_page(tmp_path / "p.html", "x")
     assert out.read_text() == "x" and [p.name for p in tmp_path.iterdir()] == ["p.html"]
+
+
+def test_compiled_templates_are_cached_and_an_edited_template_is_compiled_again(
+    tmp_path, monkeypatch
+):
+    from vacts_design.report import page
+
+    monkeypatch.setenv("XDG_CACHE_HOME", str(tmp_path / "cache"))
+    templates = tmp_path / "templates"
+    templates.mkdir()
+    (templates / "t.j2").write_text("{{ x }} one", encoding="utf-8")
+    cache = page._bytecode_cache()
+    assert cache is not None
+    where = tmp_path / "cache" / "vacts_design" / "templates"
+
+    def env():
+        return jinja2.Environment(loader=jinja2.FileSystemLoader(templates), bytecode_cache=cache)
+
+    assert env().get_template("t.j2").render(x=1) == "1 one"
+    entries = sorted(where.iterdir())
+    assert len(entries) == 1 and entries[0].stat().st_size > 0
+    assert env().get_template("t.j2").render(x=2) == "2 one"  # from the cache
+    (templates / "t.j2").write_text("{{ x }} two", encoding="utf-8")
+    assert env().get_template("t.j2").render(x=3) == "3 two"  # the checksum changed
+
+
+def test_no_template_cache_where_none_can_be_made(tmp_path, monkeypatch):
+    from vacts_design.report import page
+
+    blocker = tmp_path / "file"
+    blocker.write_text("", encoding="utf-8")
+    monkeypatch.setenv("XDG_CACHE_HOME", str(blocker))  # a file, not a directory
+    assert page._bytecode_cache() is None
+    assert render("base.html.j2", title="T", kind="k", version="0", sections=[])  # still renders

@@ -9,6 +9,7 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
+from tests.support import ROOT
 from vacts_design.base.errors import RunError
 from vacts_design.report.table import Columns, dense_codes, reduce_groups
 
@@ -120,3 +121,24 @@ def test_reduce_groups_is_the_brute_force_reduction(items, how):
         np.testing.assert_array_equal(arg, warg)  # ties: the first row
     with pytest.raises(ValueError, match="unknown reduction 'median'"):
         reduce_groups(key, 6, values, "median")
+
+
+def test_run_files_read_as_safe_load_reads_them_and_bad_ones_say_which(tmp_path):
+    import yaml
+
+    from vacts_design.report.table import read_json, read_yaml
+
+    text = (ROOT / "configs" / "vacts_table2.yaml").read_text(encoding="utf-8")
+    p = tmp_path / "system.yaml"
+    p.write_text(text + "\nextra: [1.5e-3, .nan, 2024-01-01, 'x: y', ~, yes]\n", encoding="utf-8")
+    assert read_yaml(p) == yaml.safe_load(p.read_text(encoding="utf-8"))  # the C loader's
+    assert read_yaml(tmp_path / "absent.yaml") == {}
+    p.write_text("a: [1,\n  b: 2\n", encoding="utf-8")
+    with pytest.raises(RunError, match=r"^.*system\.yaml: cannot read: .+") as e:
+        read_yaml(p)
+    assert "\n" not in str(e.value)
+    j = tmp_path / "provenance.json"
+    j.write_text('{"a": \n 1,,}', encoding="utf-8")
+    with pytest.raises(RunError, match=r"provenance\.json: cannot read: Expecting") as e:
+        read_json(j)
+    assert "\n" not in str(e.value)

@@ -6,18 +6,17 @@ Content-Security-Policy, images embedded as ``data:`` URIs)."""
 
 from __future__ import annotations
 
-import json
 import traceback
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
 import numpy as np
-import yaml
 
 from ..base.errors import RunError
 from ..base.version import __version__
 from ..report.page import fmt, render, write_page
+from ..report.table import read_json, read_yaml
 
 __all__ = ["build_maneuver_report", "is_maneuver_run"]
 
@@ -35,26 +34,6 @@ class _Fig:
 def is_maneuver_run(run_dir: str | Path) -> bool:
     """A run directory written by ``vacts simulate``."""
     return (Path(run_dir) / "timeseries.parquet").is_file()
-
-
-def _read_yaml(path: Path) -> dict:
-    if not path.is_file():
-        return {}
-    try:
-        data = yaml.safe_load(path.read_text(encoding="utf-8"))
-    except (OSError, yaml.YAMLError, UnicodeDecodeError) as exc:
-        raise RunError(f"{path}: cannot read: {' '.join(str(exc).split())}") from exc
-    return data if isinstance(data, dict) else {}
-
-
-def _read_json(path: Path) -> dict:
-    if not path.is_file():
-        return {}
-    try:
-        data = json.loads(path.read_text(encoding="utf-8"))
-    except (OSError, ValueError) as exc:
-        raise RunError(f"{path}: cannot read: {' '.join(str(exc).split())}") from exc
-    return data if isinstance(data, dict) else {}
 
 
 def _cm(v: Any) -> str:
@@ -241,10 +220,10 @@ def build_maneuver_report(run_dir: str | Path) -> Path:
     if not is_maneuver_run(run):
         raise RunError(f"{run}: not a maneuver run directory (no timeseries.parquet)")
     ts = read_timeseries(run / "timeseries.parquet")
-    study = _read_yaml(run / "study.yaml")
-    system = _read_yaml(run / "system.yaml")
-    stats = _read_json(run / "statistics.json")
-    prov = _read_json(run / "provenance.json")
+    study = read_yaml(run / "study.yaml")
+    system = read_yaml(run / "system.yaml")
+    stats = read_json(run / "statistics.json")
+    prov = read_json(run / "provenance.json")
     if not stats.get("runs"):
         raise RunError(f"{run}: statistics.json is missing or empty (rerun vacts simulate)")
     name = study.get("name", run.name)

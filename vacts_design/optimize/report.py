@@ -10,7 +10,6 @@ designs, the figures (:mod:`vacts_design.optimize.figures`), provenance and file
 from __future__ import annotations
 
 import datetime as _dt
-import json
 import math
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
@@ -19,12 +18,12 @@ from typing import Any
 
 import numpy as np
 import pyarrow.parquet as pq
-import yaml
 
 from ..base.errors import RunError
 from ..base.version import __version__
 from ..report.figures import axis_label, save_figure
 from ..report.page import Markup, render, write_page
+from ..report.table import read_json, read_yaml
 from . import figures as F
 
 __all__ = ["CORRIDOR_CEILING", "build_optimization_report", "read_rows", "verdict"]
@@ -52,17 +51,6 @@ def read_rows(path: Path) -> list[dict[str, Any]]:
         return pq.read_table(path).to_pylist()
     except Exception as exc:
         raise RunError(f"{path}: cannot read: {' '.join(str(exc).split())}") from exc
-
-
-def _read(path: Path, kind: str) -> dict:
-    if not path.is_file():
-        return {}
-    try:
-        text = path.read_text(encoding="utf-8")
-        data = yaml.safe_load(text) if kind == "yaml" else json.loads(text)
-    except (OSError, ValueError, yaml.YAMLError) as exc:
-        raise RunError(f"{path}: cannot read: {' '.join(str(exc).split())}") from exc
-    return data if isinstance(data, dict) else {}
 
 
 def _fmt(v: Any, digits: int = 4) -> str:
@@ -533,9 +521,9 @@ def build_optimization_report(run_dir: str | Path) -> Path:
     run = Path(run_dir)
     if not (run / "optima.parquet").is_file():
         raise RunError(f"{run}: not an optimisation run directory (no optima.parquet)")
-    study = _read(run / "study.yaml", "yaml")
-    system = _read(run / "system.yaml", "yaml")
-    prov = _read(run / "provenance.json", "json")
+    study = read_yaml(run / "study.yaml")
+    system = read_yaml(run / "system.yaml")
+    prov = read_json(run / "provenance.json")
     optima = read_rows(run / "optima.parquet")
     pareto = read_rows(run / "pareto.parquet")
     history = read_rows(run / "history.parquet")

@@ -133,20 +133,32 @@ def sample_rows(cols: Columns, limit: int = SAMPLE_ROWS) -> tuple[np.ndarray, st
     return base.astype(np.int64), text
 
 
-def _round(v: np.ndarray, digits: int = 6) -> list:
-    """Numbers for JSON with ``digits`` significant digits (NaN → null)."""
+def _round(v: np.ndarray, digits: int = 6) -> np.ndarray:
+    """Numbers rounded to ``digits`` significant digits of the column's largest (NaN kept)."""
     v = np.asarray(v, dtype=float)
     finite = np.isfinite(v)
     if not finite.any():
-        return [None] * v.size
+        return np.full(v.size, np.nan)
     big = float(np.max(np.abs(v[finite]))) or 1.0
     decimals = max(0, digits - 1 - int(np.floor(np.log10(big))))
-    r = np.round(np.where(finite, v, 0.0), decimals)
-    out = r.tolist()
-    if not finite.all():
-        for i in np.flatnonzero(~finite):
-            out[i] = None
-    return out
+    return np.where(finite, np.round(np.where(finite, v, 0.0), decimals), np.nan)
+
+
+def _listed(v: np.ndarray, digits: int = 6) -> list:
+    """:func:`_round` as a JSON list (NaN: null): the few numbers of a wrench-set mesh."""
+    r = _round(v, digits)
+    return [x if np.isfinite(x) else None for x in r.tolist()]
+
+
+def _packed(v: np.ndarray) -> dict[str, str]:
+    """A column of numbers for the page: ``{"f8": base64 of little-endian float64}``.
+
+    Decoded by ``explore.js`` (NaN, infinities: null, "not computable").  Formatting 2×10^4
+    floats per column as JSON text cost ~0.05 s of a report; the bytes cost nothing."""
+    import base64
+
+    data = np.ascontiguousarray(v, dtype="<f8")
+    return {"f8": base64.b64encode(data.tobytes()).decode("ascii")}
 
 
 _SHORT = {
@@ -215,7 +227,7 @@ def _columns(cols: Columns, rows: np.ndarray, study: Mapping[str, Any]) -> list[
                     "label": label,
                     "short": _short(label, c, False),
                     "kind": "axis",
-                    "values": _round(cols.numeric(c)[rows] * scale),
+                    "values": _packed(_round(cols.numeric(c)[rows] * scale)),
                 }
             )
     for c in ("architecture", "status"):
@@ -250,7 +262,7 @@ def _columns(cols: Columns, rows: np.ndarray, study: Mapping[str, Any]) -> list[
                 "label": plots.metric_label(c),
                 "short": _short(plots.metric_label(c), c, True),
                 "kind": "metric",
-                "values": _round(v),
+                "values": _packed(_round(v)),
             }
         )
     return out
@@ -273,7 +285,7 @@ def _wrench_set(design: Mapping[str, Any]) -> dict[str, Any] | None:
         "architecture": str(design.get("architecture", "")).upper(),
         "gamma": None if gamma is None else float(gamma),
         "status": str(design.get("status", "")),
-        "task": _round(req[:, :3].ravel()) if req.size else [],
+        "task": _listed(req[:, :3].ravel()) if req.size else [],
         "centre": None,
         "projection": W.shape[0] == 6,
         "note": "",
@@ -286,7 +298,7 @@ def _wrench_set(design: Mapping[str, Any]) -> dict[str, Any] | None:
     }
     if req.size:
         b = int(design.get("binding_vertex") or 0) % len(req)
-        out["centre"] = _round(req[b, :3])
+        out["centre"] = _listed(req[b, :3])
     m = lo.size
     if not (np.isfinite(W).all() and np.isfinite(lo).all() and np.isfinite(hi).all()):
         out["note"] = "no wrench set: the tension set of this design is empty"
@@ -302,14 +314,14 @@ def _wrench_set(design: Mapping[str, Any]) -> dict[str, Any] | None:
         hull = ConvexHull(pts)
     except (ImportError, QhullError, ValueError):
         out["note"] = "the available wrench set is flat (no interior): its corners are shown"
-        out.update(x=_round(pts[:, 0]), y=_round(pts[:, 1]), z=_round(pts[:, 2]))
+        out.update(x=_listed(pts[:, 0]), y=_listed(pts[:, 1]), z=_listed(pts[:, 2]))
         return out
     used = np.unique(hull.simplices)
     remap = np.full(len(pts), -1)
     remap[used] = np.arange(used.size)
     tri = remap[hull.simplices]
     P = pts[used]
-    out.update(x=_round(P[:, 0]), y=_round(P[:, 1]), z=_round(P[:, 2]))
+    out.update(x=_listed(P[:, 0]), y=_listed(P[:, 1]), z=_listed(P[:, 2]))
     out.update(i=tri[:, 0].tolist(), j=tri[:, 1].tolist(), k=tri[:, 2].tolist())
     return out
 

@@ -62,12 +62,32 @@ def data_uri(payload: bytes, mime: str = "image/png") -> str:
 _ENV: jinja2.Environment | None = None
 
 
+def _bytecode_cache() -> jinja2.BytecodeCache | None:
+    """Compiled templates kept between commands, in ``$XDG_CACHE_HOME/vacts_design/templates``
+    (``~/.cache/...``); None when that directory cannot be made.
+
+    Compiling the report's templates costs ~0.05 s of every ``vacts report``.  Jinja2 keys
+    each entry by the template's name and a checksum of its source (and its own and
+    Python's versions), so an edited template is compiled again; an entry is written to a
+    temporary file and renamed, so concurrent reports share the directory safely."""
+    base = os.environ.get("XDG_CACHE_HOME") or os.path.join(os.path.expanduser("~"), ".cache")
+    where = os.path.join(base, "vacts_design", "templates")
+    try:
+        os.makedirs(where, mode=0o700, exist_ok=True)
+        if not os.access(where, os.W_OK | os.X_OK):
+            return None
+    except OSError:
+        return None
+    return jinja2.FileSystemBytecodeCache(where)
+
+
 def environment() -> jinja2.Environment:
     """The one Jinja2 environment of the package (templates from ``report/templates``)."""
     global _ENV
     if _ENV is None:
         env = jinja2.Environment(
             loader=jinja2.PackageLoader("vacts_design.report", "templates"),
+            bytecode_cache=_bytecode_cache(),
             autoescape=jinja2.select_autoescape(enabled_extensions=("j2", "html")),
             undefined=jinja2.StrictUndefined,
             trim_blocks=True,

@@ -442,13 +442,17 @@ def unique_sorted(a: NDArray) -> NDArray:
 
 
 def read_yaml(path: Path) -> dict:
-    """A YAML mapping of the run directory (``{}`` when the file does not exist)."""
+    """A YAML mapping of the run directory (``{}`` when the file does not exist).
+
+    Read with libyaml's safe loader where PyYAML has it (the same documents as
+    ``yaml.safe_load``, ~10x faster: a report reads the run's study and system)."""
     import yaml
 
     if not path.is_file():
         return {}
+    loader = getattr(yaml, "CSafeLoader", yaml.SafeLoader)
     try:
-        data = yaml.safe_load(path.read_text(encoding="utf-8"))
+        data = yaml.load(path.read_text(encoding="utf-8"), Loader=loader)
     except (OSError, yaml.YAMLError, UnicodeDecodeError) as exc:
         raise RunError(f"{path}: cannot read: {' '.join(str(exc).split())}") from exc
     return data if isinstance(data, dict) else {}
@@ -463,7 +467,7 @@ def read_json(path: Path) -> dict:
     try:
         data = json.loads(path.read_text(encoding="utf-8"))
     except (OSError, ValueError) as exc:
-        raise RunError(f"{path}: cannot read: {exc}") from exc
+        raise RunError(f"{path}: cannot read: {' '.join(str(exc).split())}") from exc
     return data if isinstance(data, dict) else {}
 
 

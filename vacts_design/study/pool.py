@@ -19,15 +19,19 @@ file is written atomically, so a worker killed mid-chunk loses only that chunk.
 from __future__ import annotations
 
 import ctypes
-import multiprocessing
 import os
 import signal
 import sys
 from collections.abc import Callable, Iterable, Iterator
-from multiprocessing.connection import Connection, wait
-from typing import Any, cast
+from typing import TYPE_CHECKING, Any, cast
 
 from ..base.errors import RunError
+
+if TYPE_CHECKING:
+    from multiprocessing.connection import Connection
+
+# (multiprocessing is imported where workers are started: every `vacts` command calls
+# tune_malloc, and a report or a point evaluation never forks a pool)
 
 __all__ = ["fork_available", "map_shared", "tune_malloc"]
 
@@ -113,6 +117,8 @@ def _huge_heap(libc: Any, grow: int = 32 * _MiB) -> bool:
 
 def fork_available() -> bool:
     """True where workers can be forked safely (Linux; macOS forbids fork after threads)."""
+    import multiprocessing
+
     return sys.platform.startswith("linux") and "fork" in multiprocessing.get_all_start_methods()
 
 
@@ -165,6 +171,9 @@ def map_shared(
     if jobs < 2 or len(items) < 2:
         yield from (here(item) for item in items)
         return
+    import multiprocessing
+    from multiprocessing.connection import wait
+
     ctx = multiprocessing.get_context("fork")
     counter = ctx.Value("q", 0)
     conns, procs = [], []

@@ -6,6 +6,18 @@
   var body = document.body;
   var el = document.getElementById("explorer-data");
   var D = JSON.parse(el.textContent);
+  function unpack(v) {  // {"f8": base64 of little-endian float64} -> numbers (NaN: null)
+    if (!v || Array.isArray(v) || typeof v.f8 !== "string") { return v; }
+    var bin = atob(v.f8), bytes = new Uint8Array(bin.length);
+    for (var i = 0; i < bin.length; i++) { bytes[i] = bin.charCodeAt(i); }
+    var view = new DataView(bytes.buffer), out = new Array(bytes.length / 8);
+    for (var j = 0; j < out.length; j++) {
+      var x = view.getFloat64(8 * j, true);
+      out[j] = isFinite(x) ? x : null;
+    }
+    return out;
+  }
+  D.columns.forEach(function (c) { c.values = unpack(c.values); });
   var cols = D.columns;
   var n = D.shown;
   var byName = {};

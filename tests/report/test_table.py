@@ -11,6 +11,7 @@ from hypothesis import strategies as st
 
 from tests.support import ROOT
 from vacts_design.base.errors import RunError
+from vacts_design.report import table as table_mod
 from vacts_design.report.table import Columns, dense_codes, reduce_groups
 
 
@@ -20,7 +21,7 @@ def _write(tmp_path, table: pa.Table, row_group_size: int | None = None):
     return path
 
 
-def test_columns_read_only_what_is_asked_and_code_text(tmp_path):
+def test_columns_read_only_what_is_asked_and_code_text(tmp_path, monkeypatch):
     status = ["ok", "infeasible", "ok", "excluded", "error", "ok"]
     # two row groups whose dictionaries differ in content and order
     t1 = pa.table(
@@ -57,6 +58,23 @@ def test_columns_read_only_what_is_asked_and_code_text(tmp_path):
     fresh = Columns(path)
     assert fresh.value("status", 4) == "error" and fresh.value("x", 5) == 0.2
     assert not fresh._coded and not fresh._numeric
+    # prefetch: one read of every column asked for, or one read per column past the limit
+    for limit, reads in ((1 << 23, 1), (6 * 2, 3)):
+        monkeypatch.setattr(table_mod, "READ_TOGETHER", limit)
+        fresh = Columns(path)
+        calls: list = []
+
+        def counted(columns, _read=fresh._file.read, _calls=calls, **kw):
+            _calls.append(columns)
+            return _read(columns=columns)
+
+        fresh._file.read = counted
+        fresh.prefetch(["x", "status", "g", "g", "absent"])
+        assert len(calls) == reads
+        assert [c.labels[k] for k in fresh.coded("status").codes] == status
+        np.testing.assert_array_equal(fresh.numeric("g"), g)
+        np.testing.assert_array_equal(fresh.numeric("x"), cols.numeric("x"))
+        assert not fresh._arrays  # the Arrow columns are let go once decoded
     # the same answers from an in-memory mapping
     mem = Columns({"x": np.asarray(cols["x"]), "status": np.asarray(status, dtype=object)})
     assert mem.column_grid("x").values == grid.values

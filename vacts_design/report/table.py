@@ -43,6 +43,9 @@ __all__ = [
 #: The status of rows that break a study's constraints (never picked by a reduction).
 EXCLUDED = "excluded"
 
+#: Cells (rows x columns) :meth:`Columns.prefetch` reads in one call (~64 MB of float64).
+READ_TOGETHER = 1 << 23
+
 #: Reductions over the hidden axes of a figure.
 REDUCTIONS = ("max", "min", "mean", "slice")
 
@@ -201,9 +204,19 @@ class Columns(Mapping[str, Any]):
             self._arrays[n] = table.column(n)
 
     def prefetch(self, names: Iterable[str]) -> None:
-        """Read and decode these columns (those that exist), one at a time: the Arrow
-        buffers of a column are freed before the next is read (peak memory of 10^7 rows)."""
-        for n in names:
+        """Read and decode these columns (those that exist).  Up to :data:`READ_TOGETHER`
+        cells in one read (pyarrow decodes the columns on its threads); beyond, one column
+        at a time: the Arrow buffers of a column are freed before the next is read (peak
+        memory of 10^7 rows)."""
+        todo = [
+            n
+            for n in dict.fromkeys(names)
+            if n in self._types and n not in self._mem
+            and n not in self._numeric and n not in self._coded
+        ]  # fmt: skip
+        if len(todo) > 1 and self.rows * len(todo) <= READ_TOGETHER:
+            self._read(todo)
+        for n in todo:
             if n in self._types and n not in self._mem:
                 if self.is_text(n):
                     self.coded(n)

@@ -225,3 +225,36 @@ def test_a_failed_build_is_one_warning_and_the_jit_remains(monkeypatch, capsys):
     assert "ahead-of-time build of the kernels failed (OSError: gcc: command not found)" in err
     assert "compiled just in time instead" in err
     assert _aot.main(["--strict"]) == 1
+
+
+def test_run_ranges_runs_every_range_once_with_the_caller_as_one_thread():
+    import threading
+
+    seen: list[tuple[int, int, int]] = []
+    lock = threading.Lock()
+
+    def fn(b0, b1):
+        with lock:
+            seen.append((b0, b1, threading.get_ident()))
+
+    ranges = compiled._slices(1000, 9)
+    compiled.run_ranges(fn, ranges, 2)
+    assert sorted((a, b) for a, b, _ in seen) == ranges
+    compiled.run_ranges(fn, [(0, 5)], 4)  # one range: the caller alone, no pool thread woken
+    assert seen[-1] == (0, 5, threading.get_ident())
+    seen.clear()
+    compiled.run_ranges(fn, ranges, 1)
+    assert {t for *_, t in seen} == {threading.get_ident()}
+
+
+def test_run_ranges_raises_the_first_error_after_every_range_has_run():
+    done: list[int] = []
+
+    def fn(b0, b1):
+        done.append(b0)
+        if b0 == 0:
+            raise ValueError("range 0 failed")
+
+    with pytest.raises(ValueError, match=r"^range 0 failed$"):
+        compiled.run_ranges(fn, compiled._slices(100, 10), 2)
+    assert sorted(done) == list(range(0, 100, 10))

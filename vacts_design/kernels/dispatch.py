@@ -31,6 +31,8 @@ import importlib
 import os
 import platform
 import sys
+import threading
+from collections.abc import Callable, Sequence
 from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 from types import ModuleType, SimpleNamespace
@@ -253,13 +255,14 @@ def box_ls_enumerate(
 # --------------------------------------------------------------------------------------
 # threads
 # --------------------------------------------------------------------------------------
-#: Fewest designs per thread of a fused call (~1.5 ms of work): below it waking a thread costs
-#: about what it saves, and more than that on a machine busy with other work (a batch of 256
-#: designs took longer with 2 threads than with one here).
-MIN_DESIGNS_PER_THREAD = 512
+#: Fewest designs per thread of a fused call (~0.4 ms of work).  The calling thread computes
+#: ranges too (:func:`run_ranges`), so a second thread pays off from here: a batch of 256
+#: designs (an optimiser's generation) took 1.69 ms with 2 threads and 1.92 ms with one (it
+#: took longer with 2 threads when the caller only waited for them).
+MIN_DESIGNS_PER_THREAD = 128
 #: Ranges of designs per thread: the threads take them one after the other, so that a
 #: thread slowed down (designs that cost more, another process on its core) takes fewer.
-RANGES_PER_THREAD = 4
+RANGES_PER_THREAD = 2
 
 _forked = False  # this process was forked from one that imported this module
 _pools: dict[int, tuple[int, ThreadPoolExecutor]] = {}
@@ -310,6 +313,36 @@ def _slices(B: int, n: int) -> list[tuple[int, int]]:
     return [(cuts[k], cuts[k + 1]) for k in range(n) if cuts[k + 1] > cuts[k]]
 
 
+def run_ranges(fn: Callable[[int, int], Any], ranges: Sequence[tuple[int, int]], n: int) -> None:
+    """``fn(b0, b1)`` for every range, on ``n`` threads of which the calling thread is one:
+    each thread takes the next range left, so that a slower thread takes fewer.
+
+    The caller works instead of waiting: waking a pool thread costs ~0.1-0.3 ms on this
+    kind of virtual machine, as much as a quarter of a 256-design call, and the ranges the
+    caller takes need no waking at all.  Every range is run even when one raises; the first
+    exception is raised once all have ended."""
+    todo = iter(ranges)
+    lock = threading.Lock()
+
+    def work() -> None:
+        while True:
+            with lock:
+                r = next(todo, None)
+            if r is None:
+                return
+            fn(r[0], r[1])
+
+    n = max(1, min(int(n), len(ranges)))
+    jobs = [_pool(n - 1).submit(work) for _ in range(n - 1)] if n > 1 else []
+    try:
+        work()
+    finally:
+        errors = [j.exception() for j in jobs]
+    for e in errors:
+        if e is not None:
+            raise e
+
+
 def fused_kernel(
     consts: np.ndarray,
     cols: np.ndarray,
@@ -356,11 +389,8 @@ def fused_kernel(
     if n == 1:
         kernel(*args, 0, B, *outs)
         return
-    pool = _pool(n)
     parts = max(n, min(n * RANGES_PER_THREAD, B // (MIN_DESIGNS_PER_THREAD // RANGES_PER_THREAD)))
-    jobs = [pool.submit(_call, kernel, args, b0, b1, outs) for b0, b1 in _slices(B, parts)]
-    for job in jobs:
-        job.result()
+    run_ranges(lambda b0, b1: kernel(*args, b0, b1, *outs), _slices(B, parts), n)
 
 
 #: The arrays :func:`fused_kernel` writes: name → (dimensions, dtype).
@@ -387,10 +417,6 @@ def fused_outputs(B: int, m: int, n: int) -> dict[str, np.ndarray]:
         "gamma": (B,), "ints": (B, 4),
     }  # fmt: skip
     return {k: np.empty(shapes[k], dtype=dt) for k, (_, dt) in FUSED_OUTPUTS.items()}
-
-
-def _call(kernel: Any, args: tuple, b0: int, b1: int, outs: tuple) -> None:
-    kernel(*args, b0, b1, *outs)
 
 
 def _out_typed(x: Any, ndim: int, dtype: type) -> np.ndarray:

@@ -589,7 +589,7 @@ def _fused_spaces(
     kernel releases it), a smaller one only the kernel.  Every design is computed alone,
     so the numbers do not depend on the split.
     """
-    from ..kernels.dispatch import _pool, _slices, fused_outputs
+    from ..kernels.dispatch import _slices, fused_outputs, run_ranges
     from ..kernels.dispatch import threads as default_threads
 
     B, m, n = sysb.size, sysb.n_cables, sysb.n_multirotors
@@ -599,14 +599,11 @@ def _fused_spaces(
     parts = min(n_thr * SLICES_PER_THREAD, B // SLICE_MIN)
     if n_thr > 1 and parts > 1:
         W = np.empty((B, sysb.dim, m))
-        cuts = _slices(B, parts)
-        pool = _pool(n_thr)
-        jobs = [
-            pool.submit(_fused_slice, sysb, b0, b1, required, samples, out, heading, W, 1)
-            for b0, b1 in cuts
-        ]
-        for job in jobs:
-            job.result()
+        run_ranges(
+            lambda b0, b1: _fused_slice(sysb, b0, b1, required, samples, out, heading, W, 1),
+            _slices(B, parts),
+            n_thr,
+        )
     else:
         W = _fused_slice(sysb, 0, B, required, samples, out, heading, None, n_thr)
     tension = TensionResult(

@@ -353,3 +353,26 @@ def test_untouched_environment_arrays_are_kept_read_only_and_overrides_still_app
     walls = build_system(VACTS, {**incl, "environment.clearance": np.full(7, 0.3)})
     assert walls.has_environment and np.array_equal(walls.clearance, np.full(7, 0.3))
     assert build_system(VACTS, incl).clearance is not walls.clearance
+
+
+def test_a_config_changed_in_place_is_validated_again_and_types_are_part_of_its_key():
+    """The validated-config cache is keyed by the config's pickle: a nested value changed
+    in place between two calls is seen, and 1, 1.0 and True are different keys."""
+    import copy
+    import pickle
+
+    from vacts_design.base.errors import ConfigError
+    from vacts_design.model import system as sysmod
+    from vacts_design.model.system import build_system
+
+    cfg = copy.deepcopy(VACTS)
+    before = build_system(cfg).payload_mass[0]
+    cfg["payload"]["mass"] = float(cfg["payload"]["mass"]) * 2  # in place, same dict object
+    assert build_system(cfg).payload_mass[0] == pytest.approx(2 * before)
+    keys = {pickle.dumps(v, protocol=pickle.HIGHEST_PROTOCOL) for v in (1, 1.0, True)}
+    assert len(keys) == 3
+    bad = copy.deepcopy(cfg)
+    bad["cables"][0]["quadrotor"] = True  # equal to 1, but not an index
+    with pytest.raises(ConfigError, match=r"cables\[0\]\.quadrotor"):
+        build_system(bad)
+    assert sysmod._normalized(cfg, "<system>")[1] == sysmod._normalized(copy.deepcopy(cfg), "x")[1]

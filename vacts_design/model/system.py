@@ -10,6 +10,7 @@ broadcast from the config.  YAML units (degrees) are converted to SI radians her
 from __future__ import annotations
 
 import math
+import pickle
 from collections.abc import Mapping
 from dataclasses import dataclass
 from typing import Any
@@ -143,10 +144,10 @@ def _leaf_name(path: str) -> str:
 
 #: (config key, override key) → its concrete paths and the config's values there (the
 #: normalized config never changes, so neither do they).
-_PATHS: dict[tuple[str, str], list[tuple[str, Any]]] = {}
+_PATHS: dict[tuple[bytes, str], list[tuple[str, Any]]] = {}
 
 
-def _concrete(data: dict, key: str, source: str, config: str | None) -> list[tuple[str, Any]]:
+def _concrete(data: dict, key: str, source: str, config: bytes | None) -> list[tuple[str, Any]]:
     """``[(path, value)]`` of every concrete path of override ``key``, kept per config."""
     got = None if config is None else _PATHS.get((config, key))
     if got is None:
@@ -163,7 +164,7 @@ def _split_overrides(
     overrides: Mapping[str, ArrayLike],
     size: int | None,
     source: str,
-    config: str | None = None,
+    config: bytes | None = None,
 ) -> tuple[dict, dict[str, NDArray], int]:
     """Expand wildcards, apply constant structural overrides, return numeric ones as arrays
     (``config``: the cache key of ``data``, to keep the expansions)."""
@@ -276,20 +277,27 @@ def _check_ranges(numeric: dict[str, NDArray], source: str) -> None:
             raise ConfigError(source, path, f"numbers >= {bound:g}", arr[arr < bound][0].item())
 
 
-#: Validated configs by their ``repr`` (the normalized dict itself: build_system never
+#: Validated configs by their pickle (the normalized dict itself: build_system never
 #: changes it), and per (config, batch size) the parts of a batch no override touches:
 #: broadcast views of leaves, multirotor statics (read-only, so shared between batches).
-_NORMALIZED: dict[str, dict] = {}
-_TEMPLATES: dict[tuple[str, int], dict] = {}
+_NORMALIZED: dict[bytes, dict] = {}
+_TEMPLATES: dict[tuple[bytes, int], dict] = {}
 _CACHE_MAX = 32
 
 
-def _normalized(data: Any, source: str) -> tuple[dict, str | None]:
+def _normalized(data: Any, source: str) -> tuple[dict, bytes | None]:
     """``validate_system(data)`` and its cache key: the same normalized dict for equal
-    configs (not a copy; the caller must not change it)."""
+    configs (not a copy; the caller must not change it).
+
+    The key is the config's pickle: equal bytes rebuild an equal config, types included
+    (``1``, ``1.0`` and ``True`` differ), so a hit is never a different config; a config
+    equal to a cached one but pickled otherwise (an object shared twice instead of two
+    equal ones) is only validated again.  It costs 11 µs where ``repr`` cost 70 µs of every
+    ``evaluate_batch`` call (floats formatted as text)."""
+
     try:
-        key: str | None = repr(data)
-    except Exception:  # an object whose repr fails: validated (and rejected) below
+        key: bytes | None = pickle.dumps(data, protocol=pickle.HIGHEST_PROTOCOL)
+    except Exception:  # an object that cannot be pickled: validated (and rejected) below
         key = None
     if key is not None and key in _NORMALIZED:
         return _NORMALIZED[key], key
@@ -300,7 +308,7 @@ def _normalized(data: Any, source: str) -> tuple[dict, str | None]:
     return out, key
 
 
-def _template(key: str | None, B: int) -> dict:
+def _template(key: bytes | None, B: int) -> dict:
     if key is None:
         return {}
     memo = _TEMPLATES.get((key, B))

@@ -394,6 +394,11 @@ def test_parquet_statistics_only_for_point_and_numeric_axes(small_run):
     assert has["point"] and has[R] and has[I]
     assert not has["status"] and not has["architecture"]
     assert not any(v for k, v in has.items() if k.startswith(("limit", "capacity_margin")))
+    enc = {rg.column(i).path_in_schema: rg.column(i).encodings for i in range(rg.num_columns)}
+    assert "DELTA_BINARY_PACKED" in enc["point"] and "RLE_DICTIONARY" not in enc["point"]
+    assert "RLE_DICTIONARY" in enc[R] and "DELTA_BINARY_PACKED" not in enc[R]
+    points = pq.read_table(small_run / "results.parquet", columns=["point"]).column(0)
+    assert points.type == "int64" and points.to_pylist() == sorted(points.to_pylist())
 
 
 def test_runs_allocate_arrow_memory_with_malloc_and_restore_the_pool(tmp_path, monkeypatch):

@@ -429,17 +429,27 @@ def parquet_options(schema: pa.Schema) -> dict[str, Any]:
     ``vacts.dictionary`` lists, i.e. the sweep axes), and min/max statistics only for
     ``point`` and the numeric ones of those (what a reader filters row groups by).
     Dictionary-encoding every float metric column would triple the writing time; statistics
-    of the dictionary-typed text columns (status, reason, limits) were a quarter of it."""
+    of the dictionary-typed text columns (status, reason, limits) were a quarter of it.
+
+    ``point`` (integers, ascending) is delta-encoded (``DELTA_BINARY_PACKED``): 10^6 points
+    take 9 KB instead of 4 MB, are written 3x and read 13x faster (a report reads it to
+    name the designs of its tables)."""
     listed = set(json.loads((schema.metadata or {}).get(b"vacts.dictionary", b"[]")))
     names = [f.name for f in schema if pa.types.is_dictionary(f.type) or f.name in listed]
     is_number = (pa.types.is_integer, pa.types.is_floating)
     numeric = {f.name for f in schema if any(t(f.type) for t in is_number)}
     stats = [n for n in ("point", *names) if n in numeric]
-    return {
+    delta = [
+        f.name for f in schema if f.name == "point" and pa.types.is_integer(f.type)
+    ]  # fmt: skip
+    out: dict[str, Any] = {
         "compression": COMPRESSION,
-        "use_dictionary": names or False,
+        "use_dictionary": [n for n in names if n not in delta] or False,
         "write_statistics": stats or False,
     }
+    if delta:
+        out["column_encoding"] = dict.fromkeys(delta, "DELTA_BINARY_PACKED")
+    return out
 
 
 def table_bytes(table: pa.Table) -> bytes:

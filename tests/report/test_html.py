@@ -490,6 +490,45 @@ def test_a_dead_drawing_process_is_redone_in_the_parent(light_run, tmp_path, mon
     assert {p.name: p.read_bytes() for p in (run / "figures").iterdir()} == want
 
 
+def test_the_explorer_is_built_in_a_child_and_again_here_when_that_child_fails(
+    light_run, tmp_path, monkeypatch
+):
+    import os
+
+    from vacts_design.report import explore
+
+    run = tmp_path / "copy"
+    shutil.copytree(light_run, run)
+    want = (light_run / "explore.html").read_bytes()
+    parent = os.getpid()
+    real = explore.build_explorer
+    pids = tmp_path / "pids"
+
+    def recorded(*a, **k):
+        with open(pids, "a", encoding="ascii") as fh:
+            fh.write(f"{os.getpid()}\n")
+        return real(*a, **k)
+
+    monkeypatch.setattr(explore, "build_explorer", recorded)
+    (run / "explore.html").unlink()
+    build_report(run, jobs=2)
+    (pid,) = {int(x) for x in pids.read_text().split()}
+    assert pid != parent and (run / "explore.html").read_bytes() == want  # by the child
+    pids.unlink()
+    build_report(run, jobs=1)  # one process: here
+    assert pids.read_text().split() == [str(parent)]
+
+    def dies(*a, **k):
+        if os.getpid() != parent:
+            os._exit(3)  # a child that dies without writing anything
+        return real(*a, **k)
+
+    monkeypatch.setattr(explore, "build_explorer", dies)
+    (run / "explore.html").unlink()
+    build_report(run, jobs=2)
+    assert (run / "explore.html").read_bytes() == want  # written here instead
+
+
 # --------------------------------------------------------------------------------------
 # the figure cache: a report redraws exactly the figures whose input changed, and a figure
 # taken from the cache is byte for byte the one drawn afresh

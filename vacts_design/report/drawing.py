@@ -47,7 +47,7 @@ from typing import Any
 from ..base.errors import RunError
 from .plotdata import PlotData
 
-__all__ = ["CACHE_DIR", "Drawer", "FigureCache", "draw_entry"]
+__all__ = ["CACHE_DIR", "Drawer", "FigureCache", "Forked", "draw_entry"]
 
 #: The cache of a run directory, relative to it.
 CACHE_DIR = Path(".cache") / "figures"
@@ -322,6 +322,62 @@ class Drawer:
 
     def __exit__(self, *exc: Any) -> None:
         self.close()
+
+
+class Forked:
+    """``fn()`` in a child forked now (Linux), while this process goes on; :meth:`wait`
+    says whether it ended well.  Without ``os.fork`` nothing runs and :meth:`wait` is False:
+    the caller then does the work itself, and as ``fn`` is deterministic the files are the
+    same either way.
+
+    ``close``: file descriptors of this process the child must not keep open (the write end
+    of a drawing process's pipe: that process ends when every copy of it is closed).
+    """
+
+    def __init__(self, fn: Any, *, close: Iterable[int] = ()):
+        self.pid: int | None = None
+        if not hasattr(os, "fork"):  # pragma: no cover - not POSIX
+            return
+        sys.stdout.flush()
+        sys.stderr.flush()
+        pid = os.fork()
+        if pid == 0:  # pragma: no cover - the child (coverage does not follow)
+            code = 1
+            try:
+                for fd in close:
+                    with contextlib.suppress(OSError):
+                        os.close(fd)
+                _die_with_parent()
+                fn()
+                code = 0
+            except BaseException:
+                if os.environ.get("VACTS_DEBUG") == "1":
+                    import traceback
+
+                    traceback.print_exc()
+            finally:
+                os._exit(code)
+        self.pid = pid
+
+    def wait(self) -> bool:
+        """Wait for the child; True if ``fn`` returned (exit status 0)."""
+        if self.pid is None:
+            return False
+        pid, self.pid = self.pid, None
+        try:
+            _, status = os.waitpid(pid, 0)
+        except ChildProcessError:  # pragma: no cover - reaped elsewhere
+            return False
+        return os.WIFEXITED(status) and os.WEXITSTATUS(status) == 0
+
+    def kill(self) -> None:
+        """End the child without waiting for its work (an error in this process)."""
+        if self.pid is not None:
+            with contextlib.suppress(OSError):
+                os.kill(self.pid, signal.SIGKILL)
+            with contextlib.suppress(ChildProcessError, OSError):
+                os.waitpid(self.pid, 0)
+            self.pid = None
 
 
 def _complete(cache_dir: Path, key: str) -> bool:

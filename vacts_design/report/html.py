@@ -35,7 +35,7 @@ import numpy as np
 
 from ..base.errors import RunError
 from . import plotdata as plots
-from .drawing import PRELOAD, PRELOAD_3D, Drawer, FigureCache
+from .drawing import PRELOAD, PRELOAD_3D, Drawer, FigureCache, Forked
 from .page import Markup, render, write_page
 from .plotdata import PlotData
 from .table import EXCLUDED, Columns
@@ -885,6 +885,43 @@ def _build(run: Path, study: dict, cache: FigureCache, drawer: Drawer, explorer:
     designs = {}
     for p in sorted((run / "designs").glob("*.json")) if (run / "designs").is_dir() else []:
         designs[p.stem] = _json(p)
+    from ..base.version import __version__
+
+    version = str(_find(prov, r"vacts_design", r"package.*version") or __version__)
+
+    def explore() -> None:
+        from .explore import build_explorer
+
+        build_explorer(run, cols=cols, study=study, designs=designs, version=version)
+
+    # the explorer in a forked child while this process makes the figures and the tables
+    # (when more than one process may work: ``jobs``); here when that child failed
+    child = None
+    if explorer and drawer.jobs > 1:
+        child = Forked(explore, close=() if drawer.fd is None else (drawer.fd,))
+    try:
+        out = _page(run, study, system, prov, cols, designs, version, cache, drawer, explorer)
+        if explorer and (child is None or not child.wait()):
+            explore()
+        return out
+    finally:
+        if child is not None:
+            child.kill()
+
+
+def _page(
+    run: Path,
+    study: dict,
+    system: dict,
+    prov: dict,
+    cols: Columns,
+    designs: dict,
+    version: str,
+    cache: FigureCache,
+    drawer: Drawer,
+    explorer: bool,
+) -> Path:
+    """``report.html`` (and its figures) from what :func:`_build` read."""
     name = str(study.get("name") or run.name)
     desc = str(study.get("description") or "")
     _, archs = plots.arch_codes(cols)
@@ -893,14 +930,6 @@ def _build(run: Path, study: dict, cache: FigureCache, drawer: Drawer, explorer:
     figs = _make_figures(run, study, cols, designs, drawn)
     limits = _limits_section(cols, name, drawn)
     all_figs = [*figs, *([limits["fig"]] if limits["fig"] else [])]
-
-    from ..base.version import __version__
-
-    version = _find(prov, r"vacts_design", r"package.*version") or __version__
-    if explorer:  # while the figures are drawn
-        from .explore import build_explorer
-
-        build_explorer(run, cols=cols, study=study, designs=designs, version=str(version))
     sections = [
         ("study", "Study and system"),
         ("overview", "Results at a glance"),
@@ -914,7 +943,7 @@ def _build(run: Path, study: dict, cache: FigureCache, drawer: Drawer, explorer:
     context = {
         "title": name,
         "kind": "study report",
-        "version": str(version),
+        "version": version,
         "lead": desc,
         "sections": sections,
         "run_name": run.resolve().name,

@@ -373,3 +373,27 @@ def test_a_run_is_bit_identical_across_jobs_with_the_fused_kernel(tmp_path):
         )  # fmt: skip
         outs.append((out / "results.parquet").read_bytes())
     assert outs[0] == outs[1]
+
+
+def test_the_body_columns_are_packed_once_per_thrust_model_and_values():
+    """tension._body_pack keeps the body's columns on the (reused) ThrustModel, keyed by
+    the bits of mass, gravity, tension_min and x_G: another value is another entry, and a
+    cached pack holds the numbers of a fresh one."""
+    import dataclasses
+
+    from vacts_design.model import tension
+    from vacts_design.model.system import build_system
+
+    a = build_system(VACTS, _five(64, _rng(40)))
+    b = build_system(VACTS, _five(64, _rng(41)))
+    ms = b.multirotors[0]
+    assert a.multirotors[0].thrust is ms.thrust and a.multirotors[0] is not ms
+    assert tension._body_pack(a.multirotors[0], 64) is tension._body_pack(ms, 64)
+    heavy = dataclasses.replace(ms, mass=np.broadcast_to(ms.mass[0] * 1.3, (64,)), _cache={})
+    hb = tension._body_pack(heavy, 64)
+    assert hb is not tension._body_pack(ms, 64) and hb is tension._body_pack(heavy, 64)
+    object.__setattr__(ms.thrust, "_body_packs", {})  # fresh packs: the same numbers
+    for got, fresh in zip(hb, tension._body_pack(heavy, 64), strict=True):
+        assert _same(got, fresh)
+    sysb = dataclasses.replace(b, multirotors=(heavy, *b.multirotors[1:]))
+    assert_identical(evaluate_batch(sysb, fused=False), evaluate_batch(sysb))

@@ -411,11 +411,71 @@ def _bcast(x: ArrayLike, shape: tuple[int, ...]) -> NDArray:
     return x if type(x) is np.ndarray and x.shape == shape else np.broadcast_to(x, shape)
 
 
+def _one_value(a: NDArray) -> bool:
+    """Whether an array of the batch holds one value for every design (a broadcast view)."""
+    return a.ndim == 0 or a.shape[0] == 1 or a.strides[0] == 0
+
+
+def _body_pack(ms: MultirotorStatics, B: int) -> tuple[NDArray, NDArray, NDArray]:
+    """The kernel columns of the multirotor's body: weight, gravity, mass, x_G, the thrust
+    factors and bounds, tension_min.
+
+    When mass, x_G, gravity and tension_min are each one value for the whole batch (no
+    override touches them), the pack is kept on the multirotor's :class:`ThrustModel` (which
+    ``build_system`` reuses while no override touches the thrust), keyed by the bits of those
+    values and B: a batch that sweeps only a winch or a cable re-packs its exit columns
+    alone (~0.1 ms of a 256-design call per multirotor)."""
+    from ..kernels.packing import pack
+
+    th = ms.thrust
+    mass, grav, tmin = np.asarray(ms.mass), np.asarray(ms.gravity), np.asarray(ms.tension_min)
+    x_G = _bcast(ms.x_G, (B, 3))
+    key = None
+    if _one_value(mass) and _one_value(grav) and _one_value(tmin) and _one_value(x_G):
+        bits = np.array([mass.flat[0], grav.flat[0], tmin.flat[0], *x_G[0]], dtype=float)
+        key = (B, bits.tobytes())
+        hit = th.__dict__.get("_body_packs", {}).get(key)
+        if hit is not None:
+            return hit
+    factors = th.factors
+    assert factors is not None  # the compiled kernels need the closed form
+    bvec, amat = factors
+    with np.errstate(divide="ignore"):
+        if bvec.ndim == 2 and bvec.strides[0] == 0:  # one allocation for every design
+            inv_b = np.broadcast_to(1.0 / bvec[:1], bvec.shape)
+        else:
+            inv_b = 1.0 / bvec
+    if mass.ndim == 1 and grav.ndim == 1 and mass.strides[0] == 0 == grav.strides[0]:
+        weight = np.broadcast_to(mass[:1] * grav[:1], mass.shape)  # one product: the same
+    else:
+        weight = mass * grav
+    body = pack(
+        B,
+        w=weight,
+        g=ms.gravity,
+        mass=ms.mass,
+        x_G=x_G,
+        b=inv_b,
+        A=amat,
+        fmin=th.thrust_min,
+        fmax=th.thrust_max,
+        tmin=ms.tension_min,
+    )
+    if key is not None:
+        memo = th.__dict__.get("_body_packs")
+        if memo is None or len(memo) >= 16:
+            memo = {}
+            object.__setattr__(th, "_body_packs", memo)  # (a frozen dataclass: as factors)
+        memo[key] = body
+    return body
+
+
 def statics_pack(ms: MultirotorStatics) -> tuple[NDArray, NDArray, NDArray]:
     """The kernel parameter columns of multirotor ``ms`` alone (everything but the cable
     direction, the heading and the search bound: :data:`~vacts_design.kernels.packing.LAYOUT`),
     packed once per :class:`MultirotorStatics` object and kept in its ``_cache`` (under a
-    weak reference to the object, which a copy of the cache does not match)."""
+    weak reference to the object, which a copy of the cache does not match): the body's
+    columns (:func:`_body_pack`), then the cable exit's."""
     from ..kernels.packing import pack
 
     # the entry names its owner: dataclasses.replace copies the cache dict into the new
@@ -424,29 +484,9 @@ def statics_pack(ms: MultirotorStatics) -> tuple[NDArray, NDArray, NDArray]:
     if statics is None or owner is None or owner() is not ms:
         B = ms.size
         cab = ms.exits[0]
-        factors = ms.thrust.factors
-        assert factors is not None  # the compiled kernels need the closed form
-        bvec, amat = factors
-        with np.errstate(divide="ignore"):
-            if bvec.ndim == 2 and bvec.strides[0] == 0:  # one allocation for every design
-                inv_b = np.broadcast_to(1.0 / bvec[:1], bvec.shape)
-            else:
-                inv_b = 1.0 / bvec
-        mass, grav = np.asarray(ms.mass), np.asarray(ms.gravity)
-        if mass.ndim == 1 and grav.ndim == 1 and mass.strides[0] == 0 == grav.strides[0]:
-            weight = np.broadcast_to(mass[:1] * grav[:1], mass.shape)  # one product: the same
-        else:
-            weight = mass * grav
         statics = pack(
             B,
-            w=weight,
-            g=ms.gravity,
-            mass=ms.mass,
-            x_G=_bcast(ms.x_G, (B, 3)),
-            b=inv_b,
-            A=amat,
-            fmin=ms.thrust.thrust_min,
-            fmax=ms.thrust.thrust_max,
+            _body_pack(ms, B),
             kind=_EXIT_KINDS[cab.kind],
             point=_bcast(cab.point, (B, 3)),
             offset=_bcast(cab.offset, (B, 3)),
@@ -455,7 +495,6 @@ def statics_pack(ms: MultirotorStatics) -> tuple[NDArray, NDArray, NDArray]:
             x_off=cab.exit_offset,
             wind=cab.wind,
             tau_max=cab.torque_max,
-            tmin=ms.tension_min,
         )
         ms._cache["pack"] = (weakref.ref(ms), statics)
     return statics

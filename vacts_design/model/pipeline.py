@@ -517,8 +517,10 @@ def _directions(sysb: SystemBatch) -> tuple[NDArray, NDArray, NDArray]:
     st, ct = _trig(theta, B)
     sp, cp = _trig(phi, B)
     shape = phi.shape
-    bc = np.broadcast_to
-    u = np.stack([bc(cp * st, shape), bc(sp * st, shape), bc(ct, shape)], axis=-1)
+    u = np.empty((*shape, 3))  # each product written once, into its component
+    np.multiply(cp, st, out=u[..., 0])
+    np.multiply(sp, st, out=u[..., 1])
+    u[..., 2] = ct
     return u, _full(st, shape), _full(ct, shape)
 
 

@@ -385,10 +385,19 @@ def _per_cable(leaves: _Leaves, m: int, name: str, degrees: bool) -> NDArray:
     untouched = not any(leaves.touched(p) for p in paths)
     got = leaves.memo.get(("per_cable", name)) if untouched else None
     if got is None:
-        got = np.stack([leaves.get(p, degrees=degrees) for p in paths], -1)
         if untouched:
+            got = np.stack([leaves.get(p, degrees=degrees) for p in paths], -1)
             got.flags.writeable = False
             leaves.memo["per_cable", name] = got
+            return got
+        # swept: each column written once into the (B, m) array (a swept cable straight
+        # from its override), the degrees converted in place (the same ufunc, the same bits)
+        got = np.empty((leaves.size, m))
+        for i, p in enumerate(paths):
+            full = leaves.numeric.get(p)
+            got[:, i] = leaves.get(p) if full is None else full
+        if degrees:
+            np.deg2rad(got, out=got)
     return got
 
 

@@ -180,6 +180,19 @@ def test_killed_run_resumes_to_the_uninterrupted_result(tmp_path):
         pd.testing.assert_frame_equal(a, b, check_exact=True)
 
 
+def test_resume_without_checkpoints_says_it_starts_afresh(tmp_path):
+    p = _sweep_study(tmp_path, budget=300)
+    out = tmp_path / "fresh"
+    code, _, err = cli("optimize", str(p), "--out", str(out), "-q", "--no-report", "--resume")
+    assert code == 0, err
+    assert f"vacts: note: {out}: no checkpoint of this study to resume from; starting afresh" in err
+    prov = json.loads((out / "provenance.json").read_text())
+    assert prov["problems_resumed"] == 0
+    assert "no checkpoint of this study to resume from: started afresh" in prov["checkpoint_notes"]
+    code, _, err = cli("optimize", str(p), "--out", str(out), "-q", "--no-report", "--resume")
+    assert code == 0 and "starting afresh" not in err  # the finished run's checkpoints
+
+
 def test_pareto_fronts_and_knees(tmp_path):
     p = write(
         tmp_path,

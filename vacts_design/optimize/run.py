@@ -564,6 +564,10 @@ def run_optimization(
         notes: list[str] = []
         if resume:
             engines, notes = _load_checkpoints(run, fp)
+            if not engines:  # said, not silent: the user asked to continue something
+                notes.append("no checkpoint of this study to resume from: started afresh")
+                print(f"vacts: note: {run}: no checkpoint of this study to resume from; "
+                      "starting afresh", file=sys.stderr)  # fmt: skip
         engines = {pid: e for pid, e in engines.items() if pid in {p.pid for p in opt.problems}}
         reused = {pid: (e.evaluations, e.done) for pid, e in engines.items()}
         for old in ck.glob("checkpoint-*.pkl"):

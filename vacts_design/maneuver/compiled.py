@@ -96,6 +96,36 @@ def _sigma(Rp, att, i, u0, u1, u2, out, k):  # pragma: no cover - compiled
     out[k, 2] = att[i, 0] * b1 - att[i, 1] * b0
 
 
+@njit(cache=True, inline="always")
+def _cable(y, R, A0, A1, A2, i, j, ov, ow, rigid, pw, pv):  # pragma: no cover - compiled
+    """Cable i of multirotor j (rotation R, arm A in its body frame): ``d`` = its exit minus
+    its attachment (world), ``|d|``, ``u = d/|d|`` and ``ḋ``; (|d|, u0, u1, u2, ḋ0, ḋ1, ḋ2).
+    The one place both :func:`geometry` and :func:`evaluate` take it from."""
+    w0, w1, w2 = y[ow + 3 * j], y[ow + 3 * j + 1], y[ow + 3 * j + 2]
+    r0 = R[0, 0] * A0 + R[0, 1] * A1 + R[0, 2] * A2
+    r1 = R[1, 0] * A0 + R[1, 1] * A1 + R[1, 2] * A2
+    r2 = R[2, 0] * A0 + R[2, 1] * A1 + R[2, 2] * A2
+    v0 = R[0, 0] * w0 + R[0, 1] * w1 + R[0, 2] * w2
+    v1 = R[1, 0] * w0 + R[1, 1] * w1 + R[1, 2] * w2
+    v2 = R[2, 0] * w0 + R[2, 1] * w1 + R[2, 2] * w2
+    if rigid:
+        d0 = y[6 + 3 * j] + r0 - (y[0] + pw[i, 0])
+        d1 = y[6 + 3 * j + 1] + r1 - (y[1] + pw[i, 1])
+        d2 = y[6 + 3 * j + 2] + r2 - (y[2] + pw[i, 2])
+        e0 = y[ov + 3 * j] + v1 * r2 - v2 * r1 - (y[3] + pv[i, 0])
+        e1 = y[ov + 3 * j + 1] + v2 * r0 - v0 * r2 - (y[4] + pv[i, 1])
+        e2 = y[ov + 3 * j + 2] + v0 * r1 - v1 * r0 - (y[5] + pv[i, 2])
+    else:
+        d0 = y[6 + 3 * j] + r0 - y[0]
+        d1 = y[6 + 3 * j + 1] + r1 - y[1]
+        d2 = y[6 + 3 * j + 2] + r2 - y[2]
+        e0 = y[ov + 3 * j] + v1 * r2 - v2 * r1 - y[3]
+        e1 = y[ov + 3 * j + 1] + v2 * r0 - v0 * r2 - y[4]
+        e2 = y[ov + 3 * j + 2] + v0 * r1 - v1 * r0 - y[5]
+    L = np.sqrt(d0 * d0 + d1 * d1 + d2 * d2)
+    return L, d0 / L, d1 / L, d2 / L, e0, e1, e2
+
+
 @njit(cache=True)
 def geometry(Y, n, m, quad, arm, rigid, att, dist, u, rate, s, sp):  # pragma: no cover
     """Per run and cable: ``|d|``, ``u = d/|d|``, the stretch rate ``u·ḋ − l̇``,
@@ -120,29 +150,7 @@ def geometry(Y, n, m, quad, arm, rigid, att, dist, u, rate, s, sp):  # pragma: n
             j = quad[i]
             R = R_all[j]
             A0, A1, A2 = arm[i, 0], arm[i, 1], arm[i, 2]
-            w0, w1, w2 = y[ow + 3 * j], y[ow + 3 * j + 1], y[ow + 3 * j + 2]
-            r0 = R[0, 0] * A0 + R[0, 1] * A1 + R[0, 2] * A2
-            r1 = R[1, 0] * A0 + R[1, 1] * A1 + R[1, 2] * A2
-            r2 = R[2, 0] * A0 + R[2, 1] * A1 + R[2, 2] * A2
-            v0 = R[0, 0] * w0 + R[0, 1] * w1 + R[0, 2] * w2
-            v1 = R[1, 0] * w0 + R[1, 1] * w1 + R[1, 2] * w2
-            v2 = R[2, 0] * w0 + R[2, 1] * w1 + R[2, 2] * w2
-            if rigid:
-                d0 = y[6 + 3 * j] + r0 - (y[0] + pw[i, 0])
-                d1 = y[6 + 3 * j + 1] + r1 - (y[1] + pw[i, 1])
-                d2 = y[6 + 3 * j + 2] + r2 - (y[2] + pw[i, 2])
-                e0 = y[ov + 3 * j] + v1 * r2 - v2 * r1 - (y[3] + pv[i, 0])
-                e1 = y[ov + 3 * j + 1] + v2 * r0 - v0 * r2 - (y[4] + pv[i, 1])
-                e2 = y[ov + 3 * j + 2] + v0 * r1 - v1 * r0 - (y[5] + pv[i, 2])
-            else:
-                d0 = y[6 + 3 * j] + r0 - y[0]
-                d1 = y[6 + 3 * j + 1] + r1 - y[1]
-                d2 = y[6 + 3 * j + 2] + r2 - y[2]
-                e0 = y[ov + 3 * j] + v1 * r2 - v2 * r1 - y[3]
-                e1 = y[ov + 3 * j + 1] + v2 * r0 - v0 * r2 - y[4]
-                e2 = y[ov + 3 * j + 2] + v0 * r1 - v1 * r0 - y[5]
-            L = np.sqrt(d0 * d0 + d1 * d1 + d2 * d2)
-            u0, u1, u2 = d0 / L, d1 / L, d2 / L
+            L, u0, u1, u2, e0, e1, e2 = _cable(y, R, A0, A1, A2, i, j, ov, ow, rigid, pw, pv)
             dist[r, i] = L
             u[r, i, 0], u[r, i, 1], u[r, i, 2] = u0, u1, u2
             rate[r, i] = u0 * e0 + u1 * e1 + u2 * e2 - y[ol + m + i]
@@ -233,28 +241,7 @@ def evaluate(
             R = R_all[j]
             A = arm[i]
             w0, w1, w2 = y[ow + 3 * j], y[ow + 3 * j + 1], y[ow + 3 * j + 2]
-            r0 = R[0, 0] * A[0] + R[0, 1] * A[1] + R[0, 2] * A[2]
-            r1 = R[1, 0] * A[0] + R[1, 1] * A[1] + R[1, 2] * A[2]
-            r2 = R[2, 0] * A[0] + R[2, 1] * A[1] + R[2, 2] * A[2]
-            v0 = R[0, 0] * w0 + R[0, 1] * w1 + R[0, 2] * w2
-            v1 = R[1, 0] * w0 + R[1, 1] * w1 + R[1, 2] * w2
-            v2 = R[2, 0] * w0 + R[2, 1] * w1 + R[2, 2] * w2
-            if rigid:
-                d0 = y[6 + 3 * j] + r0 - (y[0] + pw[i, 0])
-                d1 = y[6 + 3 * j + 1] + r1 - (y[1] + pw[i, 1])
-                d2 = y[6 + 3 * j + 2] + r2 - (y[2] + pw[i, 2])
-                e0 = y[ov + 3 * j] + v1 * r2 - v2 * r1 - (y[3] + pv[i, 0])
-                e1 = y[ov + 3 * j + 1] + v2 * r0 - v0 * r2 - (y[4] + pv[i, 1])
-                e2 = y[ov + 3 * j + 2] + v0 * r1 - v1 * r0 - (y[5] + pv[i, 2])
-            else:
-                d0 = y[6 + 3 * j] + r0 - y[0]
-                d1 = y[6 + 3 * j + 1] + r1 - y[1]
-                d2 = y[6 + 3 * j + 2] + r2 - y[2]
-                e0 = y[ov + 3 * j] + v1 * r2 - v2 * r1 - y[3]
-                e1 = y[ov + 3 * j + 1] + v2 * r0 - v0 * r2 - y[4]
-                e2 = y[ov + 3 * j + 2] + v0 * r1 - v1 * r0 - y[5]
-            L = np.sqrt(d0 * d0 + d1 * d1 + d2 * d2)
-            u0, u1, u2 = d0 / L, d1 / L, d2 / L
+            L, u0, u1, u2, e0, e1, e2 = _cable(y, R, A[0], A[1], A[2], i, j, ov, ow, rigid, pw, pv)
             dist_out[r, i] = L
             u_out[r, i, 0], u_out[r, i, 1], u_out[r, i, 2] = u0, u1, u2
             for a in range(3):

@@ -57,14 +57,15 @@ def run_free(plant, Y, inp, seconds, dt=0.005):
     return states, inp, stats, drift
 
 
-def test_zero_input_no_gravity_conserves_momentum_through_slack_and_impulses(setup_of):
-    plant, Y, inp = spinning(setup_of(), 0.0, kick=0.05)
-    lay = plant.layout
-    p, vp, *rest = (x.copy() for x in lay.split(Y))
-    Y = lay.join(p, vp + np.array([0.0, 0.0, 0.3]), *rest)  # the payload flies up: slack
+def assert_momentum_kept_through_slack(plant, Y, inp, seconds):
+    """Zero input, no gravity, the payload sent flying up (slack cables, caught by
+    impulses): linear and angular momentum are kept at every tick and the inelastic
+    impulses only dissipate.  Returns the states (the rigid payload's test reads them)."""
+    Y = Y.copy()
+    plant.layout.split(Y)[1][...] += np.array([0.0, 0.0, 0.3])  # v_p: the payload flies up
     inp = Inputs(inp.thrust, inp.moment, inp.winch_speed, np.zeros_like(inp.taut))
     P0, L0 = momentum(plant, Y)
-    states, inp, stats, _ = run_free(plant, Y, inp, 2.0)
+    states, inp, stats, _ = run_free(plant, Y, inp, seconds)
     assert stats.taut_events > 0 and stats.impulse > 0  # slack cables caught by impulses
     for Yk in states:
         P, L = momentum(plant, Yk)
@@ -73,6 +74,11 @@ def test_zero_input_no_gravity_conserves_momentum_through_slack_and_impulses(set
     # the inelastic impulses dissipate: the energy never grows
     E = np.array([energy(plant, Yk)[0] for Yk in states])
     assert E[-1] < E[0] and np.all(np.diff(E) < 1e-9 * E[0])
+    return states
+
+
+def test_zero_input_no_gravity_conserves_momentum_through_slack_and_impulses(setup_of):
+    assert_momentum_kept_through_slack(*spinning(setup_of(), 0.0, kick=0.05), 2.0)
 
 
 def test_gravity_controller_off_conserves_energy_over_10_s(setup_of):

@@ -11,7 +11,7 @@ import pytest
 import yaml
 from scipy.optimize import least_squares
 
-from tests.maneuver.test_plant import run_free
+from tests.maneuver.test_plant import assert_momentum_kept_through_slack, run_free
 from tests.support import CONFIGS, shipped_config
 from vacts_design.cli import main
 from vacts_design.config.overrides import override_system
@@ -64,18 +64,7 @@ def spinning(setup, gravity, omega=3.0, kick=0.02, seed=0):
 @pytest.mark.parametrize("name", [SIX, PAIRS])
 def test_zero_input_no_gravity_conserves_linear_and_angular_momentum(setup_of, name):
     plant, Y, inp = spinning(rigid(setup_of, name), 0.0, kick=0.05)
-    p, vp, *rest = parts(plant, Y)
-    Y = plant.layout.join(p, vp + np.array([0.0, 0.0, 0.3]), *rest)  # the platform flies up
-    inp = Inputs(inp.thrust, inp.moment, inp.winch_speed, np.zeros_like(inp.taut))
-    P0, L0 = momentum(plant, Y)
-    states, inp, stats, _ = run_free(plant, Y, inp, 1.0)
-    assert stats.taut_events > 0 and stats.impulse > 0  # slack cables caught by impulses
-    for Yk in states:
-        P, L = momentum(plant, Yk)
-        np.testing.assert_allclose(P, P0, rtol=0, atol=1e-11)
-        np.testing.assert_allclose(L, L0, rtol=0, atol=1e-9)
-    E = np.array([energy(plant, Yk)[0] for Yk in states])
-    assert E[-1] < E[0] and np.all(np.diff(E) < 1e-9 * E[0])  # inelastic impulses
+    states = assert_momentum_kept_through_slack(plant, Y, inp, 1.0)  # the platform flies up
     qp = plant.layout.payload_attitude(states[-1])[0]
     np.testing.assert_allclose(np.sum(qp * qp, axis=-1), 1.0, atol=1e-15)  # renormalised
 

@@ -15,6 +15,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 import yaml
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 from tests.support import DATA, STUDIES, open_in_chromium
 from vacts_design.base.errors import RunError
@@ -626,3 +628,30 @@ def test_a_symlinked_figure_cache_is_refused(light_run, tmp_path):
     (run / CACHE_DIR).symlink_to(tmp_path / "elsewhere")
     with pytest.raises(RunError, match="symbolic link"):
         build_report(run, jobs=1)
+
+
+@settings(max_examples=60, deadline=None)
+@given(
+    seed=st.integers(0, 2**32 - 1),
+    n=st.integers(1, 3000),
+    k=st.integers(1, 12),
+    distinct=st.sampled_from([2, 5, 1000]),
+    sample=st.sampled_from([8, 64, 4096]),
+)
+def test_the_top_designs_are_the_brute_force_top_k_ties_by_row(seed, n, k, distinct, sample):
+    """``_top`` (the best-design tables): the k largest γ of the admissible rows, by γ then
+    row, equal to a sort of every row; with a strided sample bounding the k-th value (a
+    small ``TOP_SAMPLE`` makes the sample path run on small tables) and many ties."""
+    import vacts_design.report.html as html_mod
+
+    rng = np.random.default_rng(seed)
+    g = rng.integers(0, distinct, n).astype(float) - distinct / 2
+    idx = np.flatnonzero(rng.random(n) < 0.7)
+    want = idx[np.lexsort((idx, -g[idx]))][:k]
+    old = html_mod.TOP_SAMPLE
+    try:
+        html_mod.TOP_SAMPLE = sample
+        got = html_mod._top(g, idx, min(k, idx.size))
+    finally:
+        html_mod.TOP_SAMPLE = old
+    np.testing.assert_array_equal(got, want)

@@ -160,3 +160,31 @@ def test_run_files_read_as_safe_load_reads_them_and_bad_ones_say_which(tmp_path)
     with pytest.raises(RunError, match=r"provenance\.json: cannot read: Expecting") as e:
         read_json(j)
     assert "\n" not in str(e.value)
+
+
+def test_integer_cells_stay_integers_however_the_column_was_read(tmp_path):
+    """``point`` is int64 in results.parquet: a cell of it is an int whether it comes from
+    its row group or from the whole column (read as float64), never ``4.605e+05``."""
+    points = [460498, 7, 2**52 + 1, 31199]
+    path = _write(tmp_path, pa.table({"point": pa.array(points, pa.int64()), "g": [1.0] * 4}))
+    fresh = Columns(path)
+    assert [fresh.value("point", i) for i in range(4)] == points  # row groups
+    whole = Columns(path)
+    whole.prefetch(["point", "g"])
+    got = [whole.value("point", i) for i in range(4)]
+    assert got == points and all(type(v) is int for v in got)
+    assert type(whole.value("g", 0)) is float
+    mem = Columns({"point": np.array(points), "g": np.ones(4)})
+    assert [mem.value("point", i) for i in range(4)] == points
+
+
+@settings(max_examples=40, deadline=None)
+@given(st.lists(st.sampled_from(["vacts", "acts", "b", "c"]), min_size=1, max_size=40))
+def test_architecture_codes_number_labels_in_order_of_first_appearance(labels):
+    from vacts_design.report.plotdata import arch_codes
+
+    path_free = Columns({"architecture": np.array(labels, dtype=object)})
+    codes, names = arch_codes(path_free)
+    want = list(dict.fromkeys(labels))
+    assert names == want
+    assert [names[c] for c in codes] == labels

@@ -32,6 +32,7 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+from numpy.typing import NDArray
 
 from ..base.errors import RunError
 from . import plotdata as plots
@@ -556,7 +557,10 @@ def _overview(cols: Columns) -> dict[str, Any] | None:
         g = cols.numeric("capacity_margin_N")
         ok = np.isfinite(g) & cols.admissible()
         top = np.full(len(archs), -np.inf)
-        np.maximum.at(top, arch[ok], g[ok])
+        for i in range(len(archs)):  # (few architectures: a masked max each, no ufunc.at)
+            sel = g[ok & (arch == i)] if len(archs) > 1 else g[ok]
+            if sel.size:
+                top[i] = sel.max()
         best = {
             a: (f"{_fmt(float(t))} N" if np.isfinite(t) else "—")
             for a, t in zip(archs, top, strict=True)
@@ -567,6 +571,25 @@ def _overview(cols: Columns) -> dict[str, Any] | None:
         rows.append([a.upper(), str(sum(c.values())), *(str(c[s]) for s in statuses)])
         rows[-1].append(best.get(a, "—"))
     return {"headers": ["architecture", "designs", *statuses, "best admissible γ"], "rows": rows}
+
+
+def _top(g: NDArray, idx: NDArray, k: int) -> NDArray:
+    """The rows of ``idx`` with the ``k`` largest ``g``, by γ then row (ties at the k-th
+    value: the first rows).  The k-th largest of a strided sample of the rows bounds the
+    k-th largest of all from below: only the rows at or above it are sorted (one comparison
+    pass over the rows, no partition of all of them)."""
+    gi = g[idx]
+    if idx.size > k:
+        sample = gi[:: idx.size // TOP_SAMPLE] if idx.size > 16 * TOP_SAMPLE else gi
+        if sample.size >= k:
+            bound = np.partition(sample, sample.size - k)[sample.size - k]
+            keep = np.flatnonzero(gi >= bound)
+            idx, gi = idx[keep], gi[keep]
+    return idx[np.lexsort((idx, -gi))[:k]]
+
+
+#: Rows of the strided sample of :func:`_top`.
+TOP_SAMPLE = 4096
 
 
 def _best_tables(cols: Columns, study: dict) -> dict[str, Any]:
@@ -593,8 +616,7 @@ def _best_tables(cols: Columns, study: dict) -> dict[str, Any]:
             tables.append({"arch": a.upper(), "empty": True})
             continue
         k = min(TOP_N, idx.size)
-        part = idx[np.argpartition(-g[idx], k - 1)[:k]] if idx.size > k else idx
-        order = part[np.lexsort((part, -g[part]))]  # by γ, ties by row (stable)
+        order = _top(g, idx, k)  # by γ, ties by row
         rows = []
         for rank, r in enumerate(order, start=1):
             r = int(r)
@@ -810,7 +832,9 @@ def _built_time(prov: dict) -> str:
 
 def _prefetch(cols: Columns, study: dict) -> None:
     """Read the columns every report needs in one pass over the file."""
-    want = ["architecture", "status", "reason", "capacity_margin_N"]
+    # ``point``: the best-design and argmax tables name each row by it (delta-encoded, the
+    # whole column reads faster than the row groups of a few scattered cells)
+    want = ["architecture", "status", "reason", "capacity_margin_N", "point"]
     want += ["manipulability", "reciprocal_manipulability", *_limit_columns(cols)]
     for key in study.get("sweep") or {}:
         if _has_axis(cols, key):

@@ -319,6 +319,10 @@ class _Keys:
     def __init__(self, cols: Columns, keys: Sequence[str]):
         self.keys = list(keys)
         self.grids = [_axis_grid(cols, k) for k in self.keys]
+        if not self.grids:  # no hue: one group
+            self.n = 1 if cols.rows else 0
+            self.code, self.old = np.zeros(cols.rows, np.int64), np.zeros(self.n, np.int64)
+            return
         code = np.zeros(cols.rows, np.int64)
         size = 1
         for g in self.grids:
@@ -517,9 +521,20 @@ def _arch_codes(cols: Columns) -> tuple[NDArray[np.int64], list[str]]:
         return np.zeros(cols.rows, np.int64), ["design"]
     c = cols.coded("architecture")
     codes = np.asarray(c.codes, dtype=np.int64)
-    first = np.full(len(c.labels), cols.rows, np.int64)
-    np.minimum.at(first, codes, np.arange(cols.rows, dtype=np.int64))
+    L = len(c.labels)
+    if L <= 16:  # a few labels: where each first appears, a pass each (no ufunc.at)
+        first = np.full(L, cols.rows, np.int64)
+        for j in range(L):
+            hit = codes == j
+            at = int(np.argmax(hit))
+            if hit[at]:
+                first[j] = at
+    else:
+        first = np.full(L, cols.rows, np.int64)
+        np.minimum.at(first, codes, np.arange(cols.rows, dtype=np.int64))
     order = [int(j) for j in np.argsort(first, kind="stable") if first[j] < cols.rows]
+    if order == list(range(L)):  # labels already in order of appearance
+        return codes, [str(c.labels[j]) for j in order]
     rank = np.zeros(len(c.labels), np.int64)
     rank[order] = np.arange(len(order))
     return rank[codes], [str(c.labels[j]) for j in order]
@@ -722,6 +737,7 @@ def line_data(
     if (
         "architecture" in cols
         and "architecture" not in hue_keys
+        and len(cols.coded("architecture").labels) > 1
         and np.count_nonzero(np.bincount(np.asarray(cols.coded("architecture").codes)[mask])) > 1
     ):
         hue_keys.append("architecture")
@@ -737,7 +753,7 @@ def line_data(
     nx = max(len(xgrid), 1)
     keys = _Keys(cols, hue_keys)
     G = keys.n * nx
-    gkey = keys.code * nx + xgrid.codes
+    gkey = keys.code * nx + xgrid.codes if keys.grids else xgrid.codes.astype(np.int64)
     hidden = [k for k in axes or () if k != x and k not in hue_keys]
     yvals = cols.numeric(ycol)
     red, arg, has, how, phrase = _reduction(

@@ -138,6 +138,8 @@ class Columns(Mapping[str, Any]):
             self._types: dict[str, str] = {
                 k: ("s" if v.dtype.kind in "OUS" else "n") for k, v in self._mem.items()
             }
+            #: integer columns (``point``): :meth:`value` gives their cells as ints
+            self._ints: set[str] = {k for k, v in self._mem.items() if v.dtype.kind in "iu"}
             return
         import pyarrow.parquet as pq
 
@@ -153,10 +155,13 @@ class Columns(Mapping[str, Any]):
         self.names = list(schema.names)
         self.rows = int(pf.metadata.num_rows)
         self._types = {}
+        self._ints = set()
         for f in schema:
             t = f.type
             text = pa.types.is_dictionary(t) or pa.types.is_string(t) or pa.types.is_large_string(t)
             self._types[f.name] = "s" if text else "n"
+            if pa.types.is_integer(t):
+                self._ints.add(f.name)
 
     # -- the mapping interface -----------------------------------------------------------
     def __getitem__(self, name: str) -> NDArray:
@@ -326,7 +331,10 @@ class Columns(Mapping[str, Any]):
         if self.is_text(name):
             c = self.coded(name)
             return str(c.labels[c.codes[row]])
-        return _py(self.numeric(name)[row])
+        v = self.numeric(name)[row]
+        if name in self._ints and np.isfinite(v):  # read as float64: exact below 2^53
+            return int(v)
+        return _py(v)
 
     def column_grid(self, name: str) -> Grid:
         """Integer codes of one column's values (hash-encoded: no sort of the rows)."""

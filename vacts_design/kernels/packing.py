@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import numpy as np
 
-__all__ = ["CLASSIFY_STEP", "LAYOUT", "RESULT", "Packed", "pack"]
+__all__ = ["CLASSIFY_STEP", "LAYOUT", "RESULT", "SCAN_MIN", "Packed", "pack"]
 
 #: The limit binding at an interval end is read this far (N) outside the end, so that the
 #: numpy and compiled paths (whose ends agree to ~1e-12 N) classify ties alike.
@@ -53,6 +53,12 @@ Packed = tuple[np.ndarray, np.ndarray, np.ndarray]
 _F8 = np.dtype(np.float64)  # (another float64 dtype object only costs an asarray)
 
 
+#: Up to this many designs, :func:`pack` does not look for the columns of a per-design
+#: array that are equal in every design: all of its columns are varying (the kernel copies
+#: a few more numbers per design; the comparisons would cost more than they save).
+SCAN_MIN = 1024
+
+
 def pack(B: int, base: Packed | None = None, **columns) -> Packed:
     """Pack named per-design arrays (see :data:`LAYOUT`) into kernel parameters.
 
@@ -60,7 +66,8 @@ def pack(B: int, base: Packed | None = None, **columns) -> Packed:
     one constant row and only the others into a (k, B) matrix: the kernel starts each
     design from the constant row and overwrites the k varying columns.  Any subset of the
     names may be given, added to the pack ``base`` of other names (entries of the constant
-    row no name was given for are NaN).
+    row no name was given for are NaN).  Of a per-design array of up to :data:`SCAN_MIN`
+    designs every column is varying (the same numbers reach the kernel either way).
 
     Returns
     -------
@@ -71,7 +78,7 @@ def pack(B: int, base: Packed | None = None, **columns) -> Packed:
     """
     const = np.full(_WIDTH, np.nan) if base is None else base[0].copy()
     cols: list[int] = [] if base is None else base[1].tolist()
-    blocks: list[np.ndarray] = []
+    blocks: list[np.ndarray] = []  # (B, w) blocks of varying columns, in the order of cols
     for name, value in columns.items():
         start, width = _SPANS[name]
         if type(value) is not np.ndarray or value.dtype is not _F8:
@@ -90,29 +97,32 @@ def pack(B: int, base: Packed | None = None, **columns) -> Packed:
         val = val.reshape(B, width)
         first = val[0]
         const[start : start + width] = first
-        if B <= 64:  # few designs: compare them all
-            varies = (val != first).any(axis=0) | np.isnan(first)
-        else:
-            # a few designs tell most varying columns apart; the full comparison only for
-            # the rest
-            varies = (val[[B // 2, B - 1, B // 3]] != first).any(axis=0) | np.isnan(first)
-            if not varies.all():
-                unsure = np.flatnonzero(~varies)
-                varies[unsure] = (val[:, unsure] != first[unsure]).any(axis=0)
-        if width == 1:
-            if varies[0]:
-                cols.append(start)
-                blocks.append(val[:, 0])
+        if B <= SCAN_MIN:
+            cols.extend(range(start, start + width))
+            blocks.append(val)
             continue
-        for c in np.flatnonzero(varies):
-            cols.append(start + int(c))
-            blocks.append(val[:, c])
+        # a few designs tell most varying columns apart; the full comparison only for the
+        # rest
+        varies = (val[[B // 2, B - 1, B // 3]] != first).any(axis=0) | np.isnan(first)
+        if not varies.all():
+            unsure = np.flatnonzero(~varies)
+            varies[unsure] = (val[:, unsure] != first[unsure]).any(axis=0)
+        if varies.all():
+            cols.extend(range(start, start + width))
+            blocks.append(val)
+            continue
+        where = np.flatnonzero(varies)
+        cols.extend((start + where).tolist())
+        blocks.append(val[:, where])
     n0 = 0 if base is None else len(base[2])
-    varying = np.empty((n0 + len(blocks), B))  # one row per varying column
+    k = n0 + sum(b.shape[1] for b in blocks)
+    varying = np.empty((k, B))  # one row per varying column
     if base is not None and n0:
         varying[:n0] = base[2]
-    for k, col in enumerate(blocks):
-        varying[n0 + k] = col
+    for blk in blocks:
+        w = blk.shape[1]
+        varying[n0 : n0 + w] = blk.T
+        n0 += w
     return const, np.asarray(cols, dtype=np.int64), varying
 
 

@@ -549,13 +549,22 @@ def _wrench_matrix(sysb: SystemBatch, u_payload: NDArray) -> NDArray:
     return wrench_matrix(u_payload, att, sysb.payload_rotation)
 
 
-def _required(sysb: SystemBatch) -> NDArray:
-    """Vertices of the required wrench set (eq. 17), (B or 1, V, d)."""
+def _required(sysb: SystemBatch, lean: bool = False) -> NDArray:
+    """Vertices of the required wrench set (eq. 17), (B or 1, V, d).  ``lean``: of the
+    payload's mass, gravity, centre of mass and orientation, those equal in every design (a
+    broadcast view) count as one, so that a batch with one payload gets one row."""
+    one = _one_row if lean else (lambda x: x)
+    mass, g = _weight(sysb, one)
     if sysb.dim == 3:
-        return required_wrench_set(*_weight(sysb), None, None, sysb.external, dim=3)
+        return required_wrench_set(mass, g, None, None, sysb.external, dim=3)
     return required_wrench_set(
-        *_weight(sysb), sysb.payload_com, sysb.payload_rotation, sysb.external, dim=6
+        mass, g, one(sysb.payload_com), one(sysb.payload_rotation), sysb.external, dim=6
     )
+
+
+def _one_row(x: NDArray) -> NDArray:
+    """``x[:1]`` when ``x`` is a broadcast view over the designs (stride 0), else ``x``."""
+    return x[:1] if x.ndim and x.shape[0] > 1 and x.strides[0] == 0 else x
 
 
 def fused_applies(sysb: SystemBatch) -> bool:
@@ -701,7 +710,7 @@ class _FusedProblems:
 
     def __init__(self, sysb: SystemBatch, u_world: NDArray, sin_incl: NDArray, cos_incl: NDArray):
         B, n = sysb.size, sysb.n_multirotors
-        R = sysb.payload_rotation
+        R = _one_row(sysb.payload_rotation)
         z_only = bool(np.all(R[:, 2, 2] == 1.0) and np.all(R[:, 2, :2] == 0.0))
         z_only = z_only and bool(np.all(R[:, :2, 2] == 0.0))
         self.cab = [sysb.cables_of(j)[0] for j in range(n)]
@@ -757,7 +766,10 @@ class _FusedProblems:
         consts[:, 4] = 0.0
         consts[:, [0, 1, 2, 50]] = 0.0  # the direction and the search bound: the kernel's
         cols = np.concatenate([p[1] for p in packs]).astype(np.int64)
-        offsets = np.cumsum([0] + [len(p[1]) for p in packs]).astype(np.int64)
+        ends = [0]
+        for p in packs:
+            ends.append(ends[-1] + len(p[1]))
+        offsets = np.array(ends, dtype=np.int64)
         varying = np.concatenate([p[2] for p in packs], axis=0)
         self.packed = (consts, cols, offsets, varying)
 
@@ -839,6 +851,13 @@ def _finish_designs(problems: _FusedProblems, sysb, u_world, out, idx, samples) 
             out["hover"][idx, jj] = r.hover_window
 
 
+def _any_row(mask: NDArray[np.bool_]) -> NDArray[np.bool_] | None:
+    """Per design (first axis): is any entry true?  None when none is, in any design."""
+    if not mask.any():
+        return None
+    return np.asarray(mask.reshape(mask.shape[0], -1).any(axis=1))
+
+
 def evaluate_batch(
     system: dict | SystemBatch,
     overrides: Mapping[str, ArrayLike] | None = None,
@@ -896,8 +915,10 @@ def evaluate_batch(
     extras: dict[str, Any] = {"path": "staged"}
     u_payload: NDArray[np.float64] | None = None  # the staged path's cable directions
     if use_fused:
-        required = _required(sysb)
+        required = _required(sysb, lean=True)  # (1, V, d) for one payload: read once
         tension, margin, handed, W, margin_error = _fused_spaces(sysb, required, samples, threads)
+        if required.shape[0] != B:  # the result's (B, V, d), a read-only view
+            required = np.broadcast_to(required, (B, *required.shape[1:]))
         extras = {"path": "fused", "staged_designs": handed}
     else:
         u_payload = cable_direction(sysb.azimuth, sysb.inclination)  # (B, m, 3)
@@ -910,8 +931,13 @@ def evaluate_batch(
         return (np.where(np.isnan(tension.lo), 0.0, tension.lo),
                 np.where(np.isnan(tension.hi), 0.0, tension.hi))  # fmt: skip
 
-    tension_error = ~_each(tension.status != STATUSES.index("error"))
-    tension_ok = _each(~np.isnan(tension.lo)) & ~tension_error
+    statuses = tension.status
+    # (each condition is looked for over the whole batch first: a batch without errors,
+    # flat sets or troubled multirotors pays one pass for each)
+    tension_error = _any_row(statuses == STATUSES.index("error"))
+    tension_ok = _each(~np.isnan(tension.lo))
+    if tension_error is not None:
+        tension_ok &= ~tension_error
     if use_fused:
         pass
     elif tension.polygons:
@@ -923,18 +949,18 @@ def evaluate_batch(
     code = np.zeros(B, np.int8)
     index = np.zeros(B, np.int16)
 
-    def mark(mask, c, k=0):
-        nonlocal code, index
-        if not mask.any():
+    def mark(mask, c, k=0):  # the first reason marked is the design's
+        if mask is None or not mask.any():
             return
         new = mask & (code == 0)
-        code = np.where(new, np.int8(c), code)
-        index = np.where(new, np.int16(k), index)
+        code[new] = c
+        index[new] = k
 
-    mark(~_each(np.isfinite(W)), 1)
+    finite_W = np.isfinite(W)
+    if not finite_W.all():
+        mark(~_each(finite_W), 1)
     mark(tension_error, 1)
     # (the marks of multirotors and cables only act on empty or cannot_hover statuses)
-    statuses = tension.status
     troubled = bool(np.any(statuses == STATUSES.index("empty")))
     troubled = troubled or bool(np.any(statuses == STATUSES.index("cannot_hover")))
     for j in range(sysb.n_multirotors if troubled else 0):
@@ -955,14 +981,20 @@ def evaluate_batch(
         mark(tension.status[:, i] == STATUSES.index("empty"), 4, i + 1)
     if not use_fused:
         margin_error = np.asarray(margin.status) == "error"
-    mark(tension_ok & margin_error, 7)
-    mark(tension_ok & margin.flat & ~margin_error, 6)
+    if margin_error.any():
+        mark(tension_ok & margin_error, 7)
+        mark(tension_ok & margin.flat & ~margin_error, 6)
+    elif margin.flat.any():
+        mark(tension_ok & margin.flat, 6)
     mark(tension_ok & (gamma < 0), 5)
-    cannot_hover = ~_each(tension.status != STATUSES.index("cannot_hover"))
-    gamma = np.where(cannot_hover | tension_error, np.nan, gamma)
+    cannot_hover = _any_row(statuses == STATUSES.index("cannot_hover")) if troubled else None
+    voids = [v for v in (cannot_hover, tension_error) if v is not None]
+    if voids:
+        gamma = np.where(voids[0] if len(voids) == 1 else voids[0] | voids[1], np.nan, gamma)
     feasible = (code == 0) & np.isfinite(gamma) & (gamma >= 0)
     which = feasible.astype(np.intp)
-    which[(code == 1) | (code == 7)] = 2
+    if code.any():
+        which[(code == 1) | (code == 7)] = 2
     status = _STATUS_TEXT[which]
 
     manip = None
@@ -1057,11 +1089,11 @@ def _polytope_margin(sysb: SystemBatch, W, tension: TensionResult, required) -> 
     )
 
 
-def _weight(sysb: SystemBatch) -> tuple[NDArray, float]:
+def _weight(sysb: SystemBatch, one=lambda x: x) -> tuple[NDArray, float]:
     """(mass, gravity) for :func:`required_wrench_set`, which takes one gravity per call."""
     g = sysb.gravity
-    if np.all(g == g[0]):
-        return sysb.payload_mass, float(g[0])
+    if g.strides[0] == 0 or np.all(g == g[0]):
+        return one(sysb.payload_mass), float(g[0])
     return sysb.payload_mass * g, 1.0  # only the weight m_p·g enters the required wrench
 
 

@@ -348,6 +348,10 @@ class _Leaves:
         # every key and its prefixes before each "." and "[": touched() in one lookup
         self._under = {k[:i] for k in numeric for i, c in enumerate(k) if c in ".["}
         self._under.update(numeric)
+        # leaves some override sets one element of (``offset[2]``): built up key by key
+        self._indexed = {
+            k[:i] for k in numeric for i, c in enumerate(k) if c == "[" and "." not in k[i:]
+        }
 
     def touched(self, prefix: str) -> bool:
         """Whether an override sets ``prefix`` or a leaf under it (a key equal to it, or
@@ -364,6 +368,11 @@ class _Leaves:
                 view = np.broadcast_to(value, (self.size, *shape))
                 self.memo[path, shape, degrees] = view
             return view
+        whole = self.numeric.get(path)
+        if whole is not None and path not in self._indexed and len(whole) == self.size:
+            # set whole by one override: its values (a copy), the same numbers as below
+            rows = whole.reshape(self.size, *shape)
+            return np.deg2rad(rows) if degrees else np.array(rows, dtype=float)
         base = get_path(self.data, path)
         base = np.inf if base is None else base
         base = np.asarray(base, dtype=float)

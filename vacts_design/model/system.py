@@ -179,8 +179,9 @@ def _split_overrides(
         for concrete, base in _concrete(data, key, source, config):
             if arr.dtype.kind in "fiu" and not isinstance(base, str | bool):
                 shape = np.shape(base) if isinstance(base, list) else ()
-                if shape not in as_float:
+                if shape not in as_float:  # our own copy, read-only: the batch may share it
                     as_float[shape] = arr.astype(float)
+                    as_float[shape].flags.writeable = False
                 val = as_float[shape]
                 if shape and val.shape == shape:  # one vector value, not a batch of scalars
                     val = val[None]
@@ -370,9 +371,10 @@ class _Leaves:
             return view
         whole = self.numeric.get(path)
         if whole is not None and path not in self._indexed and len(whole) == self.size:
-            # set whole by one override: its values (a copy), the same numbers as below
+            # set whole by one override: its values (the read-only copy _split_overrides
+            # made, shared by the paths of a wildcard), the same numbers as below
             rows = whole.reshape(self.size, *shape)
-            return np.deg2rad(rows) if degrees else np.array(rows, dtype=float)
+            return np.deg2rad(rows) if degrees else rows
         base = get_path(self.data, path)
         base = np.inf if base is None else base
         base = np.asarray(base, dtype=float)

@@ -188,3 +188,51 @@ def test_architecture_codes_number_labels_in_order_of_first_appearance(labels):
     want = list(dict.fromkeys(labels))
     assert names == want
     assert [names[c] for c in codes] == labels
+
+
+@settings(max_examples=80, deadline=None)
+@given(
+    seed=st.integers(0, 2**32 - 1),
+    n=st.integers(40, 700),
+    kind=st.sampled_from(["linspace", "uneven", "nan", "rare", "signed zero"]),
+    block=st.sampled_from([7, 64, 1 << 16]),
+)
+def test_sampled_grid_codes_are_the_distinct_values_or_it_declines(seed, n, kind, block):
+    """``_sampled_grid`` (a sweep axis of a large table, in blocks): its values are the
+    column's distinct values and each row's code points at its value bit for bit, or it
+    returns None (a value the sample missed, NaN, -0.0 beside 0.0) and the column is hashed.
+    Small GRID_SAMPLE and GRID_BLOCK make the sampled, blocked path run on small columns."""
+    rng = np.random.default_rng(seed)
+    values = {
+        "linspace": np.linspace(0.003, 0.05, 9),
+        "uneven": np.array([-3.0, 0.1, 0.25, 7.0, 1e3]),
+        "nan": np.array([1.0, 2.0, np.nan]),
+        "rare": np.linspace(10, 80, 5),
+        "signed zero": np.array([-0.0, 0.0, 1.0]),
+    }[kind]
+    v = values[rng.integers(0, values.size, n)]
+    if kind == "rare":
+        v[rng.integers(0, n)] = 123.456  # one row the sample may miss
+    old = table_mod.GRID_SAMPLE, table_mod.GRID_BLOCK
+    try:
+        table_mod.GRID_SAMPLE, table_mod.GRID_BLOCK = 32, block
+        grid = table_mod._sampled_grid(v)
+    finally:
+        table_mod.GRID_SAMPLE, table_mod.GRID_BLOCK = old
+    if grid is None:
+        return
+    got = np.asarray(grid.values)[grid.codes]
+    assert np.array_equal(got.view(np.int64), v.view(np.int64))
+    assert grid.values == sorted(set(v.tolist())) and len(set(grid.values)) == len(grid.values)
+
+
+def test_sampled_grid_takes_the_arithmetic_and_the_lookup_paths(monkeypatch):
+    """Not vacuous: an evenly spaced axis and an uneven one both get their codes from the
+    sample (no hashing), across several blocks."""
+    monkeypatch.setattr(table_mod, "GRID_SAMPLE", 64)
+    monkeypatch.setattr(table_mod, "GRID_BLOCK", 100)
+    for values in (np.linspace(0.003, 0.05, 7), np.array([-3.0, 0.1, 0.25, 7.0])):
+        v = np.tile(values, 150)
+        grid = table_mod._sampled_grid(v)
+        assert grid is not None and grid.values == sorted(values.tolist())
+        assert np.array_equal(np.asarray(grid.values)[grid.codes], v)

@@ -546,7 +546,12 @@ def _count_by(
     """``{label: {architecture: rows}}`` of a text column over the selected rows."""
     c = cols.coded(name)
     A = len(archs)
-    pair = np.asarray(c.codes, dtype=np.int64)[rows] * A + arch[rows]
+    every = bool(rows.all())
+    codes = c.codes if every else c.codes[rows]
+    if A == 1:  # one architecture: the label codes are the pairs
+        pair = codes
+    else:
+        pair = np.asarray(codes, dtype=np.int64) * A + (arch if every else arch[rows])
     counts = np.bincount(pair, minlength=len(c.labels) * A).reshape(len(c.labels), A)
     out: dict[str, dict[str, int]] = {}
     for j, label in enumerate(c.labels):

@@ -419,8 +419,8 @@ GRID_SAMPLE = 1 << 14
 def _sampled_grid(v: NDArray[np.float64]) -> Grid | None:
     """Codes of a column of few distinct values (a sweep axis) without hashing every row:
     the values are found on a fixed pseudo-random sample of rows, every row is then looked up
-    among them (``searchsorted``) and checked bit for bit.  None when a row's value is not
-    among them (a value the sample missed, NaN, -0.0 beside 0.0): hash the column instead."""
+    among them and checked bit for bit.  None when a row's value is not among them (a value
+    the sample missed, NaN, -0.0 beside 0.0): hash the column instead."""
     n = v.size
     if n <= GRID_SAMPLE:
         return None
@@ -430,24 +430,46 @@ def _sampled_grid(v: NDArray[np.float64]) -> Grid | None:
     cand = unique_sorted(v[pick.astype(np.int64)])
     if cand.size > 4096 or not np.isfinite(cand).all():
         return None
-    codes: NDArray[np.int32] | None = None
-    if cand.size >= 2:  # evenly spaced values (linspace, range): the code is arithmetic
-        step = (cand[-1] - cand[0]) / (cand.size - 1)
-        if step > 0:
-            x = np.subtract(v, cand[0])
-            x *= 1.0 / step
-            np.rint(x, out=x)
-            np.clip(x, 0, cand.size - 1, out=x)
-            codes = x.astype(np.int32)
-            del x
-            if not np.array_equal(cand[codes].view(np.int64), v.view(np.int64)):
-                codes = None
-    if codes is None:
-        codes = np.searchsorted(cand, v).astype(np.int32)
-        np.minimum(codes, cand.size - 1, out=codes)
-        if not np.array_equal(cand[codes].view(np.int64), v.view(np.int64)):
-            return None
+    codes = np.empty(n, np.int32)
+    step = (cand[-1] - cand[0]) / (cand.size - 1) if cand.size >= 2 else 0.0
+    # in blocks that stay in the cache: no temporaries of the column's size
+    x = np.empty(min(n, GRID_BLOCK))
+    back = np.empty(min(n, GRID_BLOCK))
+    same = np.empty(min(n, GRID_BLOCK), bool)
+    bits = cand.view(np.int64)
+    for b0 in range(0, n, GRID_BLOCK):
+        vb = v[b0 : b0 + GRID_BLOCK]
+        k = vb.size
+        cb = codes[b0 : b0 + k]
+        xb, gb, eq = x[:k], back[:k], same[:k]
+        ok = False
+        if step > 0:  # evenly spaced values (linspace, range): the code is arithmetic
+            np.subtract(vb, cand[0], out=xb)
+            xb *= 1.0 / step
+            np.rint(xb, out=xb)
+            np.clip(xb, 0, cand.size - 1, out=xb)
+            with np.errstate(invalid="ignore"):  # NaN: a code of nothing, found out below
+                cb[...] = xb
+            ok = _equal_bits(bits, cb, vb, gb, eq)
+        if not ok:
+            cb[...] = np.searchsorted(cand, vb)
+            np.minimum(cb, cand.size - 1, out=cb)
+            if not _equal_bits(bits, cb, vb, gb, eq):
+                return None
     return Grid(codes, [float(x) for x in cand])
+
+
+#: Rows per block of :func:`_sampled_grid` (three float64 temporaries of 512 KiB).
+GRID_BLOCK = 1 << 16
+
+
+def _equal_bits(bits: NDArray, codes: NDArray, v: NDArray, back: NDArray, eq: NDArray) -> bool:
+    """Whether the values of ``codes`` (``bits``: the values' int64 views) are ``v`` bit for
+    bit (``back``, ``eq``: buffers of v's size)."""
+    gathered = back.view(np.int64)
+    np.take(bits, codes, out=gathered, mode="wrap")
+    np.equal(gathered, v.view(np.int64), out=eq)
+    return bool(eq.all())
 
 
 def unique_sorted(a: NDArray) -> NDArray:

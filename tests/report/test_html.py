@@ -559,7 +559,7 @@ def _figures(run: Path) -> dict[str, bytes]:
 
 
 def test_a_warm_rebuild_draws_nothing_and_gives_the_same_bytes(light_run, tmp_path, draws):
-    from vacts_design.report.drawing import CACHE_DIR
+    from vacts_design.report.drawing import CACHE_DIR, LOCK_NAME
 
     run = tmp_path / "copy"
     shutil.copytree(light_run, run)  # light_run's report drew both figures (cold)
@@ -568,7 +568,8 @@ def test_a_warm_rebuild_draws_nothing_and_gives_the_same_bytes(light_run, tmp_pa
     assert _figures(run) == _figures(light_run)
     assert (run / "explore.html").read_bytes() == (light_run / "explore.html").read_bytes()
     assert _imgs(text) == _imgs((light_run / "report.html").read_text())
-    assert len(list((run / CACHE_DIR).iterdir())) == 6  # two figures: PNG, SVG, notes
+    entries = [p for p in (run / CACHE_DIR).iterdir() if p.name != LOCK_NAME]
+    assert len(entries) == 6  # two figures: PNG, SVG, notes (beside the cache's lock)
 
 
 def test_editing_a_plot_spec_or_the_data_redraws(light_run, tmp_path, draws):
@@ -576,7 +577,7 @@ def test_editing_a_plot_spec_or_the_data_redraws(light_run, tmp_path, draws):
     import pyarrow.compute as pc
     import pyarrow.parquet as pq
 
-    from vacts_design.report.drawing import CACHE_DIR
+    from vacts_design.report.drawing import CACHE_DIR, LOCK_NAME
 
     run = tmp_path / "copy"
     shutil.copytree(light_run, run)
@@ -589,7 +590,8 @@ def test_editing_a_plot_spec_or_the_data_redraws(light_run, tmp_path, draws):
     after = _figures(run)
     assert after[f"{_LINE}.png"] != before[f"{_LINE}.png"]
     assert after["limits.png"] == before["limits.png"]
-    assert len(list((run / CACHE_DIR).iterdir())) == 6  # the stale entry is pruned
+    entries = [p for p in (run / CACHE_DIR).iterdir() if p.name != LOCK_NAME]
+    assert len(entries) == 6  # the stale entry is pruned
     fresh = tmp_path / "fresh"  # the same edit drawn without a cache: the same files
     shutil.copytree(run, fresh)
     shutil.rmtree(fresh / CACHE_DIR)
@@ -628,6 +630,38 @@ def test_a_symlinked_figure_cache_is_refused(light_run, tmp_path):
     (run / CACHE_DIR).symlink_to(tmp_path / "elsewhere")
     with pytest.raises(RunError, match="symbolic link"):
         build_report(run, jobs=1)
+
+
+def test_a_second_report_of_a_run_waits_for_the_first(light_run, tmp_path):
+    """Two reports of one run directory at once (``vacts report`` while ``vacts run`` writes
+    its own) take turns on the figure cache, so neither prunes the other's entries: here
+    the cache is held, and a report started meanwhile waits until it is released, then
+    completes with the same figures; the lock survives the prune."""
+    import threading
+
+    from vacts_design.report.drawing import CACHE_DIR, LOCK_NAME, FigureCache
+
+    run = tmp_path / "copy"
+    shutil.copytree(light_run, run)
+    done: list[Path] = []
+    errors: list[BaseException] = []
+
+    def report() -> None:
+        try:
+            done.append(build_report(run, jobs=1))
+        except BaseException as exc:  # pragma: no cover - reported below
+            errors.append(exc)
+
+    with FigureCache(run).locked():
+        t = threading.Thread(target=report)
+        t.start()
+        t.join(1.0)
+        assert t.is_alive() and not done  # waiting for the cache
+    t.join(60)
+    assert not errors and done == [run / "report.html"]
+    assert "could not be drawn" not in done[0].read_text()
+    assert _figures(run) == _figures(light_run)  # every figure, byte for byte
+    assert (run / CACHE_DIR / LOCK_NAME).is_file()
 
 
 @settings(max_examples=60, deadline=None)

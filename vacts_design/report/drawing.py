@@ -40,7 +40,7 @@ import struct
 import sys
 import time
 from collections import deque
-from collections.abc import Iterable
+from collections.abc import Iterable, Iterator
 from pathlib import Path
 from typing import Any
 
@@ -51,6 +51,8 @@ __all__ = ["CACHE_DIR", "Drawer", "FigureCache", "Forked", "draw_entry"]
 
 #: The cache of a run directory, relative to it.
 CACHE_DIR = Path(".cache") / "figures"
+#: The file a report locks in the cache while it uses it (:meth:`FigureCache.locked`).
+LOCK_NAME = ".lock"
 
 #: Modules a drawing process imports before its first figure (``mplot3d``: spaces figures).
 PRELOAD = ("vacts_design.report.figures",)
@@ -106,9 +108,34 @@ class FigureCache:
         """Remove every entry not in ``keep`` (and leftovers of interrupted drawings)."""
         keep = set(keep)
         for p in self.dir.iterdir():
+            if p.name == LOCK_NAME:
+                continue
             if p.name.split(".", 1)[0] not in keep or p.name.startswith("."):
                 with contextlib.suppress(OSError):
                     p.unlink()
+
+    @contextlib.contextmanager
+    def locked(self) -> Iterator[None]:
+        """Hold the cache for one report: a second report of the same run directory (a
+        ``vacts report`` while ``vacts run`` writes its own, two at once) waits here until
+        the first is done, instead of pruning the entries the first is installing or
+        drawing.  An advisory ``flock`` of ``.lock`` in the cache (released if the process
+        dies); no lock where the platform has no ``fcntl``."""
+        try:
+            import fcntl
+        except ImportError:  # pragma: no cover - not POSIX
+            yield
+            return
+        path = self.dir / LOCK_NAME
+        try:
+            fd = os.open(path, os.O_RDWR | os.O_CREAT | getattr(os, "O_NOFOLLOW", 0), 0o644)
+        except OSError as exc:
+            raise RunError(f"{path}: cannot open the figure cache's lock: {exc}") from exc
+        try:
+            fcntl.flock(fd, fcntl.LOCK_EX)
+            yield
+        finally:
+            os.close(fd)  # (closing releases the lock)
 
 
 def draw_entry(data: PlotData, cache_dir: Path, key: str) -> None:

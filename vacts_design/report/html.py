@@ -894,7 +894,7 @@ def build_report(
     n = _jobs(jobs)
     preload = PRELOAD + (PRELOAD_3D if _spaces_declared(study) else ())
     # nothing to reuse: the drawing process imports matplotlib while the results are read
-    with Drawer(n, start=n > 1 and cache.cold(), preload=preload) as drawer:
+    with cache.locked(), Drawer(n, start=n > 1 and cache.cold(), preload=preload) as drawer:
         return _build(run, study, cache, drawer, explorer)
 
 

@@ -459,7 +459,8 @@ def _sampled_grid(v: NDArray[np.float64]) -> Grid | None:
     return Grid(codes, [float(x) for x in cand])
 
 
-#: Rows per block of :func:`_sampled_grid` (three float64 temporaries of 512 KiB).
+#: Rows per block of :func:`_sampled_grid` (its temporaries: two float64 blocks of 512 KiB
+#: and a boolean one).
 GRID_BLOCK = 1 << 16
 
 

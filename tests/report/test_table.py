@@ -236,3 +236,59 @@ def test_sampled_grid_takes_the_arithmetic_and_the_lookup_paths(monkeypatch):
         grid = table_mod._sampled_grid(v)
         assert grid is not None and grid.values == sorted(values.tolist())
         assert np.array_equal(np.asarray(grid.values)[grid.codes], v)
+
+
+def test_read_results_converts_as_pyarrow_does_without_pandas(tmp_path):
+    """read_results (the library's convenience reader): the same arrays as pyarrow's
+    to_numpy (nulls as NaN) and to_pylist (text, nulls as ''), over row groups whose
+    dictionaries differ,
+    and without importing pandas or pyarrow.dataset (a fresh interpreter checks)."""
+    import subprocess
+    import sys
+
+    from vacts_design.report.html import read_results
+
+    t1 = pa.table(
+        {
+            "point": pa.array([0, 1, 2], pa.int64()),
+            "g": [1.5, None, 3.0],
+            "n": pa.array([4, None, 6], pa.int64()),
+            "ok": [True, False, True],
+            "status": pa.array(["ok", None, "infeasible"]).dictionary_encode(),
+        }
+    )
+    t2 = pa.table(
+        {
+            "point": pa.array([3, 4], pa.int64()),
+            "g": [None, -0.0],
+            "n": pa.array([7, 8], pa.int64()),
+            "ok": [False, False],
+            "status": pa.array(["error", "ok"]).dictionary_encode(),
+        }
+    )
+    path = tmp_path / "results.parquet"
+    with pq.ParquetWriter(path, t1.schema) as w:
+        w.write_table(t1)
+        w.write_table(t2)
+    got = read_results(path)
+    ref = pq.read_table(path)
+    for name in ref.column_names:
+        col = ref.column(name)
+        if pa.types.is_dictionary(col.type):  # (to_numpy of pyarrow 26 puts another chunk's
+            # label at a null of a dictionary column: to_pylist is the reference)
+            want = np.array(["" if v is None else v for v in col.to_pylist()], dtype=object)
+        else:
+            want = col.to_numpy(zero_copy_only=False)
+        assert got[name].dtype == want.dtype, name
+        assert np.array_equal(got[name], want, equal_nan=want.dtype.kind == "f"), name
+    assert list(got["status"]) == ["ok", "", "infeasible", "error", "ok"]
+    n = Columns(path).numeric("n")  # integers with a null: float64, NaN there
+    assert n.dtype == np.float64 and np.array_equal(n, [4, np.nan, 6, 7, 8], equal_nan=True)
+    assert set(read_results(path, columns=["g"])) == {"g"}
+    code = (
+        "import sys; from vacts_design.report.html import read_results; "
+        f"read_results({str(path)!r}); "
+        "print(sorted(m for m in ('pandas', 'pyarrow.dataset') if m in sys.modules))"
+    )
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+    assert out.stdout.strip() == "[]"

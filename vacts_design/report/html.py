@@ -108,20 +108,55 @@ def read_results(path: str | Path, columns: Sequence[str] | None = None) -> dict
 
     For large tables prefer :class:`~vacts_design.report.table.Columns` (columns on demand,
     text as integer codes)."""
+    import pyarrow as pa
     import pyarrow.parquet as pq
 
-    try:
-        table = pq.read_table(path, columns=list(columns) if columns is not None else None)
+    from .table import _NUMPY_OF, _numpy
+
+    try:  # (ParquetFile.read: read_table imports pyarrow.dataset, to_numpy pandas)
+        table = pq.ParquetFile(path).read(columns=list(columns) if columns is not None else None)
     except Exception as exc:  # pyarrow raises several types for a bad file
         raise RunError(f"{path}: cannot read the results table: {exc}") from exc
     out = {}
     for name in table.column_names:
         col = table.column(name)
-        arr = col.to_numpy(zero_copy_only=False)
-        if arr.dtype == object:
-            arr = np.array(["" if v is None else v for v in arr], dtype=object)
+        if str(col.type) in _NUMPY_OF:
+            arr = _numpy(col)
+        elif pa.types.is_boolean(col.type) and not col.null_count:
+            arr = _bools(col)
+        elif pa.types.is_dictionary(col.type):
+            arr = _texts(col)
+        else:  # anything else as pyarrow converts it
+            arr = col.to_numpy(zero_copy_only=False)
+            if arr.dtype == object:
+                arr = np.array(["" if v is None else v for v in arr], dtype=object)
         out[name] = arr
     return out
+
+
+def _bools(col: Any) -> NDArray[np.bool_]:
+    """A boolean Arrow column without nulls as numpy: its bit-packed buffers unpacked."""
+    parts = []
+    for chunk in col.chunks:
+        bits = np.unpackbits(np.frombuffer(chunk.buffers()[1], np.uint8), bitorder="little")
+        parts.append(bits[chunk.offset : chunk.offset + len(chunk)].astype(bool))
+    return np.concatenate(parts) if parts else np.empty(0, bool)
+
+
+def _texts(col: Any) -> NDArray[np.object_]:
+    """A dictionary-encoded text column as an object array ('' for nulls): each chunk's
+    labels gathered by its indices (one Python string per label, not per row)."""
+    from .table import _numpy
+
+    parts = []
+    for chunk in col.chunks:
+        labels = ["" if v is None else v for v in chunk.dictionary.to_pylist()]
+        table = np.array([*labels, ""], dtype=object)
+        idx = _numpy(chunk.indices)
+        if idx.dtype.kind == "f":  # nulls: NaN indices, the '' at the end
+            idx = np.where(np.isnan(idx), len(labels), idx)
+        parts.append(table[idx.astype(np.int64)])
+    return np.concatenate(parts) if parts else np.empty(0, object)
 
 
 # --------------------------------------------------------------------------------------

@@ -93,7 +93,7 @@ def _numpy(arr: Any) -> NDArray:
     """An Arrow array (or chunked array) of numbers as numpy, from its data buffer.
 
     ``Array.to_numpy`` imports pandas on first use (~0.8 s of a report); a primitive array
-    without nulls is its buffer."""
+    without nulls is its buffer, one with nulls a float64 copy with NaN at the nulls."""
     import pyarrow as pa
 
     if isinstance(arr, pa.ChunkedArray):
@@ -102,12 +102,18 @@ def _numpy(arr: Any) -> NDArray:
             return np.empty(0, _NUMPY_OF.get(str(arr.type), np.float64))
         return parts[0] if len(parts) == 1 else np.concatenate(parts)
     dtype = _NUMPY_OF.get(str(arr.type))
-    if dtype is None or arr.null_count:
+    if dtype is None:
         return np.asarray(arr.to_numpy(zero_copy_only=False))
-    buf = arr.buffers()[1]
-    return np.frombuffer(
-        buf, dtype=dtype, count=len(arr), offset=arr.offset * np.dtype(dtype).itemsize
-    )
+    validity, buf = arr.buffers()[:2]
+    n, first = len(arr), arr.offset
+    values = np.frombuffer(buf, dtype=dtype, count=n, offset=first * np.dtype(dtype).itemsize)
+    if not arr.null_count:
+        return values
+    # nulls as NaN (what to_numpy gives, here without pandas): the validity bitmap's bits
+    bits = np.unpackbits(np.frombuffer(validity, np.uint8), bitorder="little")
+    out = values.astype(np.float64)
+    out[~bits[first : first + n].astype(bool)] = np.nan
+    return out
 
 
 def _py(v: Any) -> Any:
@@ -237,7 +243,8 @@ class Columns(Mapping[str, Any]):
         else:
             self._read([name])
             col = self._arrays[name]
-            if col.null_count:  # (pyarrow.compute: ~0.05 s of imports, only when needed)
+            if col.null_count and str(col.type) not in _NUMPY_OF:  # (_numpy: NaN at nulls;
+                # pyarrow.compute, ~0.05 s of imports, only for other types)
                 import pyarrow as pa
                 import pyarrow.compute as pc
 

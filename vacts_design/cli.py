@@ -15,7 +15,14 @@ from collections.abc import Sequence
 from pathlib import Path
 from typing import NoReturn
 
-import numpy as np
+# numpy's OpenBLAS starts a thread per core at import, each busy-waiting ~0.1 s for work
+# this program never hands it (its matrices are small and batched, not BLAS products): one
+# thread, so that the second core is not spun away while a report reads its columns and
+# builds its explorer (~0.04 s and ~0.1 s of CPU of a warm report).  A user's setting, and
+# a library caller's process, are left alone.
+os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
+
+import numpy as np  # (after the environment is set)
 
 from .base.errors import ConfigError, VactsError
 from .base.version import __version__

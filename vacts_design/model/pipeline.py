@@ -529,10 +529,16 @@ def _full(x: NDArray, shape: tuple[int, ...]) -> NDArray:
 
 
 def _trig(x: NDArray, B: int) -> tuple[NDArray, NDArray]:
-    """``np.sin(x), np.cos(x)`` of (B, m) angles, computed on one row when all are equal."""
+    """``np.sin(x), np.cos(x)`` of (B, m) angles, computed on one row when all are equal,
+    on one column when every cable has the same angle in each design (``cables[*]`` swept
+    together); the results broadcast like ``x`` (the same numbers)."""
     if B > 1 and (x.strides[0] == 0 or (x[0] == x).all()):
         x1 = x[:1]
         return np.sin(x1), np.cos(x1)
+    if x.ndim == 2 and x.shape[1] > 1 and (x[0, 1:] == x[0, 0]).all():
+        if (x[:, 1:] == x[:, :1]).all():
+            c1 = x[:, :1]
+            return np.sin(c1), np.cos(c1)
     return np.sin(x), np.cos(x)
 
 

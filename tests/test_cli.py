@@ -163,3 +163,21 @@ def test_the_package_starts_from_current_bytecode():
         if not current:
             stale.append(src.name)
     assert not stale, f"no current bytecode for {stale}: `make` writes it (compileall)"
+
+
+def test_the_command_runs_one_openblas_thread_unless_told_otherwise():
+    """``vacts`` sets OPENBLAS_NUM_THREADS=1 before numpy is imported (its spinning threads
+    only took the second core from the report's readers); a user's own setting wins."""
+    import os
+
+    code = (
+        "import vacts_design.cli, os; "
+        "print(os.environ['OPENBLAS_NUM_THREADS'], open('/proc/self/status').read()"
+        ".split('Threads:')[1].split()[0])"
+    )
+    env = {k: v for k, v in os.environ.items() if k != "OPENBLAS_NUM_THREADS"}
+    out = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True)
+    assert out.stdout.split() == ["1", "1"], out.stderr
+    env["OPENBLAS_NUM_THREADS"] = "2"
+    out = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True)
+    assert out.stdout.split()[0] == "2", out.stderr

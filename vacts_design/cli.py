@@ -18,8 +18,8 @@ from typing import NoReturn
 # numpy's OpenBLAS starts a thread per core at import, each busy-waiting ~0.1 s for work
 # this program never hands it (its matrices are small and batched, not BLAS products): one
 # thread, so that the second core is not spun away while a report reads its columns and
-# builds its explorer (~0.04 s and ~0.1 s of CPU of a warm report).  A user's setting, and
-# a library caller's process, are left alone.
+# builds its explorer (~0.04 s and ~0.1 s of CPU of a warm report).  A user's setting is
+# kept, and ``import vacts_design`` (the library) does not import this module.
 os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
 
 import numpy as np  # (after the environment is set)

@@ -114,6 +114,11 @@ class BatchResult:
     margin : MarginResult
     manipulability : ndarray, shape (B,) or None
     wrench_volume : ndarray, shape (B,) or None
+    W : ndarray, shape (B, d, m)
+        Wrench matrices (eq. 16).
+    required : ndarray, shape (B, V, d)
+        Vertices of the required wrench set (eq. 17); a read-only broadcast view when every
+        design has the same one (the fused pass).
     """
 
     system: SystemBatch

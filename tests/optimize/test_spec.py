@@ -102,6 +102,25 @@ def write(tmp_path, optimize=None, **top):
             "a key path of the system config",
         ),
         ({"popsize": 5}, {}, "optimize.popsize", "one of the keys"),
+        (
+            {"variables": {"cables[*].inclination": 5}},
+            {},
+            "optimize.variables['cables[*].inclination']",
+            "expected a mapping {bounds: [lower, upper]} or {choices: [a, b, ...]}, got 5",
+        ),
+        (
+            {"variables": {"cables[*].inclination": {"bounds": [5, 80], "step": 1}}},
+            {},
+            "optimize.variables['cables[*].inclination'].step",
+            "expected one of the keys bounds, choices, got 'step'",
+        ),
+        (
+            {"variables": [1, 2]},
+            {},
+            "optimize.variables",
+            "expected a mapping {key path: {bounds: [lower, upper]} or {choices: [a, b, ...]}}",
+        ),
+        ({"fronts": [{"budget": 10}]}, {}, "optimize.fronts[0]", "expected key 'label'"),
     ],
 )
 def test_errors_name_the_file_and_key(tmp_path, optimize, top, where, expected):
@@ -161,3 +180,17 @@ def test_problems_per_architecture_choices_and_twins(tmp_path):
     # an environment implies fits == true
     env = write(tmp_path, set={"environment.bounds.y": [-1, 1]})
     assert [c.text for c in load_optimization(env).constraints] == ["fits == true"]
+
+
+def test_a_missing_objectives_key_says_what_it_takes(tmp_path):
+    """The optimize section's schema errors share study.spec.schema_error (its x-required
+    text for a missing key)."""
+    doc = {"name": "t", "system": str(TABLE2), "optimize": {"budget": 50}}
+    p = tmp_path / "opt.yaml"
+    p.write_text(yaml.safe_dump(doc, sort_keys=False))
+    with pytest.raises(StudyError) as err:
+        load_optimization(p)
+    assert str(err.value) == (
+        f"{p}: optimize: expected key 'objectives' (a list [{{metric: capacity_margin, "
+        "sense: max}, ...])"
+    )

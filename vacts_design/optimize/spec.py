@@ -36,7 +36,7 @@ import math
 import os
 from collections.abc import Mapping
 from dataclasses import dataclass
-from typing import Any, cast
+from typing import Any
 
 import numpy as np
 
@@ -100,7 +100,11 @@ _VARIABLE = {
     },
     "x-expected": "a mapping {bounds: [lower, upper]} or {choices: [a, b, ...]}",
 }
-_VARIABLES = {"type": "object", "additionalProperties": _VARIABLE}
+_VARIABLES = {
+    "type": "object",
+    "additionalProperties": _VARIABLE,
+    "x-expected": "a mapping {key path: {bounds: [lower, upper]} or {choices: [a, b, ...]}}",
+}
 _FRONT = {
     "type": "object",
     "additionalProperties": False,
@@ -118,6 +122,9 @@ OPTIMIZE_SCHEMA: dict = {
     "type": "object",
     "additionalProperties": False,
     "required": ["objectives"],
+    "x-required": {
+        "objectives": "key 'objectives' (a list [{metric: capacity_margin, sense: max}, ...])"
+    },
     "properties": {
         "variables": _VARIABLES,
         "variables_by_architecture": {
@@ -268,37 +275,9 @@ class OptimizationStudy:
 def _schema_error(doc: Any, source: str) -> StudyError | None:
     """The first schema error of the ``optimize`` section in document order, in the words
     of the study files' errors (``optimize.KEY: expected X, got Y``)."""
-    from ..config.schema import ERROR_RANK, document_position
-    from ..study.spec import _describe
+    from ..study.spec import schema_error
 
-    best = None
-    for err in _VALIDATOR.iter_errors(doc):
-        path = tuple(err.absolute_path)
-        schema = err.schema if isinstance(err.schema, Mapping) else {}
-        show = True
-        if err.validator == "additionalProperties" and isinstance(err.instance, Mapping):
-            allowed = list(schema.get("properties", {}))
-            extra = [k for k in err.instance if k not in allowed]
-            key = extra[0] if extra else "?"
-            tokens, got = (*path, key), key
-            expected = "one of the keys " + ", ".join(allowed)
-            if not allowed:  # a mapping of key paths (variables): a bad entry
-                tokens, got, expected = (*path, key), err.instance[key], _describe(_VARIABLE)
-        elif err.validator == "required" and isinstance(err.instance, Mapping):
-            missing = [k for k in cast("list[str]", err.validator_value) if k not in err.instance]
-            tokens, got, show = path, None, False
-            expected = f"key {missing[0]!r}" if missing else "a required key"
-            if missing == ["objectives"]:
-                expected += " (a list [{metric: capacity_margin, sense: max}, ...])"
-        else:
-            tokens, expected, got = path, _describe(schema), err.instance
-        rank = (document_position(doc, tokens), ERROR_RANK.get(err.validator, 9))
-        if best is None or rank < best[0]:
-            best = (rank, tokens, expected, got, show)
-    if best is None:
-        return None
-    _, tokens, expected, got, show = best
-    return StudyError(source, format_path(("optimize", *tokens)), expected, got, show_got=show)
+    return schema_error(_VALIDATOR, doc, source, prefix=("optimize",))
 
 
 def _leaf_kind(system: dict, targets: tuple[str, ...]) -> str:

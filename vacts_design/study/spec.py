@@ -269,8 +269,17 @@ def _describe(schema: Mapping) -> str:
 
 
 def _schema_error(data: Any, source: str) -> StudyError | None:
+    return schema_error(_VALIDATOR, data, source)
+
+
+def schema_error(validator: Any, data: Any, source: str, prefix: tuple = ()) -> StudyError | None:
+    """The first error of ``validator`` on ``data`` in document order, as a one-line
+    :class:`StudyError` (``SOURCE: key.path: expected X, got Y``): an unknown key names the
+    keys allowed there, a missing one the schema's ``x-required`` text, anything else the
+    node's ``x-expected`` text (:func:`_describe`).  ``prefix``: the key path of ``data``
+    in the study file (``("optimize",)`` for its section)."""
     best = None
-    for err in _VALIDATOR.iter_errors(data):
+    for err in validator.iter_errors(data):
         path = tuple(err.absolute_path)
         schema = err.schema if isinstance(err.schema, Mapping) else {}
         show = True
@@ -295,7 +304,7 @@ def _schema_error(data: Any, source: str) -> StudyError | None:
     if best is None:
         return None
     _, tokens, expected, got, show = best
-    return StudyError(source, format_path(tokens), expected, got, show_got=show)
+    return StudyError(source, format_path((*prefix, *tokens)), expected, got, show_got=show)
 
 
 def _study_error(err: ConfigError, source: str, path: str, prefix: str = "") -> StudyError:

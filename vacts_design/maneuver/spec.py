@@ -31,14 +31,12 @@ import numpy as np
 from ..base.errors import ConfigError, Prose, StudyError, one_line
 from ..config.paths import expand_path, format_path, parse_path
 from ..config.schema import (
-    ERROR_RANK,
     MAX_MAGNITUDE,
-    document_position,
     is_real,
     schema_validator,
 )
 from ..config.yamlio import load_yaml
-from ..study.spec import load_system_and_set
+from ..study.spec import load_system_and_set, schema_error
 
 __all__ = [
     "MANEUVER_SCHEMA",
@@ -147,6 +145,9 @@ MANEUVER_SCHEMA: dict = {
         "system": "key 'system' (the system config file, relative to the study file)",
         "maneuver": "key 'maneuver' ({duration, segments})",
     },
+    "x-unknown-keys": dict.fromkeys(
+        ("sweep", "zip", "compare", "metrics"), "a maneuver study has no design sweep"
+    ),
     "properties": {
         "name": {"type": "string", "pattern": _SLUG, "maxLength": 100, "x-expected": _SLUG_TEXT},
         "description": {"type": "string", "x-expected": "a string"},
@@ -341,33 +342,9 @@ def _describe(schema: Mapping) -> str:
 
 
 def _schema_error(data: Any, source: str) -> StudyError | None:
-    best = None
-    for err in _VALIDATOR.iter_errors(data):
-        path = tuple(err.absolute_path)
-        schema = err.schema if isinstance(err.schema, Mapping) else {}
-        show = True
-        if err.validator == "additionalProperties" and isinstance(err.instance, Mapping):
-            allowed = list(schema.get("properties", {}))
-            extra = [k for k in err.instance if k not in allowed]
-            key = extra[0] if extra else "?"
-            tokens, expected, got = (*path, key), "one of the keys " + ", ".join(allowed), key
-            if "maneuver" in allowed and key in ("sweep", "zip", "compare", "metrics"):
-                expected += " (a maneuver study has no design sweep)"
-        elif err.validator == "required" and isinstance(err.instance, Mapping):
-            required = cast("list[str]", err.validator_value)
-            missing = [k for k in required if k not in err.instance]
-            key = missing[0] if missing else "?"
-            tokens, got, show = path, None, False
-            expected = schema.get("x-required", {}).get(key, f"key {key!r}")
-        else:
-            tokens, expected, got = path, _describe(schema), err.instance
-        rank = (document_position(data, tokens), ERROR_RANK.get(err.validator, 9))
-        if best is None or rank < best[0]:
-            best = (rank, tokens, expected, got, show)
-    if best is None:
-        return None
-    _, tokens, expected, got, show = best
-    return StudyError(source, format_path(tokens), expected, got, show_got=show)
+    """The first schema error in document order (``study.spec.schema_error``, with this
+    module's descriptions of a node)."""
+    return schema_error(_VALIDATOR, data, source, describe=_describe)
 
 
 def _check_plain(data: Any, source: str, path: tuple = ()) -> None:

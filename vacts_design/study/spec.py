@@ -32,7 +32,7 @@ import hashlib
 import math
 import os
 import re
-from collections.abc import Mapping
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, cast
@@ -272,12 +272,21 @@ def _schema_error(data: Any, source: str) -> StudyError | None:
     return schema_error(_VALIDATOR, data, source)
 
 
-def schema_error(validator: Any, data: Any, source: str, prefix: tuple = ()) -> StudyError | None:
+def schema_error(
+    validator: Any,
+    data: Any,
+    source: str,
+    prefix: tuple = (),
+    describe: Callable[[Mapping], str] | None = None,
+) -> StudyError | None:
     """The first error of ``validator`` on ``data`` in document order, as a one-line
     :class:`StudyError` (``SOURCE: key.path: expected X, got Y``): an unknown key names the
-    keys allowed there, a missing one the schema's ``x-required`` text, anything else the
-    node's ``x-expected`` text (:func:`_describe`).  ``prefix``: the key path of ``data``
-    in the study file (``("optimize",)`` for its section)."""
+    keys allowed there (and the node's ``x-unknown-keys`` text for that key, if any), a
+    missing one the node's ``x-required`` text, anything else what ``describe`` (default
+    :func:`_describe`: the node's ``x-expected`` text, else its type) says of the node.
+    ``prefix``: the key path of ``data`` in the study file (``("optimize",)`` for its
+    section).  The study files, their optimize section and maneuver studies share it."""
+    describe = describe or _describe
     best = None
     for err in validator.iter_errors(data):
         path = tuple(err.absolute_path)
@@ -288,16 +297,17 @@ def schema_error(validator: Any, data: Any, source: str, prefix: tuple = ()) -> 
             extra = [k for k in err.instance if k not in allowed]
             key = extra[0] if extra else "?"
             tokens, expected, got = (*path, key), "one of the keys " + ", ".join(allowed), key
+            hint = schema.get("x-unknown-keys", {}).get(key)
+            if hint:
+                expected += f" ({hint})"
         elif err.validator == "required" and isinstance(err.instance, Mapping):
             required = cast("list[str]", err.validator_value)  # always set by iter_errors
             missing = [k for k in required if k not in err.instance]
             key = missing[0] if missing else "?"
             tokens, got, show = path, None, False
             expected = schema.get("x-required", {}).get(key, f"key {key!r}")
-        elif err.validator == "uniqueItems":
-            tokens, expected, got = path, _describe(schema), err.instance
         else:
-            tokens, expected, got = path, _describe(schema), err.instance
+            tokens, expected, got = path, describe(schema), err.instance
         rank = (document_position(data, tokens), ERROR_RANK.get(err.validator, 9))
         if best is None or rank < best[0]:
             best = (rank, tokens, expected, got, show)

@@ -97,23 +97,22 @@ def pack(B: int, base: Packed | None = None, **columns) -> Packed:
         val = val.reshape(B, width)
         first = val[0]
         const[start : start + width] = first
-        if B <= SCAN_MIN:
+        every = B <= SCAN_MIN
+        if not every:
+            # a few designs tell most varying columns apart; the full comparison only for
+            # the rest
+            varies = (val[[B // 2, B - 1, B // 3]] != first).any(axis=0) | np.isnan(first)
+            if not varies.all():
+                unsure = np.flatnonzero(~varies)
+                varies[unsure] = (val[:, unsure] != first[unsure]).any(axis=0)
+            every = bool(varies.all())
+        if every:
             cols.extend(range(start, start + width))
             blocks.append(val)
-            continue
-        # a few designs tell most varying columns apart; the full comparison only for the
-        # rest
-        varies = (val[[B // 2, B - 1, B // 3]] != first).any(axis=0) | np.isnan(first)
-        if not varies.all():
-            unsure = np.flatnonzero(~varies)
-            varies[unsure] = (val[:, unsure] != first[unsure]).any(axis=0)
-        if varies.all():
-            cols.extend(range(start, start + width))
-            blocks.append(val)
-            continue
-        where = np.flatnonzero(varies)
-        cols.extend((start + where).tolist())
-        blocks.append(val[:, where])
+        else:
+            where = np.flatnonzero(varies)
+            cols.extend((start + where).tolist())
+            blocks.append(val[:, where])
     n0 = 0 if base is None else len(base[2])
     k = n0 + sum(b.shape[1] for b in blocks)
     varying = np.empty((k, B))  # one row per varying column

@@ -30,7 +30,7 @@ from .margin import (
     facet_cables,
     fused_tables,
 )
-from .system import SystemBatch, build_system
+from .system import SystemBatch, _lean, build_system
 from .tension import (
     DEFAULT_SAMPLES,
     LIMITS,
@@ -564,18 +564,13 @@ def _required(sysb: SystemBatch, lean: bool = False) -> NDArray:
     """Vertices of the required wrench set (eq. 17), (B or 1, V, d).  ``lean``: of the
     payload's mass, gravity, centre of mass and orientation, those equal in every design (a
     broadcast view) count as one, so that a batch with one payload gets one row."""
-    one = _one_row if lean else (lambda x: x)
+    one = _lean if lean else (lambda x: x)
     mass, g = _weight(sysb, one)
     if sysb.dim == 3:
         return required_wrench_set(mass, g, None, None, sysb.external, dim=3)
     return required_wrench_set(
         mass, g, one(sysb.payload_com), one(sysb.payload_rotation), sysb.external, dim=6
     )
-
-
-def _one_row(x: NDArray) -> NDArray:
-    """``x[:1]`` when ``x`` is a broadcast view over the designs (stride 0), else ``x``."""
-    return x[:1] if x.ndim and x.shape[0] > 1 and x.strides[0] == 0 else x
 
 
 def fused_applies(sysb: SystemBatch) -> bool:
@@ -721,7 +716,7 @@ class _FusedProblems:
 
     def __init__(self, sysb: SystemBatch, u_world: NDArray, sin_incl: NDArray, cos_incl: NDArray):
         B, n = sysb.size, sysb.n_multirotors
-        R = _one_row(sysb.payload_rotation)
+        R = _lean(sysb.payload_rotation)
         z_only = bool(np.all(R[:, 2, 2] == 1.0) and np.all(R[:, 2, :2] == 0.0))
         z_only = z_only and bool(np.all(R[:, :2, 2] == 0.0))
         self.cab = [sysb.cables_of(j)[0] for j in range(n)]

@@ -405,8 +405,7 @@ def _per_cable(leaves: _Leaves, m: int, name: str, degrees: bool) -> NDArray:
         # from its override), the degrees converted in place (the same ufunc, the same bits)
         got = np.empty((leaves.size, m))
         for i, p in enumerate(paths):
-            full = leaves.numeric.get(p)
-            got[:, i] = leaves.get(p) if full is None else full
+            got[:, i] = leaves.get(p)  # (a swept cable: its override's own values)
         if degrees:
             np.deg2rad(got, out=got)
     return got

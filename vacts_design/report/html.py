@@ -39,7 +39,7 @@ from . import plotdata as plots
 from .drawing import PRELOAD, PRELOAD_3D, Drawer, FigureCache, Forked
 from .page import Markup, render, write_page
 from .plotdata import PlotData
-from .table import EXCLUDED, Columns
+from .table import _NUMPY_OF, EXCLUDED, Columns, _numpy, bitmap
 from .table import read_json as _json
 from .table import read_yaml as _yaml
 
@@ -111,8 +111,6 @@ def read_results(path: str | Path, columns: Sequence[str] | None = None) -> dict
     import pyarrow as pa
     import pyarrow.parquet as pq
 
-    from .table import _NUMPY_OF, _numpy
-
     try:  # (ParquetFile.read: read_table imports pyarrow.dataset, to_numpy pandas)
         table = pq.ParquetFile(path).read(columns=list(columns) if columns is not None else None)
     except Exception as exc:  # pyarrow raises several types for a bad file
@@ -136,18 +134,13 @@ def read_results(path: str | Path, columns: Sequence[str] | None = None) -> dict
 
 def _bools(col: Any) -> NDArray[np.bool_]:
     """A boolean Arrow column without nulls as numpy: its bit-packed buffers unpacked."""
-    parts = []
-    for chunk in col.chunks:
-        bits = np.unpackbits(np.frombuffer(chunk.buffers()[1], np.uint8), bitorder="little")
-        parts.append(bits[chunk.offset : chunk.offset + len(chunk)].astype(bool))
+    parts = [bitmap(c.buffers()[1], c.offset, len(c)) for c in col.chunks]
     return np.concatenate(parts) if parts else np.empty(0, bool)
 
 
 def _texts(col: Any) -> NDArray[np.object_]:
     """A dictionary-encoded text column as an object array ('' for nulls): each chunk's
     labels gathered by its indices (one Python string per label, not per row)."""
-    from .table import _numpy
-
     parts = []
     for chunk in col.chunks:
         labels = ["" if v is None else v for v in chunk.dictionary.to_pylist()]

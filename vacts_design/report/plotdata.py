@@ -522,15 +522,14 @@ def _arch_codes(cols: Columns) -> tuple[NDArray[np.int64], list[str]]:
     c = cols.coded("architecture")
     codes = np.asarray(c.codes, dtype=np.int64)
     L = len(c.labels)
-    if L <= 16:  # a few labels: where each first appears, a pass each (no ufunc.at)
-        first = np.full(L, cols.rows, np.int64)
+    first = np.full(L, cols.rows, np.int64)  # where each label first appears
+    if L <= 16:  # a few labels: a pass each (no ufunc.at)
         for j in range(L):
             hit = codes == j
             at = int(np.argmax(hit))
             if hit[at]:
                 first[j] = at
     else:
-        first = np.full(L, cols.rows, np.int64)
         np.minimum.at(first, codes, np.arange(cols.rows, dtype=np.int64))
     order = [int(j) for j in np.argsort(first, kind="stable") if first[j] < cols.rows]
     if order == list(range(L)):  # labels already in order of appearance

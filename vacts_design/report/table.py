@@ -110,10 +110,15 @@ def _numpy(arr: Any) -> NDArray:
     if not arr.null_count:
         return values
     # nulls as NaN (what to_numpy gives, here without pandas): the validity bitmap's bits
-    bits = np.unpackbits(np.frombuffer(validity, np.uint8), bitorder="little")
     out = values.astype(np.float64)
-    out[~bits[first : first + n].astype(bool)] = np.nan
+    out[~bitmap(validity, first, n)] = np.nan
     return out
+
+
+def bitmap(buf: Any, offset: int, n: int) -> NDArray[np.bool_]:
+    """Bits ``offset .. offset + n`` of an Arrow bitmap buffer (validity, booleans)."""
+    bits = np.unpackbits(np.frombuffer(buf, np.uint8), bitorder="little")
+    return bits[offset : offset + n].astype(bool)
 
 
 def _py(v: Any) -> Any:
@@ -228,11 +233,10 @@ class Columns(Mapping[str, Any]):
         if len(todo) > 1 and self.rows * len(todo) <= READ_TOGETHER:
             self._read(todo)
         for n in todo:
-            if n in self._types and n not in self._mem:
-                if self.is_text(n):
-                    self.coded(n)
-                else:
-                    self.numeric(n)
+            if self.is_text(n):
+                self.coded(n)
+            else:
+                self.numeric(n)
 
     def numeric(self, name: str) -> NDArray[np.float64]:
         """A numeric column as float64 (nulls as NaN)."""

@@ -118,6 +118,9 @@ def test_report_opens_offline(single_run, chromium, tmp_path):
     assert attrs["fetched"] == "0" and not [u for u in requests if not u.startswith("file:")]
     text = (single_run / "report.html").read_text()
     assert "Content-Security-Policy" in text and "Convergence" in text
+    evaluations = json.loads((single_run / "provenance.json").read_text())["evaluations"]
+    assert "300 design evaluations per optimisation" in text
+    assert f"<td>{evaluations:,}</td>" in text
     code, out, _ = cli("report", str(single_run))
     assert code == 0 and "report.html" in out
 

@@ -363,6 +363,23 @@ def test_limits_plot_counts_reasons_and_binding_limits(stored):
         _labelled(ax)
         assert set(_legend_texts(ax)) == {"ACTS", "VACTS"}
     assert "fixture-study" in _suptitle(fig)
+    # counts read as counts: 100,000 on the ticks, not 100000 (each axis its own formatter)
+    fa, fb = a.xaxis.get_major_formatter(), b.yaxis.get_major_formatter()
+    assert fa is not fb
+    assert fa(100000, 0) == "100,000" and fb(2500, 0) == "2,500"
+
+
+def test_limits_plot_without_recorded_limits_shows_no_empty_frame(stored):
+    data, _ = stored
+    no_limits = {k: v for k, v in data.items() if not k.startswith("limit_")}
+    cnt = plots.limit_counts(no_limits)
+    assert cnt["not_ok"] > 0 and cnt["limits"] == {}
+    fig = plots.limits_plot(no_limits)
+    axes = [ax for ax in fig.axes if ax.get_label() != "<colorbar>"]
+    assert len(axes) == 2
+    assert axes[0].axison and not axes[1].axison
+    assert "add metric 'limits'" in " ".join(t.get_text() for t in axes[1].texts)
+    assert f"{cnt['not_ok']:,} of {cnt['rows']:,} rows" in axes[0].get_title()
 
 
 def test_limits_plot_all_feasible(stored):

@@ -360,10 +360,17 @@ def _figure(text: str, name: str) -> str:
 def test_captions_name_every_reduction(html_text):
     line = _figure(html_text, "01-line-capacity_margin-vs-inclination")
     # x = inclination, one curve per architecture: drum radius and winch offset are hidden
-    assert "Hidden axes reduced (best): best over drum radius, winch offset" in line
-    assert "only admissible designs (status ≠ excluded) count" in line
+    caption = line.split("<figcaption>")[1]
+    assert (
+        "Each point is the highest value (best over drum radius, winch offset; reduce: max);"
+        " only admissible designs (status ≠ excluded) count." in caption
+    )
+    # said once: the title is not repeated as the caption's first sentence, and the
+    # reduction is one sentence (it used to come twice, in two wordings)
+    assert caption.count("best over") == 1
+    assert "</strong> capacity margin γ against inclination θ. Capacity" not in caption
     heat = _figure(html_text, "04-heatmap-capacity_margin-drum_radius-inclination-vacts")
-    assert "best over winch offset" in heat
+    assert "Each cell: best over winch offset (reduce: best); only admissible" in heat
 
 
 def test_slice_names_the_grid_values_and_lists_its_designs(light_run, tmp_path):

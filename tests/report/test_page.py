@@ -9,7 +9,17 @@ import jinja2
 import pytest
 from markupsafe import escape
 
-from vacts_design.report.page import CSP, Markup, data_uri, environment, fmt, render, write_page
+from vacts_design.report.html import _fmt
+from vacts_design.report.page import (
+    CSP,
+    Markup,
+    count,
+    data_uri,
+    environment,
+    fmt,
+    render,
+    write_page,
+)
 
 CHILD = """{% extends "base.html.j2" %}
 {% import "macros.html.j2" as m %}
@@ -64,6 +74,17 @@ def test_fmt_and_data_uri():
     assert fmt(1.234567) == "1.235" and fmt(3) == "3" and fmt(True) == "yes"
     assert fmt(math.inf) == "∞" and fmt(-math.inf) == "−∞"
     assert data_uri(b"ab", "text/plain") == "data:text/plain;base64,YWI="
+
+
+def test_counts_have_thousands_separators_and_margins_keep_their_digits():
+    assert count(1_000_000) == "1,000,000" and count(0) == "0" and count(999) == "999"
+    assert count(860_566.4) == "860,566" and count(-1234) == "-1,234"
+    assert environment().from_string("{{ n | count }}").render(n=691559) == "691,559"
+    # a column of margins: 4 significant digits each, trailing zeros kept (1.640, not 1.64)
+    assert _fmt(1.64, zeros=True) == "1.640" and _fmt(1.64) == "1.64"
+    assert _fmt(180.0, zeros=True) == "180.0" and _fmt(1234.0, zeros=True) == "1234"
+    assert _fmt(-0.5, zeros=True) == "-0.5000" and _fmt(0.0, zeros=True) == "0"
+    assert _fmt(2e-4, zeros=True) == _fmt(2e-4) == "2.000e-04"
 
 
 def test_write_page_is_atomic(tmp_path):

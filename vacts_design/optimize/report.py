@@ -22,7 +22,7 @@ import pyarrow.parquet as pq
 from ..base.errors import RunError
 from ..base.version import __version__
 from ..report.figures import axis_label, save_figure
-from ..report.page import Markup, render, write_page
+from ..report.page import Markup, count, render, write_page
 from ..report.table import read_json, read_yaml
 from . import figures as F
 
@@ -51,6 +51,11 @@ def read_rows(path: Path) -> list[dict[str, Any]]:
         return pq.read_table(path).to_pylist()
     except Exception as exc:
         raise RunError(f"{path}: cannot read: {' '.join(str(exc).split())}") from exc
+
+
+def _count(v: Any) -> str:
+    """An integer count with thousands separators (anything else as :func:`_fmt` gives it)."""
+    return count(v) if isinstance(v, int) and not isinstance(v, bool) else _fmt(v)
 
 
 def _fmt(v: Any, digits: int = 4) -> str:
@@ -546,12 +551,12 @@ def build_optimization_report(run_dir: str | Path) -> Path:
         ("system config", Markup(f"<code>{Markup.escape(str(study.get('system', '—')))}</code>")),
         ("architectures", ", ".join(str(a).upper() for a in study.get("compare") or [])),
         ("method", f"{prov.get('method', opt.get('method', 'auto'))} (seed {opt.get('seed', 0)})"),
-        ("budget", f"{opt.get('budget', '—')} design evaluations per optimisation"),
+        ("budget", f"{_count(opt.get('budget'))} design evaluations per optimisation"),
         (
             "optimisations",
             f"{prov.get('problems', len(optima))} (grid points × architectures × choices)",
         ),
-        ("evaluations", _fmt(prov.get("evaluations"))),
+        ("evaluations", _count(prov.get("evaluations"))),
     ]
     if study.get("sweep"):
         study_rows.append(

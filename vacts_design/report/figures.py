@@ -35,7 +35,7 @@ from matplotlib.figure import Figure
 from matplotlib.layout_engine import ConstrainedLayoutEngine
 from matplotlib.lines import Line2D
 from matplotlib.patches import Patch, Rectangle
-from matplotlib.ticker import MaxNLocator
+from matplotlib.ticker import MaxNLocator, StrMethodFormatter
 from matplotlib.transforms import blended_transform_factory
 
 from .plotdata import (
@@ -801,6 +801,11 @@ def limits_plot(
     return draw(limits_data(data, study=study, counts=counts))
 
 
+#: Tick labels of counts: 100,000 rather than 100000 (a formatter per axis: matplotlib
+#: binds a formatter to its axis).
+_THOUSANDS = "{x:,.0f}"
+
+
 def _draw_limits(p: dict[str, Any]) -> _NotedFigure:
     cnt, study = p["counts"], p["study"]
     archs = cnt["architectures"]
@@ -833,8 +838,9 @@ def _draw_limits(p: dict[str, Any]) -> _NotedFigure:
         )
         axa.set_yticks([])
     axa.set_xlabel("number of designs [-]")
+    axa.xaxis.set_major_formatter(StrMethodFormatter(_THOUSANDS))
     axa.set_ylabel("reason [-]")
-    axa.set_title(f"(a) why designs are infeasible ({cnt['not_ok']} of {cnt['rows']} rows)")
+    axa.set_title(f"(a) why designs are infeasible ({cnt['not_ok']:,} of {cnt['rows']:,} rows)")
     limits = cnt["limits"]
     if limits:
         pos = np.arange(len(limits))
@@ -848,17 +854,19 @@ def _draw_limits(p: dict[str, Any]) -> _NotedFigure:
                 label=a.upper(),
             )
         axb.set_xticks(pos, [k.replace("_", "\n") for k in limits], fontsize=7.5)
-    else:
+        axb.yaxis.set_major_formatter(StrMethodFormatter(_THOUSANDS))
+        axb.set_xlabel("limit setting the upper tension bound t̄ [-]")
+        axb.set_ylabel("number of cables [designs × cables]")
+    else:  # a message, not an empty frame with 0 … 1 axes
         axb.text(
             0.5,
             0.5,
-            "binding limits not recorded\n(add metric 'limits')",
+            "binding limits not recorded\n(add metric 'limits' to the study)",
             ha="center",
             va="center",
             transform=axb.transAxes,
         )
-    axb.set_xlabel("limit setting the upper tension bound t̄ [-]")
-    axb.set_ylabel("number of cables [designs × cables]")
+        axb.set_axis_off()
     scope = "infeasible designs" if cnt["limits_scope"] == "infeasible" else "all designs"
     axb.set_title(f"(b) binding upper-tension limit, {scope}")
     for ax in (axa, axb):

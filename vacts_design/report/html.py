@@ -37,7 +37,7 @@ from numpy.typing import NDArray
 from ..base.errors import RunError
 from . import plotdata as plots
 from .drawing import PRELOAD, PRELOAD_3D, Drawer, FigureCache, Forked
-from .page import Markup, render, write_page
+from .page import Markup, count, render, write_page
 from .plotdata import PlotData
 from .table import _NUMPY_OF, EXCLUDED, Columns, _numpy, bitmap
 from .table import read_json as _json
@@ -91,8 +91,8 @@ class _Figures:
             if f.key in errors:
                 f.png, f.files, f.error = None, [], errors[f.key]
                 continue
-            notes = [*f.data.notes, *self.cache.notes(f.key)]
-            f.caption = f.caption + _notes(notes)
+            notes = _notes([*f.data.notes, *self.cache.notes(f.key)])
+            f.caption = f.caption.rstrip() + (" " if f.caption.strip() and notes else "") + notes
             png, _ = self.cache.install(f.key, self.figdir / f.name)
             f.png = png.read_bytes()
 
@@ -155,7 +155,9 @@ def _texts(col: Any) -> NDArray[np.object_]:
 # --------------------------------------------------------------------------------------
 # formatting helpers
 # --------------------------------------------------------------------------------------
-def _fmt(v: Any, digits: int = 4) -> str:
+def _fmt(v: Any, digits: int = 4, zeros: bool = False) -> str:
+    """A cell: ``digits`` significant digits (``zeros``: trailing zeros kept, so that the
+    values of a column of margins line up: 1.640, 1.658)."""
     if v is None:
         return "—"
     if isinstance(v, (bool, np.bool_)):
@@ -170,7 +172,7 @@ def _fmt(v: Any, digits: int = 4) -> str:
             return "0"
         if abs(v) >= 1e5 or abs(v) < 1e-3:
             return f"{v:.{digits - 1}e}"
-        return f"{v:.{digits}g}"
+        return f"{v:#.{digits}g}".rstrip(".") if zeros else f"{v:.{digits}g}"
     if isinstance(v, (list, tuple)):
         return "[" + ", ".join(_fmt(x, digits) for x in v) + "]"
     return str(v)
@@ -318,17 +320,6 @@ def _notes(notes: Sequence[str]) -> str:
     return " ".join(n[:1].upper() + n[1:].rstrip(".") + "." for n in notes)
 
 
-def _reduction_sentence(data: PlotData, spec: Mapping[str, Any]) -> str:
-    phrase = data.reduction
-    if not phrase:
-        return ""
-    how = spec.get("reduce") or "best"
-    text = f" Hidden axes reduced ({how}): {phrase}"
-    if how != "mean":
-        text += "; only admissible designs (status ≠ excluded) count"
-    return text + "."
-
-
 def _argmax_table(
     data: PlotData,
     spec: Mapping[str, Any],
@@ -357,7 +348,7 @@ def _argmax_table(
         cells: list[Any] = [it["curve"], _fmt(it["x"])]
         if y2:
             cells.append(_fmt(it.get("y")))
-        cells.append(_fmt(it["value"]))
+        cells.append(_fmt(it["value"], zeros=True))
         cells.append(_fmt(cols.value("point", r)) if "point" in cols else str(r))
         cells += [_axis_value(cols, k, r) for k in keys]
         cells.append(cols.value("status", r) if "status" in cols else "ok")
@@ -393,14 +384,16 @@ def _line(figs: _Figures, i, spec, cols: Columns, axes, study) -> _Fig:
     xl = plots.axis_label(x).split(" [")[0]
     title = spec.get("title") or f"{metric} against {xl}"
     hue = _hue_words(spec.get("hue"))
-    cap = f"{metric[:1].upper() + metric[1:]} against {xl}"
-    cap = f"One curve per {hue}." if hue else cap + "."
-    cap += _reduction_sentence(data, spec)
+    # (the title says "γ against θ" unless the study gave its own; the reduction over the
+    # hidden axes is a note of the data, added with the drawing's notes)
+    parts = [f"{metric[:1].upper() + metric[1:]} against {xl}."] if spec.get("title") else []
+    if hue:
+        parts.append(f"One curve per {hue}.")
     if ycol.startswith("capacity_margin"):
-        cap += " Shaded below the γ = 0 line: infeasible designs (γ < 0)."
+        parts.append("Shaded below the γ = 0 line: infeasible designs (γ < 0).")
     if spec.get("mark") == "optimum":
-        cap += " Stars mark the best point of each curve."
-    cap += " "  # + the notes, once drawn
+        parts.append("Stars mark the best point of each curve.")
+    cap = " ".join(parts)
     base = _base(spec, i, f"line-{_slug(y)}-vs-{_slug(_leaf(x))}")
     table = _argmax_table(data, spec, cols, axes, x, ycol)
     return figs.add(_Fig(base, title, cap, argmax=table), data)
@@ -430,14 +423,16 @@ def _heatmap(figs: _Figures, i, spec, cols: Columns, axes, study) -> _Fig:
     yl = plots.axis_label(y).split(" [")[0]
     who = f" ({arch.upper()})" if arch else ""
     title = spec.get("title") or f"{metric} over {xl} and {yl}{who}"
-    cap = f"{metric[:1].upper() + metric[1:]} over {xl} and {yl}{who}."
-    cap += _reduction_sentence(data, spec)
+    parts = (
+        [f"{metric[:1].upper() + metric[1:]} over {xl} and {yl}{who}."] if spec.get("title") else []
+    )
     if zcol.startswith("capacity_margin"):
-        cap += (
-            " Colour centred at γ = 0 (blue feasible, red infeasible); hatched: infeasible"
+        parts.append(
+            "Colour centred at γ = 0 (blue feasible, red infeasible); hatched: infeasible"
             " region (γ < 0) bounded by the black γ = 0 line; grey: not computable."
         )
-    cap += " The star marks the best cell. "  # + the notes, once drawn
+    parts.append("The star marks the best cell.")  # + the notes, once drawn
+    cap = " ".join(parts)
     auto = f"heatmap-{_slug(z)}-{_slug(_leaf(x))}-{_slug(_leaf(y))}"
     base = _base(spec, i, auto + (f"-{_slug(arch)}" if arch else ""))
     table = _argmax_table(data, spec, cols, axes, x, zcol, y2=y)
@@ -547,7 +542,7 @@ def _study_section(study: dict, cols: Columns, archs: list[str]) -> dict[str, An
     if study.get("metrics"):
         rows.append(("metrics", ", ".join(map(str, study["metrics"]))))
     rows.append(
-        ("design points × architectures", f"{_points(cols, archs)} × {len(archs) or 1} rows")
+        ("design points × architectures", f"{count(_points(cols, archs))} × {len(archs) or 1} rows")
     )
     if study.get("zip"):
         rows.append(("zipped axes", "; ".join(" + ".join(g) for g in study["zip"])))
@@ -596,7 +591,7 @@ def _overview(cols: Columns) -> dict[str, Any] | None:
     rows = []
     for a in sc["architectures"]:
         c = sc["counts"][a]
-        rows.append([a.upper(), str(sum(c.values())), *(str(c[s]) for s in statuses)])
+        rows.append([a.upper(), count(sum(c.values())), *(count(c[s]) for s in statuses)])
         rows[-1].append(best.get(a, "—"))
     return {"headers": ["architecture", "designs", *statuses, "best admissible γ"], "rows": rows}
 
@@ -651,7 +646,7 @@ def _best_tables(cols: Columns, study: dict) -> dict[str, Any]:
             status = cols.value("status", r) if "status" in cols else "ok"
             cells: list[Any] = [str(rank), _fmt(cols.value("point", r)) if "point" in cols else r]
             cells += [_axis_value(cols, key, r) for key in axes]
-            cells += [_span(_fmt(g[r]), cls="ok" if status == "ok" else "bad"), status]
+            cells += [_span(_fmt(g[r], zeros=True), cls="ok" if status == "ok" else "bad"), status]
             cells += [_fmt(cols.value(c, r)) for c in extra]
             if limcols:
                 cells.append(_limits_text([cols.value(c, r) for c in limcols]))
@@ -660,7 +655,7 @@ def _best_tables(cols: Columns, study: dict) -> dict[str, Any]:
             {
                 "arch": a.upper(),
                 "empty": False,
-                "heading": f"{a.upper()} — top {len(order)} of {total} designs by γ",
+                "heading": f"{a.upper()} — top {len(order)} of {count(total)} designs by γ",
                 "headers": head,
                 "rows": rows,
             }
@@ -675,7 +670,7 @@ def _limits_section(cols: Columns, study_name: str, figs: _Figures) -> dict[str,
     out["reasons"] = {
         "headers": ["reason", *(a.upper() for a in archs), "total"],
         "rows": [
-            [r, *(str(v.get(a, 0)) for a in archs), str(sum(v.values()))]
+            [r, *(count(v.get(a, 0)) for a in archs), count(sum(v.values()))]
             for r, v in cnt["reasons"].items()
         ],
     }
@@ -683,7 +678,7 @@ def _limits_section(cols: Columns, study_name: str, figs: _Figures) -> dict[str,
     out["limits"] = {
         "headers": ["binding limit", *(a.upper() for a in archs), "total"],
         "rows": [
-            [k.replace("_", " "), *(str(v.get(a, 0)) for a in archs), str(sum(v.values()))]
+            [k.replace("_", " "), *(count(v.get(a, 0)) for a in archs), count(sum(v.values()))]
             for k, v in cnt["limits"].items()
         ],
     }
@@ -782,9 +777,9 @@ def _provenance_section(prov: dict) -> dict[str, Any] | None:
     rev = _find(prov, r"git.*rev", r"revision", r"^git$")
     summary = []
     if pts is not None and wall is not None:
-        s = f"{_fmt(pts)} design points in {_fmt(wall)} s"
+        s = f"{count(pts)} design points in {_fmt(wall)} s"
         if pps is not None:
-            s += f" ({_fmt(pps)} points/s)"
+            s += f" ({count(pps) if abs(float(pps)) >= 1000 else _fmt(pps)} points/s)"
         if jobs is not None:
             s += f", {_fmt(jobs)} job(s)"
         if backend is not None:

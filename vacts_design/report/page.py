@@ -25,7 +25,7 @@ import jinja2
 import numpy as np
 from markupsafe import Markup
 
-__all__ = ["CSP", "Markup", "data_uri", "environment", "fmt", "render", "write_page"]
+__all__ = ["CSP", "Markup", "count", "data_uri", "environment", "fmt", "render", "write_page"]
 
 #: What a page may load: nothing from the network; inline styles and scripts; images
 #: embedded as ``data:`` URIs.  Pages with their own needs (the explorer's plotly.js, which
@@ -52,6 +52,11 @@ def fmt(value: Any, digits: int = 4) -> str:
             return "∞" if v > 0 else "−∞"
         return f"{v:.{digits}g}"
     return str(value)
+
+
+def count(value: Any) -> str:
+    """A count (designs, rows, points per second) with thousands separators: ``1,000,000``."""
+    return f"{round(float(value)):,}"
 
 
 def data_uri(payload: bytes, mime: str = "image/png") -> str:
@@ -95,6 +100,7 @@ def environment() -> jinja2.Environment:
             keep_trailing_newline=True,
         )
         env.filters["fmt"] = fmt
+        env.filters["count"] = count
         env.filters["data_uri"] = data_uri
         _ENV = env
     return _ENV

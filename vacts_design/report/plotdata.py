@@ -442,6 +442,10 @@ def _same(a: Any, b: Any) -> bool:
         return str(a) == str(b)
 
 
+#: The end of a reduction's note: the reduction (and a slice) reads only admissible rows.
+ADMISSIBLE = "; only admissible designs (status ≠ excluded) count"
+
+
 def _reduction(
     cols: Columns,
     gkey: NDArray[np.int64],
@@ -772,9 +776,9 @@ def line_data(
     if phrase:
         if how in ("max", "min") and phrase.startswith("best"):
             what = "highest" if how == "max" else "lowest"
-            notes.append(f"each point is the {what} value ({phrase}; reduce: {how})")
+            notes.append(f"each point is the {what} value ({phrase}; reduce: {how}){ADMISSIBLE}")
         else:
-            notes.append(f"each point: {phrase} (reduce: {how})")
+            notes.append(f"each point: {phrase} (reduce: {how}){ADMISSIBLE}")
     curves = [j for j in range(keys.n) if has[j].any()]
     groups = [(keys.values(j), j) for j in curves]
     other = [k for k in hue_keys if k != "architecture"]
@@ -944,7 +948,7 @@ def heatmap_data(
     finite = allz[np.isfinite(allz)]
     notes: list[str] = []
     if phrase:
-        notes.append(f"each cell: {phrase} (reduce: {reduce or 'best'})")
+        notes.append(f"each cell: {phrase} (reduce: {reduce or 'best'}){ADMISSIBLE}")
     if is_gamma or (finite.size and finite.min() < 0 < finite.max()):
         # centred at 0; each side spans its own range so small margins stay visible
         lo = float(finite.min()) if finite.size else -1.0

@@ -119,7 +119,8 @@
     var sel = selectedRows();
     var k = sel === null ? n : sel.length;
     document.getElementById("selection").textContent =
-      (sel === null ? "No brush: all " : k + " of ") + n + " designs shown" +
+      (sel === null ? "No brush: all " : k.toLocaleString("en-US") + " of ") +
+      n.toLocaleString("en-US") + " designs shown" +
       (sel === null ? "." : " are inside the brushes.");
     body.dataset.selected = String(k);
     var sp = document.getElementById("scatterplot");

@@ -115,12 +115,47 @@ def test_explorer_fetches_nothing_and_is_rebuilt_alone(run, tmp_path):
     assert not re.search(r"<script[^>]*\bsrc=", text) and not re.search(r"<link\b", text)
     csp = re.search(r'http-equiv="Content-Security-Policy" content="([^"]*)"', text).group(1)
     assert "default-src &#39;none&#39;" in csp and "connect-src" not in csp
-    assert "unsafe-eval" not in csp
+    # regl (plotly's WebGL layer) compiles its draw commands with new Function: without
+    # 'unsafe-eval' the parallel coordinates and the WebGL/3-D plots are blank (see the
+    # browser test's control)
+    assert "&#39;unsafe-eval&#39;" in csp
     assert "plotly.js v" in text[:300_000]  # embedded, not fetched
     copy = tmp_path / "copy"
     shutil.copytree(run, copy)
     (copy / "explore.html").unlink()
     assert build_explorer(copy).read_bytes() == (run / "explore.html").read_bytes()
+
+
+#: Scripts put before plotly.js: a browser without WebGL, and one whose WebGL contexts work
+#: for a detached canvas (the page's check) but not for plotly's canvases in the page (what a
+#: blocklisted GPU or a context without regl's extensions does: plotly shows its notice).
+NO_WEBGL = {
+    "none": "if (t === 'webgl' || t === 'experimental-webgl') { return null; }",
+    "refused": "if ((t === 'webgl' || t === 'experimental-webgl') && this.isConnected) "
+    "{ return null; }",
+}
+
+
+@pytest.mark.timeout(300)
+@pytest.mark.parametrize("how", sorted(NO_WEBGL))
+def test_explorer_without_usable_webgl_draws_the_svg_scatter(chromium, run, tmp_path, how):
+    text = (run / "explore.html").read_text()
+    start = text.index("<script>\n/**\n* plotly.js")
+    shim = (
+        "<script>(function () { var get = HTMLCanvasElement.prototype.getContext;"
+        " HTMLCanvasElement.prototype.getContext = function (t) { " + NO_WEBGL[how] +
+        " return get.apply(this, arguments); }; })();</script>\n"
+    )  # fmt: skip
+    page = tmp_path / "explore.html"
+    page.write_text(text[:start] + shim + text[start:])
+    attrs, _ = open_in_chromium(chromium, page, tmp_path / "page", fragment="#selftest")
+    assert attrs.get("explorer-ready") == "1", attrs
+    assert attrs["errors"] == "0", attrs.get("error-text")
+    assert attrs["webgl"] == "0"
+    assert attrs.get("webgl-refused") == ("1" if how == "refused" else None)
+    # the scatter alone, drawn in SVG (plotly's no-WebGL notice is not counted as a plot)
+    assert attrs["plots-expected"] == "1" and attrs["plots"] == "1"
+    assert "selected-after" not in attrs  # no parallel coordinates to brush
 
 
 @pytest.mark.timeout(300)
@@ -152,9 +187,18 @@ def test_explorer_in_headless_chromium(chromium, run, tmp_path):
             dest.parent.mkdir(parents=True, exist_ok=True)
             im.convert("P", palette=Image.Palette.ADAPTIVE, colors=96).save(dest, optimize=True)
 
+    # control: the policy without 'unsafe-eval' (it shipped so for a while): regl cannot
+    # compile its draw calls, plotly shows its no-WebGL notice; the page says so and draws the
+    # scatter in SVG (a canvas that merely exists is not a drawn plot)
+    text = page.read_text()
+    no_eval = tmp_path / "no-eval.html"
+    no_eval.write_text(text.replace(" &#39;unsafe-eval&#39;", "", 1))
+    attrs, _ = open_in_chromium(chromium, no_eval, tmp_path / "no-eval", fragment="#selftest")
+    assert attrs["errors"] == "0" and attrs["webgl-refused"] == "1", attrs
+    assert attrs["plots-expected"] == "1" and attrs["plots"] == "1"
+
     # control: without plotly.js the same checks fail (an error, no plot, no brush)
     control = tmp_path / "control.html"
-    text = page.read_text()
     start = text.index("<script>\n/**\n* plotly.js")
     end = text.index("</script>", start)
     control.write_text(text[:start] + "<script>" + text[end:])

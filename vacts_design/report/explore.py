@@ -16,12 +16,16 @@ script ``templates/explore.js``, plotly.js embedded inline from the ``plotly`` p
 Large runs are shown through a deterministic sample of at most :data:`SAMPLE_ROWS` rows that
 always holds the best designs by γ of each architecture and rows of every status (the page
 says how it was drawn).  Nothing is fetched: the page's Content-Security-Policy
-(:data:`EXPLORER_CSP`) allows inline scripts and styles and ``data:``/``blob:`` images only
-(no ``eval``: plotly.js's one ``new Function`` is a guarded fallback for ``globalThis``,
-and its WebGL plots draw without it).  Opened with
-``#selftest`` the page brushes its first parallel-coordinates axis and records what changed
-on ``<body>`` (``data-selected-before`` / ``data-selected-after``; ``data-errors`` counts
-console errors and uncaught exceptions), which the headless-browser test reads.
+(:data:`EXPLORER_CSP`) allows inline scripts and styles, ``eval`` and ``data:``/``blob:``
+images only.  ``eval`` is for regl, the WebGL layer inside plotly.js: it compiles the draw
+commands of the parallel coordinates, the WebGL scatter and the 3-D plots with ``new
+Function``; without it each of them shows plotly's "WebGL is not supported" notice instead
+(a policy without ``'unsafe-eval'`` shipped for a while and left those plots blank).  Where
+WebGL is missing, or plotly cannot use it, the page says so and draws the scatter in SVG.
+Opened with ``#selftest`` the page brushes its first parallel-coordinates axis and records
+what changed on ``<body>`` (``data-selected-before`` / ``data-selected-after``;
+``data-errors`` counts console errors and uncaught exceptions; ``data-plots`` the plots
+whose canvases or SVG hold painted marks), which the headless-browser test reads.
 """
 
 from __future__ import annotations
@@ -53,10 +57,10 @@ SEED = 0
 MAX_CABLES_3D = 12
 
 #: The explorer's policy: the house one (no network), plus ``blob:`` images (plotly's
-#: "download plot as PNG").
+#: "download plot as PNG") and ``'unsafe-eval'`` (regl's compiled draw commands: see above).
 EXPLORER_CSP = (
     "default-src 'none'; img-src data: blob:; style-src 'unsafe-inline'; "
-    "script-src 'unsafe-inline'; base-uri 'none'; form-action 'none'"
+    "script-src 'unsafe-inline' 'unsafe-eval'; base-uri 'none'; form-action 'none'"
 )
 
 

@@ -25,19 +25,27 @@
   body.dataset.rows = String(D.rows);
   body.dataset.shown = String(n);
   body.dataset.errors = String((window.vactsErrors || []).length);
+  // WebGL as plotly's regl needs it (scattergl and parcoords ask for these two extensions);
+  // a context plotly still cannot use shows its "no-webgl" notice: see noWebglLeft below
   var webgl = (function () {
     try {
       var c = document.createElement("canvas");
-      return !!(c.getContext("webgl") || c.getContext("experimental-webgl"));
+      var gl = c.getContext("webgl") || c.getContext("experimental-webgl");
+      return !!(gl && gl.getExtension("ANGLE_instanced_arrays") &&
+        gl.getExtension("OES_element_index_uint"));
     } catch (e) { return false; }
   })();
-  body.dataset.webgl = webgl ? "1" : "0";
   var expected = Number(el.dataset.plots);
-  if (!webgl) {
+  function withoutWebgl() {  // the warning; only the scatter (SVG) counts as a plot
+    webgl = false;
     document.getElementById("nowebgl").style.display = "block";
     expected = cols.length ? 1 : 0;
+    body.dataset.webgl = "0";
+    body.dataset.plotsExpected = String(expected);
   }
+  body.dataset.webgl = "1";
   body.dataset.plotsExpected = String(expected);
+  if (!webgl) { withoutWebgl(); }
   var config = { displaylogo: false, responsive: true };
   function centred(lo, hi) {  // white at γ = 0, red below, blue above
     if (!(lo < 0 && hi > 0)) { return hi <= 0 ? [[0, "#b2182b"], [1, "#f2f2f2"]] : [[0, "#f2f2f2"], [1, "#2166ac"]]; }
@@ -284,17 +292,48 @@
   }
 
   // ---- when drawn: count the plots, run the self-test ---------------------------------
-  function drawn(div) {
+  function refused(div) { return !!div.querySelector(".no-webgl"); }  // plotly's notice
+  function painted(canvas) {  // some pixel of a (WebGL) canvas is not transparent
+    if (!(canvas.width > 0 && canvas.height > 0)) { return false; }
+    try {  // (plotly's WebGL canvases keep their drawing buffer: they can be read back)
+      var copy = document.createElement("canvas");
+      copy.width = canvas.width;
+      copy.height = canvas.height;
+      var ctx = copy.getContext("2d");
+      ctx.drawImage(canvas, 0, 0);
+      var px = ctx.getImageData(0, 0, copy.width, copy.height).data;
+      for (var i = 3; i < px.length; i += 4) { if (px[i] > 0) { return true; } }
+    } catch (e) { return false; }
+    return false;
+  }
+  function drawn(div) {  // a plot whose marks are on the page, not only its axes
+    if (refused(div)) { return false; }
     var svg = div.querySelector("svg.main-svg");
     if (!svg || !svg.childNodes.length) { return false; }
     var canvases = div.querySelectorAll("canvas");
     if (!canvases.length) { return div.querySelectorAll(".trace, .point").length > 0; }
     for (var k = 0; k < canvases.length; k++) {
-      if (canvases[k].width > 0 && canvases[k].height > 0) { return true; }
+      if (painted(canvases[k])) { return true; }
     }
     return false;
   }
-  Promise.all(pending).then(function () {
+  function noWebglLeft() {
+    // WebGL that plotly could not use after all (a context without what regl needs, a
+    // blocklisted GPU): its WebGL plots are removed and the scatter drawn again in SVG
+    if (!webgl || !plots.some(refused)) { return null; }
+    withoutWebgl();
+    body.dataset.webglRefused = "1";
+    plots.forEach(function (div) {
+      Plotly.purge(div);
+      div.querySelectorAll(".no-webgl").forEach(function (x) { x.remove(); });
+    });
+    plots = [];
+    if (!cols.length) { return null; }
+    return Plotly.newPlot(sp, [scatterTrace()], scatterLayout(), config).then(function () {
+      plots.push(sp);
+    });
+  }
+  Promise.all(pending).then(noWebglLeft).then(function () {
     body.dataset.plots = String(plots.filter(drawn).length);
     showSelection();
     if (location.hash === "#selftest" && webgl && cols.length) {

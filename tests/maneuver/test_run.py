@@ -82,6 +82,7 @@ def test_report_opens_offline_and_rebuilds_the_same(run_dir, tmp_path, chromium)
     attrs, requests = open_in_chromium(chromium, page, tmp_path / "chromium")
     assert attrs["images-ok"] == attrs["images-total"] == str(n_png)
     assert attrs["fetched"] == "0" and requests == []
+    assert attrs["overflow"] == "0"
     figures = {p.name: p.read_bytes() for p in (run_dir / "figures").iterdir()}
     assert main(["report", str(run_dir)]) == 0
     assert page.read_text() == text  # built from the stored files only, byte-stable figures

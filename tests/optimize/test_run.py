@@ -116,6 +116,7 @@ def test_report_opens_offline(single_run, chromium, tmp_path):
     assert int(attrs["images-total"]) >= 2
     assert attrs["images-ok"] == attrs["images-total"]
     assert attrs["fetched"] == "0" and not [u for u in requests if not u.startswith("file:")]
+    assert attrs["overflow"] == "0"
     text = (single_run / "report.html").read_text()
     assert "Content-Security-Policy" in text and "Convergence" in text
     evaluations = json.loads((single_run / "provenance.json").read_text())["evaluations"]

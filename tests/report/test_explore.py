@@ -167,7 +167,7 @@ def test_explorer_in_headless_chromium(chromium, run, tmp_path):
     assert attrs["webgl"] == "1"
     # parallel coordinates, scatter, and the two wrench sets drawn (non-empty svg + canvas)
     assert attrs["plots-expected"] == "4" and attrs["plots"] == "4"
-    assert attrs["fetched"] == "0"
+    assert attrs["fetched"] == "0" and attrs["overflow"] == "0"
     assert [u for u in requests if not u.startswith(("file:", "data:"))] == []
     # the brush on the first axis highlights fewer lines
     assert attrs["selected-before"] == "272"

@@ -281,6 +281,7 @@ def test_report_in_headless_chromium(chromium, report, tmp_path):
     assert attrs["images-total"] == str(n_images)
     assert attrs["images-ok"] == str(n_images), "an image did not decode"
     assert attrs["fetched"] == "0"
+    assert attrs["overflow"] == "0"  # no table pushes the page wider than the window
     remote = [u for u in requests if not u.startswith(("file:", "data:"))]
     assert remote == []
 

@@ -4,11 +4,13 @@ from __future__ import annotations
 
 import base64
 import math
+import re
 
 import jinja2
 import pytest
 from markupsafe import escape
 
+from tests.support import open_in_chromium
 from vacts_design.report.html import _fmt
 from vacts_design.report.page import (
     CSP,
@@ -85,6 +87,37 @@ def test_counts_have_thousands_separators_and_margins_keep_their_digits():
     assert _fmt(180.0, zeros=True) == "180.0" and _fmt(1234.0, zeros=True) == "1234"
     assert _fmt(-0.5, zeros=True) == "-0.5000" and _fmt(0.0, zeros=True) == "0"
     assert _fmt(2e-4, zeros=True) == _fmt(2e-4) == "2.000e-04"
+
+
+WIDE = """{% extends "base.html.j2" %}
+{% import "macros.html.j2" as m %}
+{% block content %}{{ m.table(headers, rows, "best") }}{{ m.kv(kv) }}{% endblock %}"""
+
+
+def test_a_table_wider_than_the_page_scrolls_in_its_box(chromium, tmp_path):
+    """17 columns and a sentence per row (the optimisation report's best designs), and a
+    long unbreakable value in a key-value table: the page keeps the window's width (the
+    table scrolls sideways in its own box); without the house rules for them it does not."""
+    headers = [f"inclination θ (cable {k}) [°]" for k in range(16)] + ["note"]
+    note = "no admissible design: the least-infeasible one breaks fits == true (violation 0.09)"
+    rows = [[f"{k}.{j:02d}" for j in range(16)] + [note] for k in range(5)]
+    kv = [("values", ",".join(str(0.1 * k) for k in range(80)))]
+    html = environment().from_string(WIDE).render(
+        title="T", kind="test page", version="0", sections=[], csp=CSP, lead="",
+        headers=headers, rows=rows, kv=kv,
+    )  # fmt: skip
+    assert html.count('<div class="wide"><table class="best">') == 1
+    page = tmp_path / "wide.html"
+    page.write_text(html)
+    attrs, _ = open_in_chromium(chromium, page, tmp_path / "page")
+    assert attrs["ready"] == "1" and attrs["overflow"] == "0", attrs
+    # control: the same page without the rules for wide tables and key-value cells
+    css = re.compile(r"\.wide \{[^}]*\}|table\.kv td \{[^}]*\}")
+    assert len(css.findall(html)) == 3  # .wide, its print rule, table.kv td
+    control = tmp_path / "control.html"
+    control.write_text(css.sub("", html))
+    attrs, _ = open_in_chromium(chromium, control, tmp_path / "control")
+    assert int(attrs["overflow"]) > 100, attrs
 
 
 def test_write_page_is_atomic(tmp_path):

@@ -9,5 +9,8 @@ window.addEventListener("load", function () {
   document.body.dataset.imagesOk = String(ok);
   document.body.dataset.imagesTotal = String(imgs.length);
   document.body.dataset.fetched = String(fetched.length);
+  // how far the page is wider than the window (0: wide tables scroll in their own box)
+  var root = document.documentElement;
+  document.body.dataset.overflow = String(Math.max(0, root.scrollWidth - root.clientWidth));
   document.body.dataset.ready = "1";
 });

@@ -48,13 +48,18 @@ def page_requests(netlog: Path) -> list[str]:
 
 
 def open_in_chromium(
-    chromium: str, page: Path, tmp: Path, fragment: str = "", budget_ms: int = 5000
+    chromium: str,
+    page: Path,
+    tmp: Path,
+    fragment: str = "",
+    budget_ms: int = 5000,
+    window: tuple[int, int] | None = None,
 ) -> tuple[dict[str, str], list[str]]:
     """Load ``page`` in headless Chromium with no network: the ``data-*`` attributes of its
     ``<body>`` after the page's scripts ran, and the URLs the page requested.
 
     ``fragment`` is appended to the URL (``#selftest``); ``budget_ms`` is the virtual time
-    the page gets."""
+    the page gets; ``window``: its size in CSS pixels (Chromium's default otherwise)."""
     tmp.mkdir(parents=True, exist_ok=True)
     netlog = tmp / "netlog.json"
     cmd = [
@@ -71,6 +76,7 @@ def open_in_chromium(
         "--host-resolver-rules=MAP * ~NOTFOUND",  # nothing can leave the machine anyway
         f"--log-net-log={netlog}",
         f"--virtual-time-budget={budget_ms}",
+        *([f"--window-size={window[0]},{window[1]}"] if window else []),
         "--dump-dom",
         page.resolve().as_uri() + fragment,
     ]

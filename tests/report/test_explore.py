@@ -161,12 +161,14 @@ def test_explorer_without_usable_webgl_draws_the_svg_scatter(chromium, run, tmp_
 @pytest.mark.timeout(300)
 def test_explorer_in_headless_chromium(chromium, run, tmp_path):
     page = run / "explore.html"
-    attrs, requests = open_in_chromium(chromium, page, tmp_path / "page", fragment="#selftest")
+    attrs, requests = open_in_chromium(chromium, page, tmp_path / "page", fragment="#selftest",
+                                       window=(1100, 1250))  # fmt: skip  (the pair side by side)
     assert attrs.get("explorer-ready") == "1", attrs
     assert attrs["errors"] == "0", attrs.get("error-text")
     assert attrs["webgl"] == "1"
     # parallel coordinates, scatter, and the two wrench sets drawn (non-empty svg + canvas)
     assert attrs["plots-expected"] == "4" and attrs["plots"] == "4"
+    assert attrs["clipped"] == "0"  # each plot laid out in its box (the 3-D pair side by side)
     assert attrs["fetched"] == "0" and attrs["overflow"] == "0"
     assert [u for u in requests if not u.startswith(("file:", "data:"))] == []
     # the brush on the first axis highlights fewer lines

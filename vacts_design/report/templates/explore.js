@@ -250,7 +250,9 @@
       var row = document.createElement("div");
       row.className = "pair";
       holder.appendChild(row);
-      group.forEach(function (w) {
+      // every box of the row first: a plot laid out while its row held fewer boxes would
+      // keep that width (a 3-D scene is sized once) and be cut off by its neighbour
+      var divs = group.map(function (w) {
         var box = document.createElement("div");
         var h = document.createElement("h3");
         h.textContent = "design '" + w.label + "' — " + w.architecture +
@@ -261,6 +263,10 @@
         box.appendChild(h);
         box.appendChild(div);
         row.appendChild(box);
+        return div;
+      });
+      group.forEach(function (w, g) {
+        var div = divs[g];
         var traces = [];
         if (w.i.length) {
           traces.push({ type: "mesh3d", x: w.x, y: w.y, z: w.z, i: w.i, j: w.j, k: w.k,
@@ -333,8 +339,13 @@
       plots.push(sp);
     });
   }
+  function clipped(div) {  // laid out wider than its box (its right part hidden)
+    var svg = div.querySelector("svg.main-svg");
+    return !!svg && svg.getBoundingClientRect().width > div.getBoundingClientRect().width + 1;
+  }
   Promise.all(pending).then(noWebglLeft).then(function () {
     body.dataset.plots = String(plots.filter(drawn).length);
+    body.dataset.clipped = String(plots.filter(clipped).length);
     showSelection();
     if (location.hash === "#selftest" && webgl && cols.length) {
       body.dataset.selectedBefore = body.dataset.selected;

@@ -161,8 +161,9 @@ def test_explorer_without_usable_webgl_draws_the_svg_scatter(chromium, run, tmp_
 @pytest.mark.timeout(300)
 def test_explorer_in_headless_chromium(chromium, run, tmp_path):
     page = run / "explore.html"
-    attrs, requests = open_in_chromium(chromium, page, tmp_path / "page", fragment="#selftest",
-                                       window=(1100, 1250))  # fmt: skip  (the pair side by side)
+    attrs, requests = open_in_chromium(
+        chromium, page, tmp_path / "page", fragment="#selftest", window=(1100, 1250)
+    )  # fmt: skip  (the pair side by side)
     assert attrs.get("explorer-ready") == "1", attrs
     assert attrs["errors"] == "0", attrs.get("error-text")
     assert attrs["webgl"] == "1"

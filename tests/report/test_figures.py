@@ -381,6 +381,17 @@ def test_limits_plot_without_recorded_limits_shows_no_empty_frame(stored):
     assert "add metric 'limits'" in " ".join(t.get_text() for t in axes[1].texts)
     assert f"{cnt['not_ok']:,} of {cnt['rows']:,} rows" in axes[0].get_title()
 
+    # one reason: its bars in a wider slot, not a block filling the panel
+    reason = np.asarray(no_limits["reason"]).astype(str)
+    main = max(cnt["reasons"], key=lambda r: sum(cnt["reasons"][r].values()))
+    keep = (reason == "") | (reason == main)
+    one = {k: np.asarray(v)[keep] for k, v in no_limits.items()}
+    assert list(plots.limit_counts(one)["reasons"]) == [main]
+    ax = _data_axes(plots.limits_plot(one))[0]
+    lo, hi = sorted(ax.get_ylim())
+    thick = sum(b.get_height() for b in ax.patches if b.get_width() > 0)
+    assert 0 < thick / (hi - lo) < 0.5
+
 
 def test_limits_plot_all_feasible(stored):
     data, _ = stored

@@ -813,6 +813,9 @@ def _draw_limits(p: dict[str, Any]) -> _NotedFigure:
     axa = fig.add_subplot(1, 2, 1)
     axb = fig.add_subplot(1, 2, 2)
     width = 0.8 / max(len(archs), 1)
+    # one or two categories: bars of a bar's thickness in a wider slot, not a block that
+    # fills the panel (matplotlib scales the axis to the bars)
+    slot = {1: 2.2, 2: 1.4}
 
     def colour(a, i):
         return ARCH_STYLE.get(a, {}).get("color", _CYCLE[i % len(_CYCLE)])
@@ -831,6 +834,9 @@ def _draw_limits(p: dict[str, Any]) -> _NotedFigure:
                 label=a.upper(),
             )
         axa.set_yticks(pos, labels, fontsize=7)
+        if len(pos) in slot:
+            half = slot[len(pos)] / 2
+            axa.set_ylim(-half, len(pos) - 1 + half)
         axa.invert_yaxis()
     else:
         axa.text(
@@ -854,6 +860,9 @@ def _draw_limits(p: dict[str, Any]) -> _NotedFigure:
                 label=a.upper(),
             )
         axb.set_xticks(pos, [k.replace("_", "\n") for k in limits], fontsize=7.5)
+        if len(pos) in slot:
+            half = slot[len(pos)] / 2
+            axb.set_xlim(-half, len(pos) - 1 + half)
         axb.yaxis.set_major_formatter(StrMethodFormatter(_THOUSANDS))
         axb.set_xlabel("limit setting the upper tension bound t̄ [-]")
         axb.set_ylabel("number of cables [designs × cables]")

@@ -40,6 +40,20 @@ def test_point_human_table(capsys):
     assert "manipulability" in out
 
 
+@pytest.mark.parametrize("thrust_max", ["4.5", "12.5"])  # windows of 4 and 5 digits
+def test_point_human_tables_put_each_value_under_its_header(capsys, thrust_max):
+    cfg = str(ROOT / "configs/vacts_table2.yaml")
+    code, out, _ = run(capsys, "point", cfg, "--set", f"quadrotors[*].thrust_max={thrust_max}")
+    assert code == 0
+    lines = out.splitlines()
+    k = next(i for i, line in enumerate(lines) if line.startswith("multirotor  mass"))
+    head, rows = lines[k], lines[k + 1 : k + 4]
+    starts = [head.index(h) for h in ("hover window", "window at t_max", "thrust at t_max")]
+    for row in rows:
+        assert [row[s - 1 : s + 1][0] for s in starts] == [" "] * 3, (head, row)
+        assert row[starts[0]] == "[" and row[starts[1]] == "[" and row[starts[2]].isdigit()
+
+
 def test_set_paths_and_wildcards(capsys):
     cfg = str(ROOT / "configs/vacts_table2.yaml")
     code, out, _ = run(

@@ -167,17 +167,17 @@ def _human(res, path: str, elapsed: float) -> str:
     lines.append("")
     lines.append(
         "multirotor  mass [kg]  yaw      heading  hover window [N]    "
-        "window at t_max [N]   thrust at t_max [N]"
+        "window at t_max [N]   thrust at t_max [N]"  # (columns of 18 and 20 + 2 characters)
     )
     for q in d["quadrotors"]:
         hw = q["hover_thrust_window_N"]
         tw = q["thrust_window_at_max_tension_N"]
-        lines.append(
+        hover = f"[{_fmt(hw[0], '.2f')}, {_fmt(hw[1], '.2f')}]"
+        at_max = f"[{_fmt(tw[0], '.2f')}, {_fmt(tw[1], '.2f')}]"
+        lines.append(  # each value under the start of its header
             f"{q['index'] + 1:>10}  {q['mass_kg']:9.3f}  {q['yaw']:<7}"
             f"  {_fmt(q['heading_deg'], '6.1f')}°"
-            f"  [{_fmt(hw[0], '.2f')}, {_fmt(hw[1], '.2f')}]"
-            f"      [{_fmt(tw[0], '.2f')}, {_fmt(tw[1], '.2f')}]"
-            f"      {_fmt(q['thrust_at_max_tension_N'], '.2f')}"
+            f"  {hover:<18}  {at_max:<20}  {_fmt(q['thrust_at_max_tension_N'], '.2f')}"
         )
     if "geometry" in d:
         lines.append("")

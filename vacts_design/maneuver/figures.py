@@ -48,6 +48,46 @@ def _band(ax, t, values, color, label=None) -> None:
     ax.fill_between(t, lo, hi, color=color, alpha=0.18, linewidth=0, label=label)
 
 
+#: Curves equal to this fraction of their size are drawn once, under one legend entry.
+COINCIDE_RTOL = 1e-9
+
+
+def _coincident(curves: list[np.ndarray]) -> list[int]:
+    """For each curve, the index of the first curve it coincides with (itself if none):
+    the cables or propellers of a symmetric system trace the same line, and a legend entry
+    per curve would name lines hidden under the last one drawn."""
+    lead = list(range(len(curves)))
+    for i in range(len(curves)):
+        for j in range(i):
+            if lead[j] != j:
+                continue
+            a, b = np.asarray(curves[i], float), np.asarray(curves[j], float)
+            scale = max(1.0, float(np.nanmax(np.abs(b), initial=0.0)))
+            if a.shape == b.shape and np.array_equal(np.isnan(a), np.isnan(b)):
+                if float(np.nanmax(np.abs(a - b), initial=0.0)) <= COINCIDE_RTOL * scale:
+                    lead[i] = j
+                    break
+    return lead
+
+
+def _labels(prefix: str, lead: list[int]) -> list[str | None]:
+    """Legend labels: ``t_1 = t_2 = t_3`` on the first curve of a group, none on the rest."""
+    out: list[str | None] = []
+    for i, j in enumerate(lead):
+        out.append(" = ".join(f"{prefix}_{k + 1}" for k, g in enumerate(lead) if g == i)
+                   if j == i else None)  # fmt: skip
+    return out
+
+
+def _coincide_note(prefix: str, lead: list[int], what: str) -> list[str]:
+    groups = [[k for k, g in enumerate(lead) if g == i] for i in range(len(lead)) if lead[i] == i]
+    groups = [g for g in groups if len(g) > 1]
+    return [
+        f"{' = '.join(f'{prefix}_{k + 1}' for k in g)}: the {what} coincide (drawn once)"
+        for g in groups
+    ]
+
+
 def _runs_note(ts: dict[str, Any]) -> str:
     n = len(ts["runs"])
     if n == 1:
@@ -133,17 +173,24 @@ def cable_lengths(ts: dict[str, Any], ctx: dict[str, Any]) -> tuple[Figure, list
     sat = ts["winch_saturated"][0]
     m = L.shape[-1]
     handles = []
+    lead = _coincident([np.concatenate([L[0, :, i], Ld[:, i], ts["winch_speed"][0, :, i]])
+                        for i in range(m)])  # fmt: skip
+    labels = _labels("l", lead)
     for i in range(m):
-        c = _COLORS[i % len(_COLORS)]
+        c = _COLORS[lead[i] % len(_COLORS)]
         for a, b in _intervals(t, sat[:, i]):
             ax.axvspan(a, b, color=c, alpha=0.15, linewidth=0)
             axv.axvspan(a, b, color=c, alpha=0.15, linewidth=0)
+        if lead[i] != i:
+            continue  # the same lines as an earlier cable's
         ax.plot(t, Ld[:, i], "--", color=c, lw=1.1)
-        ax.plot(t, L[0, :, i], color=c, label=f"l_{i + 1}")
+        ax.plot(t, L[0, :, i], color=c, label=labels[i])
         axv.plot(t, ts["winch_speed"][0, :, i], color=c, lw=1.2)
         axv.plot(t, ts["winch_speed_limit"][0, :, i], ":", color=c, lw=1.0)
         axv.plot(t, -ts["winch_speed_limit"][0, :, i], ":", color=c, lw=1.0)
+    for i in range(m):
         if sat[:, i].any():
+            c = _COLORS[lead[i] % len(_COLORS)]
             handles.append(Patch(color=c, alpha=0.3, label=f"cable {i + 1} saturated"))
     ax.set_ylabel("cable length [m]")
     axv.set_ylabel("cable rate l̇ [m/s]")
@@ -162,6 +209,7 @@ def cable_lengths(ts: dict[str, Any], ctx: dict[str, Any]) -> tuple[Figure, list
         "Time saturated: "
         + ", ".join(f"cable {i + 1} {f:.1f} %" for i, f in enumerate(frac))
         + f" (run {int(ts['runs'][0])}).",
+        *_coincide_note("l", lead, "cable lengths and winch speeds"),
     ]
     return fig, notes
 
@@ -174,24 +222,31 @@ def tensions(ts: dict[str, Any], ctx: dict[str, Any]) -> tuple[Figure, list[str]
     T = ts["tension"]
     m = T.shape[-1]
     has_bounds = "tension_max" in ts
+    lead = _coincident([np.concatenate([T[:, :, i].ravel(),
+                                        ts["tension_max"][0, :, i] if has_bounds else []])
+                        for i in range(m)])  # fmt: skip
+    labels = _labels("t", lead)
     for i in range(m):
+        for a, b in _intervals(t, ts["slack"][0, :, i]):
+            ax.axvspan(a, b, color="k", alpha=0.12, linewidth=0)
+        if lead[i] != i:
+            continue  # the same lines as an earlier cable's
         c = _COLORS[i % len(_COLORS)]
         if T.shape[0] > 1:
             _band(ax, t, T[:, :, i], c)
-        ax.plot(t, T[0, :, i], color=c, label=f"t_{i + 1}")
+        ax.plot(t, T[0, :, i], color=c, label=labels[i])
         if has_bounds:
             ax.plot(t, ts["tension_max"][0, :, i], "--", color=c, lw=0.9)
-        for a, b in _intervals(t, ts["slack"][0, :, i]):
-            ax.axvspan(a, b, color="k", alpha=0.12, linewidth=0)
     ax.axhline(0.0, color="k", lw=0.6)
     ax.set_xlabel("time [s]")
     ax.set_ylabel("tension [N]")
-    ax.legend(loc="best", ncol=m)
+    ax.legend(loc="best", ncol=sum(1 for i, j in enumerate(lead) if i == j))
     fig.suptitle(f"Cable tensions — {ctx['name']}")
     notes = [
         "Solid: simulated tension; dashed: the upper end of the cable's tension interval "
         "(wrench analysis, quasi-static, at the instantaneous configuration).",
         "Grey: a cable was slack." if ts["slack"][0].any() else "No cable went slack.",
+        *_coincide_note("t", lead, "tensions and their bounds"),
         _runs_note(ts),
     ]
     return fig, notes
@@ -204,15 +259,21 @@ def propellers(ts: dict[str, Any], ctx: dict[str, Any]) -> tuple[Figure, list[st
     n, n_p = P.shape[1], P.shape[2]
     fig = _figure((7.0, 1.9 * n + 0.6))
     axs = np.atleast_1d(fig.subplots(n, 1, sharex=True))
+    merged = []
     for j, ax in enumerate(axs):
+        lead = _coincident([np.concatenate([P[:, j, k], C[:, j, k]]) for k in range(n_p)])
+        labels = _labels("f", lead)
+        merged += [f"multirotor {j + 1}: {x}" for x in _coincide_note("f", lead, "thrusts")]
         for k in range(n_p):
+            if lead[k] != k:
+                continue  # the same lines as an earlier propeller's
             c = _COLORS[k % len(_COLORS)]
             ax.plot(t, C[:, j, k], ":", color=c, lw=0.9)
-            ax.plot(t, P[:, j, k], color=c, lw=1.1, label=f"f_{k + 1}")
+            ax.plot(t, P[:, j, k], color=c, lw=1.1, label=labels[k])
+        ax.legend(loc="upper right", ncol=n_p, fontsize=7)  # (each panel: its own groups)
         ax.axhline(ctx["thrust_min"][j], color="k", lw=0.8, ls="--")
         ax.axhline(ctx["thrust_max"][j], color="k", lw=0.8, ls="--")
         ax.set_ylabel(f"multirotor {j + 1}\n[N]")
-    axs[0].legend(loc="upper right", ncol=n_p, fontsize=7)
     axs[-1].set_xlabel("time [s]")
     fig.suptitle(f"Propeller thrusts — {ctx['name']}")
     frac = ts["propeller_saturated"][0].mean(axis=0) * 100
@@ -223,6 +284,7 @@ def propellers(ts: dict[str, Any], ctx: dict[str, Any]) -> tuple[Figure, list[st
         "Time with a clipped propeller: "
         + ", ".join(f"multirotor {j + 1} {f:.1f} %" for j, f in enumerate(frac))
         + f" (run {int(ts['runs'][0])}).",
+        *merged,
     ]
     return fig, notes
 
@@ -371,23 +433,31 @@ def fig11_12(ts: dict[str, Any], ctx: dict[str, Any]) -> Figure:
     fig = _figure((9.0, 2.9))
     a, b, c = fig.subplots(1, 3)
     e = (ts["payload_position"][0] - ts["payload_position_desired"]) * 100
+    same = _coincident([e[:, k] for k in range(3)])
     for k in range(3):
+        if same[k] != k:
+            continue  # the same line as an earlier axis' (x = y = 0 while the payload hovers)
         mean = round(float(e[:, k].mean()), 2) or 0.0
-        a.plot(t, e[:, k], color=_COLORS[k], label=f"{_AXES[k]}: mean {mean:+.2f} cm")
+        axes = " = ".join(_AXES[j] for j in range(3) if same[j] == k)
+        a.plot(t, e[:, k], color=_COLORS[k], label=f"{axes}: mean {mean:+.2f} cm")
     a.axhline(0.0, color="k", lw=0.6)
     a.set_xlabel("time [s]")
     a.set_ylabel("actual − desired [cm]")
     a.set_title("Fig. 11: payload error", fontsize=9)
     a.legend(fontsize=7, loc="best")
     sat = ts["winch_saturated"][0]
-    for i in range(ts["cable_distance"].shape[-1]):
-        col = _COLORS[i % len(_COLORS)]
+    L, Ld, V = ts["cable_distance"][0], ts["cable_length_desired"], ts["winch_speed"][0]
+    lead = _coincident([np.concatenate([L[:, i], Ld[:, i], V[:, i]]) for i in range(L.shape[-1])])
+    for i, (name, speed) in enumerate(zip(_labels("l", lead), _labels("l̇", lead), strict=True)):
+        col = _COLORS[lead[i] % len(_COLORS)]
         for x0, x1 in _intervals(t, sat[:, i]):
             b.axvspan(x0, x1, color=col, alpha=0.15, linewidth=0)
             c.axvspan(x0, x1, color=col, alpha=0.15, linewidth=0)
-        b.plot(t, ts["cable_length_desired"][:, i], "--", color=col, lw=1.0)
-        b.plot(t, ts["cable_distance"][0, :, i], color=col, lw=1.2, label=f"l_{i + 1}")
-        c.plot(t, ts["winch_speed"][0, :, i] * 1000, color=col, lw=1.2, label=f"l̇_{i + 1}")
+        if lead[i] != i:
+            continue  # the same lines as an earlier cable's
+        b.plot(t, Ld[:, i], "--", color=col, lw=1.0)
+        b.plot(t, L[:, i], color=col, lw=1.2, label=name)
+        c.plot(t, V[:, i] * 1000, color=col, lw=1.2, label=speed)
         c.plot(t, ts["winch_speed_limit"][0, :, i] * 1000, ":", color=col, lw=1.0)
         c.plot(t, -ts["winch_speed_limit"][0, :, i] * 1000, ":", color=col, lw=1.0)
     b.set_xlabel("time [s]")

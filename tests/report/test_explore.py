@@ -170,6 +170,10 @@ def test_explorer_in_headless_chromium(chromium, run, tmp_path):
     # parallel coordinates, scatter, and the two wrench sets drawn (non-empty svg + canvas)
     assert attrs["plots-expected"] == "4" and attrs["plots"] == "4"
     assert attrs["clipped"] == "0"  # each plot laid out in its box (the 3-D pair side by side)
+    # the scatter is coloured by status: one colour per status, not a gradient
+    status = next(c for c in _data(page)["columns"] if c["name"] == "status")
+    assert len(status["ticks"]) >= 2
+    assert attrs["scatter-colours"] == str(len(status["ticks"]))
     assert attrs["fetched"] == "0" and attrs["overflow"] == "0"
     assert [u for u in requests if not u.startswith(("file:", "data:"))] == []
     # the brush on the first axis highlights fewer lines

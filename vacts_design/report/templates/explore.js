@@ -180,6 +180,21 @@
   var hover = hoverCols.map(function (c, k) {
     return c.label + ": %{customdata[" + k + "]}";
   }).join("<br>") + "<extra></extra>";
+  // categories (status, architecture, text-valued axes): one colour each, not a gradient;
+  // the statuses and the architectures in the colours of the report's figures
+  var NAMED = { ok: "#2ca02c", infeasible: "#d62728", excluded: "#ff7f0e", error: "#7f7f7f",
+    ACTS: "#1f77b4", VACTS: "#d62728" };
+  var PALETTE = ["#1f77b4", "#ff7f0e", "#2ca02c", "#d62728", "#9467bd", "#8c564b", "#e377c2",
+    "#7f7f7f", "#bcbd22", "#17becf"];
+  function categoryScale(c) {  // a step colour scale over the codes 0 .. n-1
+    var n = c.ticks.length, out = [];
+    c.ticks.forEach(function (t, i) {
+      var named = c.kind === "axis" ? undefined : NAMED[t];
+      var col = named || PALETTE[i % PALETTE.length];
+      out.push([i / n, col], [(i + 1) / n, col]);
+    });
+    return out;
+  }
   function scatterTrace() {
     var cx = byName[sx.value], cy = byName[sy.value], cc = byName[sc.value];
     var marker = {
@@ -188,10 +203,11 @@
       colorscale: cc.name === D.colour ? centred(filled(cc).lo, filled(cc).hi) : "Viridis"
     };
     if (cc.ticks) {
+      marker.colorscale = categoryScale(cc);
       marker.colorbar.tickvals = cc.ticks.map(function (_, i) { return i; });
       marker.colorbar.ticktext = cc.ticks;
-      marker.cmin = 0;
-      marker.cmax = Math.max(cc.ticks.length - 1, 1);
+      marker.cmin = -0.5;  // code i in the middle of its step
+      marker.cmax = cc.ticks.length - 0.5;
     }
     var sel = selectedRows();
     return {
@@ -346,6 +362,9 @@
   Promise.all(pending).then(noWebglLeft).then(function () {
     body.dataset.plots = String(plots.filter(drawn).length);
     body.dataset.clipped = String(plots.filter(clipped).length);
+    var tr = sp.data && sp.data[0], scale = tr && tr.marker && tr.marker.colorscale;
+    body.dataset.scatterColours = String(Array.isArray(scale) ?  // the colours of its scale
+      new Set(scale.map(function (st) { return st[1]; })).size : 0);
     showSelection();
     if (location.hash === "#selftest" && webgl && cols.length) {
       body.dataset.selectedBefore = body.dataset.selected;

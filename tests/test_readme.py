@@ -55,3 +55,17 @@ def test_every_public_name_the_readme_lists_exists():
     for name in names:
         assert name in vacts_design.__all__, name
         assert getattr(vacts_design, name) is not None
+
+
+def test_the_vacts_point_example_is_what_the_command_prints(capsys, monkeypatch):
+    """The README's `$ vacts point ...` block, line for line (the time it took aside)."""
+    from vacts_design.cli import main
+
+    text = (ROOT / "README.md").read_text(encoding="utf-8")
+    block = re.search(r"```\n\$ vacts point (\S+)\n(.*?)```", text, re.S)
+    assert block, "README: no '$ vacts point' example"
+    monkeypatch.chdir(ROOT)  # the example names the config relative to the repository
+    assert main(["point", block.group(1)]) == 0
+    printed = capsys.readouterr().out.rstrip("\n").splitlines()
+    assert re.fullmatch(r"\(\d+ ms\)", printed[-1])
+    assert printed[:-2] == block.group(2).rstrip("\n").splitlines()

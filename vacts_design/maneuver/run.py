@@ -81,9 +81,9 @@ class _Progress:
     def __init__(self, total: int, enabled: bool) -> None:
         self.bar = None
         if enabled:
-            from tqdm import tqdm
+            from ..base.progress import progress_bar
 
-            self.bar = tqdm(total=total, unit="tick", desc="simulate", leave=False)
+            self.bar = progress_bar(total=total, unit="tick", desc="simulate", leave=False)
 
     def tick(self, _k: int) -> None:
         if self.bar is not None:

@@ -578,16 +578,14 @@ def run_optimization(
         total = sum(p.budget for p in opt.problems if p.twin_of is None)
         bar = None
         if progress:
-            from tqdm import tqdm
+            from ..base.progress import progress_bar
 
-            bar = tqdm(
+            bar = progress_bar(
                 total=total,
                 initial=sum(e.evaluations for e in engines.values()),
                 unit="design",
                 unit_scale=True,
-                file=sys.stderr,
                 desc=opt.name,
-                dynamic_ncols=True,
             )
         p0 = time.perf_counter()
         try:

@@ -891,16 +891,14 @@ def run_study(
         p1 = time.perf_counter()
         bar = None
         if progress:
-            from tqdm import tqdm
+            from ..base.progress import progress_bar
 
-            bar = tqdm(
+            bar = progress_bar(
                 total=study.size,
                 initial=sum(m["stop"] - m["start"] for m in done.values()),
                 unit="pt",
                 unit_scale=True,
-                file=sys.stderr,
                 desc=study.name,
-                dynamic_ncols=True,
             )
         writer = ResultsWriter(run.chunks, plan.schema, run.results, n_chunks=plan.n_chunks)
         next_k = 0

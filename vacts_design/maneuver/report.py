@@ -252,7 +252,8 @@ def build_maneuver_report(run_dir: str | Path) -> Path:
         (
             "maneuver",
             f"{float(ts['time'][-1]):g} s, {len(study.get('maneuver', {}).get('segments', []))} "
-            f"segments, {ts['time'].size} controller ticks"
+            f"segments, {ts['time'].size - 1} controller ticks ({ts['time'].size} logged "
+            "instants: t = 0 and after every tick)"
             + (
                 f", after {float(study['maneuver']['settle']):g} s of hovering"
                 if study.get("maneuver", {}).get("settle")

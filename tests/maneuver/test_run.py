@@ -79,6 +79,7 @@ def test_report_opens_offline_and_rebuilds_the_same(run_dir, tmp_path, chromium)
     # ticks counted as `vacts validate` counts them: duration × rate, one more logged instant
     study = load_maneuver(STUDY)
     assert f"{study.ticks} controller ticks ({study.ticks + 1} logged instants" in text
+    assert "for 2 runs)" in text and "run(s)" not in text
     n_png = len(list((run_dir / "figures").glob("*.png")))
     assert n_png == 7  # Fig. 11, Fig. 12, γ, tensions, propellers, 3-D, Monte Carlo
     assert text.count('<img src="data:image/png;base64,') == n_png

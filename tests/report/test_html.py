@@ -136,6 +136,7 @@ def test_provenance_and_links(html_text):
     section = html_text.split('<section id="provenance">')[1].split("</section>")[0]
     assert "0123456789abcdef0123456789abcdef01234567" in section
     assert "90.67 points/s" in section and "1.5 s" in section
+    assert ", 2 jobs, backend loky" in section  # (not "2 job(s)")
     assert "loky" in section and "numpy" in section
     assert '<a href="results.parquet">results.parquet</a>' in html_text
     assert '<a href="designs/nominal-acts.json">json</a>' in html_text

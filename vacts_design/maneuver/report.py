@@ -31,6 +31,10 @@ class _Fig:
     files: list[str] = field(default_factory=list)
 
 
+def _runs(n: int) -> str:
+    return f"{n} run" if n == 1 else f"{n} runs"
+
+
 def is_maneuver_run(run_dir: str | Path) -> bool:
     """A run directory written by ``vacts simulate``."""
     return (Path(run_dir) / "timeseries.parquet").is_file()
@@ -273,7 +277,7 @@ def build_maneuver_report(run_dir: str | Path) -> Path:
         (
             "simulation speed",
             f"{fmt(sim.get('simulated_seconds_per_wall_second'), 3)} simulated s "
-            f"per wall s ({fmt(sim.get('wall_s'), 3)} s wall for {n_runs} run(s))",
+            f"per wall s ({fmt(sim.get('wall_s'), 3)} s wall for {_runs(n_runs)})",
         ),
     ]
     g_min = first.get("capacity_margin_min_N")
@@ -385,7 +389,7 @@ def build_maneuver_report(run_dir: str | Path) -> Path:
         kind="maneuver report",
         version=__version__,
         lead=study.get("description", ""),
-        meta_line=f"vacts simulate · {n_runs} run(s) · {prov.get('start_time', '')}",
+        meta_line=f"vacts simulate · {_runs(n_runs)} · {prov.get('start_time', '')}",
         sections=[
             ("summary", "Summary"),
             ("tracking", "Tracking statistics"),

@@ -781,7 +781,7 @@ def _provenance_section(prov: dict) -> dict[str, Any] | None:
         if pps is not None:
             s += f" ({count(pps) if abs(float(pps)) >= 1000 else _fmt(pps)} points/s)"
         if jobs is not None:
-            s += f", {_fmt(jobs)} job(s)"
+            s += f", {_fmt(jobs)} job" + ("" if jobs == 1 else "s")
         if backend is not None:
             s += f", backend {backend}"
         summary.append(s)

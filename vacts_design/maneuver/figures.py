@@ -70,21 +70,29 @@ def _coincident(curves: list[np.ndarray]) -> list[int]:
     return lead
 
 
-def _labels(prefix: str, lead: list[int]) -> list[str | None]:
-    """Legend labels: ``t_1 = t_2 = t_3`` on the first curve of a group, none on the rest."""
-    out: list[str | None] = []
-    for i, j in enumerate(lead):
-        out.append(" = ".join(f"{prefix}_{k + 1}" for k, g in enumerate(lead) if g == i)
-                   if j == i else None)  # fmt: skip
+def _groups(lead: list[int]) -> dict[int, list[int]]:
+    """The curves of each group, by its first curve (the values of :func:`_coincident`)."""
+    out: dict[int, list[int]] = {}
+    for k, first in enumerate(lead):
+        out.setdefault(first, []).append(k)
     return out
 
 
+def _names(prefix: str, group: list[int]) -> str:
+    return " = ".join(f"{prefix}_{k + 1}" for k in group)
+
+
+def _labels(prefix: str, lead: list[int]) -> list[str | None]:
+    """Legend labels: ``t_1 = t_2 = t_3`` on the first curve of a group, none on the rest."""
+    groups = _groups(lead)
+    return [_names(prefix, groups[i]) if i in groups else None for i in range(len(lead))]
+
+
 def _coincide_note(prefix: str, lead: list[int], what: str) -> list[str]:
-    groups = [[k for k, g in enumerate(lead) if g == i] for i in range(len(lead)) if lead[i] == i]
-    groups = [g for g in groups if len(g) > 1]
     return [
-        f"{' = '.join(f'{prefix}_{k + 1}' for k in g)}: the {what} coincide (drawn once)"
-        for g in groups
+        f"{_names(prefix, g)}: the {what} coincide (drawn once)"
+        for g in _groups(lead).values()
+        if len(g) > 1
     ]
 
 
@@ -240,7 +248,7 @@ def tensions(ts: dict[str, Any], ctx: dict[str, Any]) -> tuple[Figure, list[str]
     ax.axhline(0.0, color="k", lw=0.6)
     ax.set_xlabel("time [s]")
     ax.set_ylabel("tension [N]")
-    ax.legend(loc="best", ncol=sum(1 for i, j in enumerate(lead) if i == j))
+    ax.legend(loc="best", ncol=len(_groups(lead)))
     fig.suptitle(f"Cable tensions — {ctx['name']}")
     notes = [
         "Solid: simulated tension; dashed: the upper end of the cable's tension interval "
@@ -433,12 +441,10 @@ def fig11_12(ts: dict[str, Any], ctx: dict[str, Any]) -> Figure:
     fig = _figure((9.0, 2.9))
     a, b, c = fig.subplots(1, 3)
     e = (ts["payload_position"][0] - ts["payload_position_desired"]) * 100
-    same = _coincident([e[:, k] for k in range(3)])
-    for k in range(3):
-        if same[k] != k:
-            continue  # the same line as an earlier axis' (x = y = 0 while the payload hovers)
+    # (axes whose error is the same line, x = y = 0 while the payload hovers: drawn once)
+    for k, group in _groups(_coincident([e[:, k] for k in range(3)])).items():
         mean = round(float(e[:, k].mean()), 2) or 0.0
-        axes = " = ".join(_AXES[j] for j in range(3) if same[j] == k)
+        axes = " = ".join(_AXES[j] for j in group)
         a.plot(t, e[:, k], color=_COLORS[k], label=f"{axes}: mean {mean:+.2f} cm")
     a.axhline(0.0, color="k", lw=0.6)
     a.set_xlabel("time [s]")

@@ -806,6 +806,19 @@ def limits_plot(
 _THOUSANDS = "{x:,.0f}"
 
 
+#: Width of the axis around one or two bar categories, in bar positions: a bar's thickness
+#: in a wider slot, not a block that fills the panel (matplotlib scales the axis to the bars).
+_CATEGORY_SLOT = {1: 2.2, 2: 1.4}
+
+
+def _category_limits(n: int) -> tuple[float, float] | None:
+    """Axis limits for ``n`` bar categories at 0 .. n-1 (None beyond two: matplotlib's)."""
+    if n not in _CATEGORY_SLOT:
+        return None
+    half = _CATEGORY_SLOT[n] / 2
+    return -half, n - 1 + half
+
+
 def _draw_limits(p: dict[str, Any]) -> _NotedFigure:
     cnt, study = p["counts"], p["study"]
     archs = cnt["architectures"]
@@ -813,9 +826,6 @@ def _draw_limits(p: dict[str, Any]) -> _NotedFigure:
     axa = fig.add_subplot(1, 2, 1)
     axb = fig.add_subplot(1, 2, 2)
     width = 0.8 / max(len(archs), 1)
-    # one or two categories: bars of a bar's thickness in a wider slot, not a block that
-    # fills the panel (matplotlib scales the axis to the bars)
-    slot = {1: 2.2, 2: 1.4}
 
     def colour(a, i):
         return ARCH_STYLE.get(a, {}).get("color", _CYCLE[i % len(_CYCLE)])
@@ -834,9 +844,8 @@ def _draw_limits(p: dict[str, Any]) -> _NotedFigure:
                 label=a.upper(),
             )
         axa.set_yticks(pos, labels, fontsize=7)
-        if len(pos) in slot:
-            half = slot[len(pos)] / 2
-            axa.set_ylim(-half, len(pos) - 1 + half)
+        if lim := _category_limits(len(pos)):
+            axa.set_ylim(*lim)
         axa.invert_yaxis()
     else:
         axa.text(
@@ -860,9 +869,8 @@ def _draw_limits(p: dict[str, Any]) -> _NotedFigure:
                 label=a.upper(),
             )
         axb.set_xticks(pos, [k.replace("_", "\n") for k in limits], fontsize=7.5)
-        if len(pos) in slot:
-            half = slot[len(pos)] / 2
-            axb.set_xlim(-half, len(pos) - 1 + half)
+        if lim := _category_limits(len(pos)):
+            axb.set_xlim(*lim)
         axb.yaxis.set_major_formatter(StrMethodFormatter(_THOUSANDS))
         axb.set_xlabel("limit setting the upper tension bound t̄ [-]")
         axb.set_ylabel("number of cables [designs × cables]")

@@ -23,6 +23,25 @@ def _pty(columns: int, rows: int):
     return master, os.fdopen(slave, "w", encoding="utf-8")
 
 
+def _read_all(master: int, quiet: float = 0.3) -> bytes:
+    """Everything written to the terminal so far.  The kernel hands a pseudo-terminal's
+    output to its master side asynchronously, so one read can return only the first
+    writes (under load: the 0 % bar without the 50 % one); read until nothing more comes
+    for ``quiet`` seconds."""
+    import select
+
+    out = b""
+    while select.select([master], [], [], quiet)[0]:
+        try:
+            chunk = os.read(master, 65536)
+        except OSError:  # EIO: nothing more will come
+            break
+        if not chunk:
+            break
+        out += chunk
+    return out
+
+
 def _drawn(make, columns: int, rows: int) -> str:
     master, tty = _pty(columns, rows)
     try:
@@ -30,7 +49,7 @@ def _drawn(make, columns: int, rows: int) -> str:
         bar.update(5)
         bar.close()
         tty.flush()
-        return os.read(master, 65536).decode("utf-8", "replace")
+        return _read_all(master).decode("utf-8", "replace")
     finally:
         tty.close()
         os.close(master)

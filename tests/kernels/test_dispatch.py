@@ -191,7 +191,17 @@ def test_forced_jit_and_bad_mode(fresh_loader):
         compiled.backend()
 
 
-def test_build_into_a_directory_replaces_older_builds_and_keeps_a_current_one(tmp_path):
+def test_build_into_a_directory_replaces_older_builds_and_keeps_a_current_one(
+    tmp_path, monkeypatch
+):
+    """The build's handling of its directory, on a module of one export (~10 s to compile;
+    the whole module takes ~90 s, and ``make`` builds it before the tests run:
+    ``test_installed_kernels_are_ahead_of_time...`` checks that one)."""
+    monkeypatch.setattr(
+        _aot,
+        "SIGNATURES",
+        {"tension_intervals_kernel": _aot.SIGNATURES["tension_intervals_kernel"]},
+    )
     stale = tmp_path / "_aot_0123456789abcdef.cpython-311-x86_64-linux-gnu.so"
     stale.write_bytes(b"an old build")
     path = _aot.build(tmp_path)

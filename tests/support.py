@@ -110,3 +110,50 @@ def screenshot_in_chromium(
     proc = subprocess.run(cmd, capture_output=True, text=True, timeout=120)
     assert proc.returncode == 0 and out.is_file(), proc.stderr[-2000:]
     return out
+
+
+#: The widest a report shows a figure (CSS px) and the CSS pixels of an inch; the PNG a
+#: report embeds is drawn at 150 dpi (``save_figure``).
+REPORT_WIDTH_PX = 900
+CSS_PX_PER_INCH = 96
+REPORT_DPI = 150
+
+
+def displayed_scale(fig: Any) -> float:
+    """How much a report scales the text of ``fig``: its 150-dpi PNG shown at most
+    :data:`REPORT_WIDTH_PX` wide, an inch being 96 CSS px (1: shown at its nominal size)."""
+    width_in = float(fig.get_figwidth())
+    return min(REPORT_WIDTH_PX, width_in * REPORT_DPI) / (width_in * CSS_PX_PER_INCH)
+
+
+def drawn_texts(fig: Any) -> list[tuple[Any, Any]]:
+    """Every text ``fig`` draws when laid out and drawn at the reports' 150 dpi, with its
+    box in display pixels (of an annotation, the text alone, not its line): what the reader
+    sees, tick labels outside the axes' limits and texts of hidden axes left out."""
+    from matplotlib.text import Text
+
+    drawn: list[tuple[Any, Any]] = []
+    draw = Text.draw
+
+    def recording(self, renderer):
+        draw(self, renderer)
+        if self.get_visible() and self.get_text().strip():
+            drawn.append((self, Text.get_window_extent(self, renderer)))
+
+    fig.set_dpi(REPORT_DPI)
+    Text.draw = recording  # type: ignore[method-assign]
+    try:
+        fig.canvas.draw()
+    finally:
+        Text.draw = draw  # type: ignore[method-assign]
+    return drawn
+
+
+def overlapping_texts(drawn: list[tuple[Any, Any]]) -> list[tuple[str, str]]:
+    """The pairs of :func:`drawn_texts` whose boxes overlap."""
+    out = []
+    for i, (t1, b1) in enumerate(drawn):
+        for t2, b2 in drawn[i + 1 :]:
+            if b1.overlaps(b2):
+                out.append((t1.get_text(), t2.get_text()))
+    return out

@@ -22,6 +22,7 @@ import numpy as np
 from matplotlib.figure import Figure
 from matplotlib.lines import Line2D
 from matplotlib.patches import Circle, Patch, Rectangle
+from matplotlib.ticker import MaxNLocator
 
 from ..report.figures import ARCH_STYLE, STYLE, axis_label, metric_label
 from ..report.figures import _new_figure as new_figure
@@ -451,59 +452,132 @@ def winner_map(rows: Sequence[Mapping[str, Any]], others: Sequence[str]) -> Figu
     return fig
 
 
+#: The formations figure: its width (inches) is the report's display width (about 900 px at
+#: 96 px/in), so its text shows at its nominal size; one row of this height per space.
+_FORMATION_WIDTH = 9.0
+_FORMATION_ROW = 2.75
+#: Margin (m) around the farthest sphere or wall in the formation panels.
+_FORMATION_MARGIN = 0.2
+
+
+def _formation_rows(
+    designs: Sequence[Mapping[str, Any]], titles: Sequence[str]
+) -> list[tuple[str, dict[str, Mapping[str, Any]]]]:
+    """Consecutive designs of one title (one space) form a row, one design per
+    architecture."""
+    rows: list[tuple[str, dict[str, Mapping[str, Any]]]] = []
+    for d, title in zip(designs, titles, strict=True):
+        arch = str(d["architecture"])
+        if not rows or rows[-1][0] != title or arch in rows[-1][1]:
+            rows.append((title, {}))
+        rows[-1][1][arch] = d
+    return rows
+
+
+def _geometry(d: Mapping[str, Any]) -> dict[str, Any]:
+    return json.loads(d["formation"]) if isinstance(d["formation"], str) else d["formation"]
+
+
+def _formation_span(designs: Sequence[Mapping[str, Any]]) -> float:
+    """Half the side of every panel (m): the farthest sphere from its payload, or a wall or
+    ceiling when it is not much farther (one scale for every panel)."""
+    reach = 0.5
+    for d in designs:
+        geo = _geometry(d)
+        p = np.array(geo["payload_position"], float)
+        cs = np.array(geo["multirotor_centres"], float)
+        rs = np.array(geo["multirotor_radii"], float)
+        reach = max(reach, float(np.max(np.abs(cs - p) + rs[:, None])))
+    span = reach
+    for d in designs:
+        pz = float(_geometry(d)["payload_position"][2])
+        py = float(_geometry(d)["payload_position"][1])
+        for key, at in (("bound:y_lower", py), ("bound:y_upper", py), ("bound:z_upper", pz)):
+            v = d.get(key)
+            if v is not None and np.isfinite(v) and abs(float(v) - at) <= reach + 1.0:
+                span = max(span, abs(float(v) - at))
+    return span + _FORMATION_MARGIN
+
+
+def _formation_panel(ax, d: Mapping[str, Any], view: str, span: float) -> None:
+    """One design seen from above (``view`` "xy") or along the corridor ("yz")."""
+    geo = _geometry(d)
+    arch = str(d["architecture"])
+    a, b = (0, 1) if view == "xy" else (1, 2)
+    p = np.array(geo["payload_position"], float)
+    for e in np.array(geo["cable_ends"], float):
+        ax.plot([p[a], e[a]], [p[b], e[b]], color="0.25", lw=1.0)
+    for c, r in zip(geo["multirotor_centres"], geo["multirotor_radii"], strict=True):
+        ax.add_patch(Circle((c[a], c[b]), r, color=_color(arch), alpha=0.3, lw=0.8))
+    ax.plot(p[a], p[b], "ks", ms=4)
+    walls = [d.get("bound:y_lower", -np.inf), d.get("bound:y_upper", np.inf)]
+    walls = [float(w) for w in walls if w is not None and np.isfinite(w)]
+    if view == "xy":
+        ax.set_xlim(p[0] - span, p[0] + span)
+        ax.set_ylim(p[1] - span, p[1] + span)
+        for yw in walls:
+            ax.axhline(yw, color="k", lw=2.2)
+    else:
+        ax.set_xlim(p[1] - span, p[1] + span)
+        ax.set_ylim(p[2] - _FORMATION_MARGIN, p[2] + 2 * span - _FORMATION_MARGIN)
+        for yw in walls:
+            ax.axvline(yw, color="k", lw=2.2)
+        top = d.get("bound:z_upper", np.inf)
+        if top is not None and np.isfinite(top):
+            ax.axhline(float(top), color="k", lw=2.2)
+    ax.set_aspect("equal")
+    ax.xaxis.set_major_locator(MaxNLocator(4, steps=[1, 2, 5, 10]))
+    ax.yaxis.set_major_locator(MaxNLocator(4, steps=[1, 2, 5, 10]))
+    ax.set_xlabel(f"{view[0]} [m]")
+    ax.set_ylabel(f"{view[1]} [m]", labelpad=1)
+    ax.set_title(f"{arch.upper()}, " + ("top (x–y)" if view == "xy" else "side (y–z)"))
+    ax.grid(alpha=0.2)
+
+
 @_styled
 def formation_views(designs: Sequence[Mapping[str, Any]], titles: Sequence[str]) -> Figure:
     """Top (x–y) and side (y–z) views of optimal designs: walls, ceiling, cables, multirotor
-    spheres; one column per design."""
-    n = len(designs)
-    fig = new_figure((2.9 * n + 0.4, 6.0))
-    axes = fig.subplots(2, n, squeeze=False)
-    for k, (d, title) in enumerate(zip(designs, titles, strict=True)):
-        geo = json.loads(d["formation"]) if isinstance(d["formation"], str) else d["formation"]
-        arch = str(d["architecture"])
-        p = np.array(geo["payload_position"])
-        ends = np.array(geo["cable_ends"])
-        cs = np.array(geo["multirotor_centres"])
-        rs = np.array(geo["multirotor_radii"])
-        for row, (a, b, names) in enumerate(((0, 1, "xy"), (1, 2, "yz"))):
-            ax = axes[row, k]
-            for e in ends:
-                ax.plot([p[a], e[a]], [p[b], e[b]], color="0.25", lw=1.0)
-            for c, r in zip(cs, rs, strict=True):
-                ax.add_patch(Circle((c[a], c[b]), r, color=_color(arch), alpha=0.3, lw=0.8))
-            ax.plot(p[a], p[b], "ks", ms=4)
-            lo, hi = d.get("bound:y_lower", -np.inf), d.get("bound:y_upper", np.inf)
-            span = 1.0 + max(float(np.max(np.abs(cs[:, [a, b]] - p[[a, b]])) + rs.max()), 0.5)
-            if names == "xy":
-                ax.set_xlim(p[0] - span, p[0] + span)
-                ax.set_ylim(p[1] - span, p[1] + span)
-                for yw in (lo, hi):
-                    if np.isfinite(yw):
-                        ax.axhline(yw, color="k", lw=2.2)
-            else:
-                ax.set_xlim(p[1] - span, p[1] + span)
-                ax.set_ylim(p[2] - 0.3, p[2] + 2 * span - 0.3)
-                for yw in (lo, hi):
-                    if np.isfinite(yw):
-                        ax.axvline(yw, color="k", lw=2.2)
-                top = d.get("bound:z_upper", np.inf)
-                if np.isfinite(top):
-                    ax.axhline(top, color="k", lw=2.2)
-            ax.set_aspect("equal")
-            ax.set_xlabel(f"{names[0]} [m]")
-            ax.set_ylabel(f"{names[1]} [m]")
-            ax.grid(alpha=0.2)
-        axes[0, k].set_title(
-            f"{title}\n{arch.upper()}: γ* = {d['capacity_margin_N']:.2f} N", fontsize=8
-        )
+    spheres; one row per space (its designs share a title), the ACTS's two views left of
+    the VACTS's, every panel at the same scale."""
+    rows = _formation_rows(designs, titles)
+    fig = new_figure((_FORMATION_WIDTH, _FORMATION_ROW * max(len(rows), 1) + 0.45))
+    subs = np.atleast_1d(fig.subfigures(max(len(rows), 1), 1, squeeze=False)).ravel()
+    span = _formation_span(designs)
+    for k, (sub, (title, by_arch)) in enumerate(zip(subs, rows, strict=False)):
+        axes = sub.subplots(1, 2 * len(_ARCHS))
+        gammas = []
+        for j, arch in enumerate(_ARCHS):
+            d = by_arch.get(arch)
+            top, side = axes[2 * j], axes[2 * j + 1]
+            if d is None:
+                for ax in (top, side):
+                    ax.set_axis_off()
+                top.text(
+                    1.0,
+                    0.5,
+                    f"no admissible {arch.upper()} design",
+                    ha="center",
+                    va="center",
+                    transform=top.transAxes,
+                )
+                gammas.append(f"no admissible {arch.upper()}")
+                continue
+            _formation_panel(top, d, "xy", span)
+            _formation_panel(side, d, "yz", span)
+            gammas.append(f"{arch.upper()} γ* = {float(d['capacity_margin_N']):.2f} N")
+        sub.suptitle(f"({chr(ord('a') + k)}) {title}: " + ", ".join(gammas), fontsize=10)
     handles = [
         Line2D([], [], color="k", lw=2.2, label="walls / ceiling"),
         Line2D([], [], color="0.25", lw=1.0, label="cables"),
+        Line2D([], [], color="k", marker="s", ms=4, ls="none", label="payload"),
         Patch(color=_color("acts"), alpha=0.3, label="ACTS multirotor spheres"),
         Patch(color=_color("vacts"), alpha=0.3, label="VACTS multirotor spheres"),
     ]
-    fig.legend(handles=handles, loc="outside lower center", ncol=4, fontsize=7)
+    fig.legend(handles=handles, loc="outside lower center", ncol=5, fontsize=8)
     fig.vacts_notes.append(
-        "top row: seen from above (x–y); bottom row: seen along the corridor (y–z)"
+        "one row per space (the distance between the walls and the ceiling's height above "
+        "the payload), with the best admissible capacity margin γ* of each architecture; "
+        "in each row the ACTS's views, then the VACTS's: seen from above (x–y) and along the "
+        "corridor (y–z); every panel at the same scale"
     )
     return fig

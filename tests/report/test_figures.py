@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import importlib.util
+import itertools
 import json
 import re
 import subprocess
@@ -12,10 +13,11 @@ import numpy as np
 import pytest
 from matplotlib import colors as mcolors
 from matplotlib.figure import Figure
+from matplotlib.text import Annotation
 from mpl_toolkits.mplot3d import Axes3D
 from mpl_toolkits.mplot3d.art3d import Poly3DCollection
 
-from tests.support import DATA
+from tests.support import DATA, drawn_texts, overlapping_texts
 from vacts_design.report import figures as plots
 
 UNIT = re.compile(r"\[[^\]]+\]")
@@ -146,6 +148,8 @@ def test_line_plot_acts_vacts_optimum_and_reference(stored):
     assert acts_star.get_ydata()[0] == pytest.approx(4.41, abs=0.01)
     assert len(ax.texts) == 2 and "50°" in ax.texts[0].get_text() + ax.texts[1].get_text()
     assert any("ACTS: γ* = 4.41 N at 50°" in n for n in fig.vacts_notes)
+    # ... each note on none of the curves, the reference line, the legend, the other note
+    assert not _annotation_clashes(fig)
     # the γ = 0 line and the vertical reference line
     assert any(list(ln.get_ydata()) == [0, 0] for ln in ax.lines)
     assert any(list(ln.get_xdata()) == [50.0, 50.0] for ln in ax.lines)
@@ -220,6 +224,96 @@ def test_line_plot_single_architecture_and_scales(stored):
         plots.line_plot(data, x=fab.OFFSET, y="capacity_margin")
     with pytest.raises(KeyError, match="no results column"):
         plots.line_plot(data, x=fab.INCL, y="wrench_volume")
+
+
+#: γ of the Table II VACTS at 50° against the drum radius, 5-50 mm (studies/yaw_policy.yaml,
+#: as its run stores it, to 3 decimals): both optima at 5 mm, the optimal-yaw curve 1.3 N
+#: above the radial one's optimum.
+YAW = "quadrotors[*].yaw"
+YAW_GAMMA = {
+    "radial": [1.014, 0.545, 0.124, -0.494, -1.152, -1.741, -2.268, -2.74, -3.165, -3.547,
+               -3.893, -4.206, -4.49, -4.749, -4.986, -5.203, -5.403, -5.587, -5.757],
+    "optimal": [2.35, 2.256, 2.153, 2.045, 1.935, 1.825, 1.716, 1.609, 1.505, 1.403, 1.304,
+                1.208, 1.115, 1.024, 0.937, 0.851, 0.768, 0.688, 0.61],
+}  # fmt: skip
+
+
+def _yaw_policy_results() -> dict[str, np.ndarray]:
+    radii = np.linspace(0.005, 0.05, 19)
+    policies = list(YAW_GAMMA)
+    return {
+        fab.RADIUS: np.repeat(radii, len(policies)),
+        YAW: np.array(policies * len(radii), dtype=object),
+        "architecture": np.array(["vacts"] * (len(radii) * len(policies)), dtype=object),
+        "status": np.array(["ok"] * (len(radii) * len(policies)), dtype=object),
+        "capacity_margin_N": np.column_stack([YAW_GAMMA[p] for p in policies]).ravel(),
+    }
+
+
+def _segment_hits(box, xy: np.ndarray) -> bool:
+    """Whether the polyline ``xy`` (display pixels) passes through ``box``: each segment
+    walked in steps of at most half a pixel."""
+    for p, q in itertools.pairwise(xy):
+        if not (np.isfinite(p).all() and np.isfinite(q).all()):
+            continue
+        n = max(2, int(np.ceil(2 * np.hypot(*(q - p)))) + 1)
+        pts = p + np.linspace(0, 1, n)[:, None] * (q - p)
+        inside = (pts[:, 0] > box.x0) & (pts[:, 0] < box.x1)
+        if ((pts[:, 1] > box.y0) & (pts[:, 1] < box.y1) & inside).any():
+            return True
+    return False
+
+
+def _annotation_clashes(fig: Figure) -> list[str]:
+    """What the text of each annotation of ``fig``, as a report draws it, lies on: a line
+    (curve or reference) or a marker of the axes, another text, the legend, or the outside
+    of the axes."""
+    drawn = drawn_texts(fig)
+    clashes = [f"{a!r} on {b!r}" for a, b in overlapping_texts(drawn)]
+    notes = [(t, box) for t, box in drawn if isinstance(t, Annotation)]
+    assert notes, "no annotation drawn"
+    px = fig.dpi / 72
+    for note, box in notes:
+        ax = note.axes
+        what = note.get_text()
+        for line in ax.get_lines():
+            xy = line.get_transform().transform(np.asarray(line.get_xydata(), float))
+            if line.get_linestyle() not in ("None", "none", "") and _segment_hits(box, xy):
+                clashes.append(f"{what!r} on the line {line.get_label()!r}")
+            if line.get_marker() not in ("None", "none", "", None):
+                r = line.get_markersize() / 2 * px
+                grown = box.expanded(1, 1).padded(r)
+                if any(grown.contains(x, y) for x, y in xy if np.isfinite([x, y]).all()):
+                    clashes.append(f"{what!r} on a marker of {line.get_label()!r}")
+        legend = ax.get_legend()
+        if legend is not None and box.overlaps(legend.get_window_extent()):
+            clashes.append(f"{what!r} on the legend")
+        frame = ax.get_window_extent()
+        if not (
+            frame.x0 <= box.x0 and box.x1 <= frame.x1 and frame.y0 <= box.y0 <= box.y1 <= frame.y1
+        ):
+            clashes.append(f"{what!r} outside the axes")
+    return clashes
+
+
+def test_line_plot_optimum_notes_lie_on_nothing():
+    """The yaw-policy study's figure: its radial-yaw note stood on the optimal-yaw curve."""
+    fig = plots.line_plot(
+        _yaw_policy_results(),
+        x=fab.RADIUS,
+        y="capacity_margin",
+        hue=YAW,
+        axes=[fab.RADIUS, YAW],
+        mark="optimum",
+        title="Capacity margin against drum radius, radial and optimal yaw",
+        study="yaw-policy",
+    )
+    (ax,) = fig.axes
+    assert sorted(t.get_text() for t in ax.texts) == [
+        "γ* = 1.01 N at 5 mm",
+        "γ* = 2.35 N at 5 mm",
+    ]
+    assert not _annotation_clashes(fig)
 
 
 # --------------------------------------------------------------------------------------

@@ -35,8 +35,10 @@ from matplotlib.figure import Figure
 from matplotlib.layout_engine import ConstrainedLayoutEngine
 from matplotlib.lines import Line2D
 from matplotlib.patches import Patch, Rectangle
+from matplotlib.path import Path as MplPath
+from matplotlib.text import Text
 from matplotlib.ticker import MaxNLocator, StrMethodFormatter
-from matplotlib.transforms import blended_transform_factory
+from matplotlib.transforms import Bbox, blended_transform_factory
 
 from .plotdata import (
     _CYCLE,
@@ -197,6 +199,7 @@ def line_plot(
 def _draw_line(p: dict[str, Any]) -> _NotedFigure:
     fig = _new_figure(p["figsize"])
     ax = fig.add_subplot()
+    notes: list[tuple[str, tuple[float, float], str]] = []  # text, point, colour
     for c in p["curves"]:
         (line,) = ax.plot(c["x"], c["y"], label=c["label"], **c["style"])
         if c["star"] is not None:
@@ -213,15 +216,7 @@ def _draw_line(p: dict[str, Any]) -> _NotedFigure:
                 zorder=5,
             )
             if c["note"] is not None:
-                ax.annotate(
-                    c["note"]["text"],
-                    (xo, yo),
-                    xytext=(8, c["note"]["dy"]),
-                    textcoords="offset points",
-                    fontsize=7.5,
-                    color=line.get_color(),
-                    arrowprops={"arrowstyle": "-", "color": line.get_color(), "lw": 0.6},
-                )
+                notes.append((c["note"]["text"], (xo, yo), str(line.get_color())))
     categories = p["categories"]
     if categories is not None:
         ax.set_xticks(range(len(categories)), categories)
@@ -266,7 +261,118 @@ def _draw_line(p: dict[str, Any]) -> _NotedFigure:
         if phrase:
             leg.get_title().set_fontsize(7.5)
     _title(fig, ax, p["title"], p["study"])
+    if notes:
+        _place_notes(fig, ax, notes)
     return fig
+
+
+#: Where a note may stand about its point, offsets in points, nearest first (the text's
+#: corner or side nearest the point sits there): at each distance the four diagonals (upper
+#: right first), above, below, right, left.
+_NOTE_OFFSETS = tuple(
+    (dx * r, dy * r)
+    for r in (8, 16, 28, 44)
+    for dx, dy in ((1, 1), (1, -1), (-1, 1), (-1, -1), (0, 1), (0, -1), (1, 0), (-1, 0))
+)
+_NOTE_ALIGN = {-1: "right", 0: "center", 1: "left"}
+_NOTE_VALIGN = {-1: "top", 0: "center", 1: "bottom"}
+#: Room (points) kept between a note's text and what it must not touch.
+_NOTE_PAD = 2.0
+#: A line style or marker that draws nothing.
+_NO_LINE = ("None", "none", "", " ", None)
+
+
+def _place_notes(fig: Figure, ax, notes: Sequence[tuple[str, tuple[float, float], str]]) -> None:
+    """Annotate each point with its text where the text touches no line of the axes (curves,
+    reference lines), no marker (the stars among them), no other note and not the legend,
+    inside the axes: the first such place of :data:`_NOTE_OFFSETS`, else the first of those
+    touching the fewest.
+
+    The places are measured on the figure laid out as :func:`save_figure` lays it out (at
+    the PNG's dpi; the notes stay inside the axes, so they do not change the layout), and
+    the legend, whose ``best`` place would otherwise move once the notes are drawn, is fixed
+    where it stands.  Pure geometry on the figure: the same inputs give the same places."""
+    canvas = fig.canvas
+    assert isinstance(canvas, FigureCanvasAgg)  # as _new_figure makes it
+    dpi = fig.get_dpi()
+    fig.set_dpi(_PNG_DPI)
+    try:
+        renderer = canvas.get_renderer()
+        engine = fig.get_layout_engine()
+        if engine is not None:
+            engine.execute(fig)
+        paths, boxes = _note_obstacles(ax, renderer)
+        frame = ax.get_window_extent(renderer)
+        pad = _NOTE_PAD * _PNG_DPI / 72
+        for text, point, colour in notes:
+            ann = ax.annotate(
+                text,
+                point,
+                xytext=_NOTE_OFFSETS[0],
+                textcoords="offset points",
+                fontsize=7.5,
+                color=colour,
+                arrowprops={"arrowstyle": "-", "color": colour, "lw": 0.6},
+            )
+            best: tuple[int, int] | None = None
+            for k, off in enumerate(_NOTE_OFFSETS):
+                box = _aim(ann, off, renderer).padded(pad)
+                hits = (
+                    sum(path.intersects_bbox(box, filled=False) for path in paths)
+                    + sum(box.overlaps(b) for b in boxes)
+                    + (0 if _inside(box, frame) else 1)
+                )
+                if best is None or hits < best[0]:
+                    best = (hits, k)
+                if hits == 0:
+                    break
+            assert best is not None
+            boxes.append(_aim(ann, _NOTE_OFFSETS[best[1]], renderer))
+    finally:
+        fig.set_dpi(dpi)
+
+
+def _note_obstacles(ax, renderer) -> tuple[list[MplPath], list[Bbox]]:
+    """What a note must not touch, in display pixels: the drawn lines of the axes (paths),
+    their markers and the legend (boxes); the legend fixed where ``best`` puts it now."""
+    paths: list[MplPath] = []
+    boxes: list[Bbox] = []
+    px = renderer.points_to_pixels(1.0)
+    for ln in ax.get_lines():
+        if not ln.get_visible():
+            continue
+        xy = ln.get_transform().transform(np.asarray(ln.get_xydata(), float))
+        if ln.get_linestyle() not in _NO_LINE and len(xy) > 1:
+            paths.append(ln.get_transform().transform_path(ln.get_path()))
+        if ln.get_marker() not in _NO_LINE:
+            r = ln.get_markersize() / 2 * px
+            boxes.extend(
+                Bbox.from_extents(x - r, y - r, x + r, y + r)
+                for x, y in xy
+                if np.isfinite(x) and np.isfinite(y)
+            )
+    leg = ax.get_legend()
+    if leg is not None:
+        box = leg.get_window_extent(renderer)
+        leg.set_loc(tuple(ax.transAxes.inverted().transform((box.x0, box.y0))))
+        boxes.append(box)
+    return paths, boxes
+
+
+def _aim(ann, off: tuple[float, float], renderer) -> Bbox:
+    """Put an annotation's text at ``off`` (points) from its point, aligned away from it;
+    the box of its text (without the line to the point), in display pixels."""
+    ann.xyann = off
+    ann.set_horizontalalignment(_NOTE_ALIGN[int(np.sign(off[0]))])
+    ann.set_verticalalignment(_NOTE_VALIGN[int(np.sign(off[1]))])
+    ann.update_positions(renderer)
+    return Text.get_window_extent(ann, renderer)
+
+
+def _inside(box, frame) -> bool:
+    return bool(
+        box.x0 >= frame.x0 and box.y0 >= frame.y0 and box.x1 <= frame.x1 and box.y1 <= frame.y1
+    )
 
 
 # --------------------------------------------------------------------------------------
@@ -905,6 +1011,10 @@ _DRAWERS: dict[str, Callable[[dict[str, Any]], _NotedFigure]] = {
 # --------------------------------------------------------------------------------------
 # output
 # --------------------------------------------------------------------------------------
+#: The resolution of the PNG a report embeds (and of the layout both files are drawn from).
+_PNG_DPI = 150
+
+
 def save_figure(fig: Figure, base: str | Path) -> tuple[Path, Path]:
     """Write ``BASE.png`` (150 dpi) and ``BASE.svg``; returns both paths.
 
@@ -921,10 +1031,10 @@ def save_figure(fig: Figure, base: str | Path) -> tuple[Path, Path]:
     with matplotlib.rc_context(rc):
         try:
             if engine is not None and fig.axes:
-                fig.set_dpi(150)
+                fig.set_dpi(_PNG_DPI)
                 engine.execute(fig)  # what savefig's layout draw would do, once
             fig.set_layout_engine(None)  # positions stay; no layout-only draws
-            fig.savefig(png, dpi=150, metadata={"Software": None})
+            fig.savefig(png, dpi=_PNG_DPI, metadata={"Software": None})
             fig.savefig(svg, metadata={"Date": None})
         finally:
             fig.set_dpi(dpi)

@@ -839,7 +839,7 @@ def line_data(
             )
             star = [xo, yo]
             if annotate:
-                note = {"text": opt_text, "dy": 8 + 12 * (gi % 3)}
+                note = {"text": opt_text}
         drawn.append({"x": xs, "y": ys, "label": label, "style": style, "star": star, "note": note})
     ref_x = ref_y = None
     if reference is not None and reference.get("x") is not None:

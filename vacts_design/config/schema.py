@@ -33,7 +33,7 @@ from __future__ import annotations
 
 import math
 import numbers
-from collections.abc import Mapping
+from collections.abc import Callable, Mapping
 from typing import Any, cast
 
 import jsonschema
@@ -49,6 +49,7 @@ __all__ = [
     "PROPELLER_RADIUS",
     "SYSTEM_SCHEMA",
     "default_environment",
+    "first_error",
     "leaf_paths",
     "payload_dimension",
     "validate_system",
@@ -489,7 +490,32 @@ def document_position(root: Any, tokens: tuple) -> tuple:
 ERROR_RANK: dict[object, int] = {"type": 0, "required": 1, "additionalProperties": 2}
 
 
-def _translate(err: jsonschema.ValidationError) -> tuple[tuple, str, object, bool]:
+def first_error(
+    validator: Any, data: Any, describe: Callable[[Mapping], str] | None = None
+) -> tuple[tuple, str, object, bool] | None:
+    """The first error of ``validator`` (a jsonschema validator) on ``data`` in document
+    order, in the words of the one-line errors: ``(key path, expected, got, show got)``, or
+    None when ``data`` is valid.  The system configs and every kind of study file share it.
+
+    An unknown key names the keys allowed there, with the node's ``x-keys-hint`` text and
+    its ``x-unknown-keys`` text for that key, if any (the path ends at the unknown key); a
+    missing key the node's ``x-required`` text for it (nothing is shown as got); anything
+    else what ``describe`` (default: this module's description of a node, its
+    ``x-expected`` text else its type) says of the node.  Among errors at one place, the one
+    :data:`ERROR_RANK` puts first."""
+    describe = describe or _describe
+    best = None
+    for err in validator.iter_errors(data):
+        found = _translate(err, describe)
+        rank = (document_position(data, found[0]), ERROR_RANK.get(err.validator, 9))
+        if best is None or rank < best[0]:
+            best = (rank, found)
+    return None if best is None else best[1]
+
+
+def _translate(
+    err: jsonschema.ValidationError, describe: Callable[[Mapping], str]
+) -> tuple[tuple, str, object, bool]:
     path = tuple(err.absolute_path)
     v = err.validator
     schema = err.schema if isinstance(err.schema, Mapping) else {}
@@ -498,8 +524,9 @@ def _translate(err: jsonschema.ValidationError) -> tuple[tuple, str, object, boo
         extra = [k for k in err.instance if k not in allowed]
         key = extra[0] if extra else "?"
         expected = "one of the keys " + ", ".join(allowed)
-        if "x-keys-hint" in schema:
-            expected += f" ({schema['x-keys-hint']})"
+        for hint in (schema.get("x-keys-hint"), schema.get("x-unknown-keys", {}).get(key)):
+            if hint:
+                expected += f" ({hint})"
         return (*path, key), expected, key, True
     if v == "required" and isinstance(err.instance, Mapping):
         required = cast("list[str]", err.validator_value)  # always set by iter_errors
@@ -507,19 +534,14 @@ def _translate(err: jsonschema.ValidationError) -> tuple[tuple, str, object, boo
         key = missing[0] if missing else "?"
         expected = schema.get("x-required", {}).get(key, f"key {key!r}")
         return path, expected, None, False
-    return path, _describe(schema), err.instance, True
+    return path, describe(schema), err.instance, True
 
 
 def _schema_error(data: Any, source: str) -> ConfigError | None:
-    best = None
-    for err in _VALIDATOR.iter_errors(data):
-        tokens, expected, got, show = _translate(err)
-        key = (document_position(data, tokens), ERROR_RANK.get(err.validator, 9))
-        if best is None or key < best[0]:
-            best = (key, tokens, expected, got, show)
-    if best is None:
+    found = first_error(_VALIDATOR, data)
+    if found is None:
         return None
-    _, tokens, expected, got, show = best
+    tokens, expected, got, show = found
     return ConfigError(source, format_path(tokens), expected, got, show_got=show)
 
 

@@ -35,7 +35,7 @@ import re
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, cast
+from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
@@ -45,9 +45,8 @@ from ..config.loading import load_system
 from ..config.overrides import override_system
 from ..config.paths import expand_path, format_path, get_path, parse_path
 from ..config.schema import (
-    ERROR_RANK,
     MAX_MAGNITUDE,
-    document_position,
+    first_error,
     is_integer,
     is_real,
     schema_validator,
@@ -279,41 +278,17 @@ def schema_error(
     prefix: tuple = (),
     describe: Callable[[Mapping], str] | None = None,
 ) -> StudyError | None:
-    """The first error of ``validator`` on ``data`` in document order, as a one-line
-    :class:`StudyError` (``SOURCE: key.path: expected X, got Y``): an unknown key names the
-    keys allowed there (and the node's ``x-unknown-keys`` text for that key, if any), a
-    missing one the node's ``x-required`` text, anything else what ``describe`` (default
-    :func:`_describe`: the node's ``x-expected`` text, else its type) says of the node.
-    ``prefix``: the key path of ``data`` in the study file (``("optimize",)`` for its
-    section).  The study files, their optimize section and maneuver studies share it."""
-    describe = describe or _describe
-    best = None
-    for err in validator.iter_errors(data):
-        path = tuple(err.absolute_path)
-        schema = err.schema if isinstance(err.schema, Mapping) else {}
-        show = True
-        if err.validator == "additionalProperties" and isinstance(err.instance, Mapping):
-            allowed = list(schema.get("properties", {}))
-            extra = [k for k in err.instance if k not in allowed]
-            key = extra[0] if extra else "?"
-            tokens, expected, got = (*path, key), "one of the keys " + ", ".join(allowed), key
-            hint = schema.get("x-unknown-keys", {}).get(key)
-            if hint:
-                expected += f" ({hint})"
-        elif err.validator == "required" and isinstance(err.instance, Mapping):
-            required = cast("list[str]", err.validator_value)  # always set by iter_errors
-            missing = [k for k in required if k not in err.instance]
-            key = missing[0] if missing else "?"
-            tokens, got, show = path, None, False
-            expected = schema.get("x-required", {}).get(key, f"key {key!r}")
-        else:
-            tokens, expected, got = path, describe(schema), err.instance
-        rank = (document_position(data, tokens), ERROR_RANK.get(err.validator, 9))
-        if best is None or rank < best[0]:
-            best = (rank, tokens, expected, got, show)
-    if best is None:
+    """The first error of ``validator`` on ``data`` in document order
+    (:func:`vacts_design.config.schema.first_error`, as the system configs find theirs), as
+    a one-line :class:`StudyError` (``SOURCE: key.path: expected X, got Y``); ``describe``
+    (default :func:`_describe`: the node's ``x-expected`` text, else its type) says what a
+    node expects.  ``prefix``: the key path of ``data`` in the study file
+    (``("optimize",)`` for its section).  The study files, their optimize section and
+    maneuver studies share it."""
+    found = first_error(validator, data, describe or _describe)
+    if found is None:
         return None
-    _, tokens, expected, got, show = best
+    tokens, expected, got, show = found
     return StudyError(source, format_path((*prefix, *tokens)), expected, got, show_got=show)
 
 

@@ -7,11 +7,13 @@ import math
 import re
 
 import jinja2
+import numpy as np
 import pytest
+from hypothesis import given
+from hypothesis import strategies as st
 from markupsafe import escape
 
 from tests.support import open_in_chromium
-from vacts_design.report.html import _fmt
 from vacts_design.report.page import (
     CSP,
     Markup,
@@ -83,10 +85,90 @@ def test_counts_have_thousands_separators_and_margins_keep_their_digits():
     assert count(860_566.4) == "860,566" and count(-1234) == "-1,234"
     assert environment().from_string("{{ n | count }}").render(n=691559) == "691,559"
     # a column of margins: 4 significant digits each, trailing zeros kept (1.640, not 1.64)
-    assert _fmt(1.64, zeros=True) == "1.640" and _fmt(1.64) == "1.64"
-    assert _fmt(180.0, zeros=True) == "180.0" and _fmt(1234.0, zeros=True) == "1234"
-    assert _fmt(-0.5, zeros=True) == "-0.5000" and _fmt(0.0, zeros=True) == "0"
-    assert _fmt(2e-4, zeros=True) == _fmt(2e-4) == "2.000e-04"
+    assert fmt(1.64, zeros=True) == "1.640" and fmt(1.64) == "1.64"
+    assert fmt(180.0, zeros=True) == "180.0" and fmt(1234.0, zeros=True) == "1234"
+    assert fmt(-0.5, zeros=True) == "-0.5000" and fmt(0.0, zeros=True) == "0"
+    assert fmt(2e-4, zeros=True) == "2.000e-04" and fmt(2e-4) == "2e-04"
+
+
+# --------------------------------------------------------------------------------------
+# fmt: the one number formatter of every report
+# --------------------------------------------------------------------------------------
+@pytest.mark.parametrize(
+    ("value", "kw", "text"),
+    [
+        # the study report wrote 5.000e-04, the optimisation and maneuver reports 0.0005
+        (5e-4, {}, "5e-04"),
+        (0.002462, {}, "0.002462"),
+        (7.386e-4, {}, "7.386e-04"),
+        (0.00099996, {}, "0.001"),  # rounded first: 1.000e-03 is fixed
+        (9.9996, {"zeros": True}, "10.00"),
+        (9999.6, {}, "1e+04"),
+        (15450.0, {}, "1.545e+04"),
+        (123456.0, {"digits": 3}, "1.23e+05"),
+        (np.float32(0.1), {}, "0.1"),
+        (np.float64(1 / 3), {}, "0.3333"),  # the optimisation report wrote 0.3333333333333333
+        (-0.0, {}, "0"),  # not -0
+        # the study report wrote — for an infinity, the others ∞
+        (math.inf, {}, "∞"),
+        (np.float64(-math.inf), {}, "−∞"),
+        (np.nan, {}, "—"),
+        (np.int64(12345678), {}, "12345678"),
+        (np.bool_(False), {}, "no"),
+        ("text", {}, "text"),
+        # vectors: each number formatted, all in one notation
+        ([0.0, 0.0, -0.02], {}, "[0, 0, -0.02]"),  # page.fmt wrote [0.0, 0.0, -0.02]
+        ((1e-4, 1.0), {}, "[1e-04, 1e+00]"),
+        (np.array([1.5, 2.0]), {"zeros": True}, "[1.500, 2.000]"),
+        ([1.0, None, math.nan], {}, "[1, —, —]"),
+        # a notation imposed (a column's)
+        (406.2, {"notation": "scientific"}, "4.062e+02"),
+        (7.386e-4, {"notation": "fixed"}, "0.0007386"),
+    ],
+)
+def test_fmt_writes_a_value_the_same_way_in_every_report(value, kw, text):
+    assert fmt(value, **kw) == text
+    if not kw:  # the templates' filter is the same function
+        assert environment().from_string("{{ v | fmt }}").render(v=value) == text
+
+
+def test_fmt_keeps_a_markup_fragment_as_markup():
+    cell = Markup("<em>2</em>")
+    assert fmt(cell) is cell
+
+
+def _rounded(v: float, digits: int) -> float:
+    return float(f"{v:.{digits - 1}e}")
+
+
+def _exponent(v: float, digits: int) -> int:
+    return int(f"{v:.{digits - 1}e}".split("e")[1])
+
+
+finite = st.floats(allow_nan=False, allow_infinity=False, min_value=-1e300, max_value=1e300)
+
+
+@given(finite, st.integers(1, 8))
+def test_fmt_gives_the_value_to_its_significant_digits(v, digits):
+    """Read back, the text is the value rounded to ``digits`` significant digits; it is in
+    scientific notation exactly when the rounded value is below 0.001 or has more integer
+    digits than ``digits`` (the threshold the study report had; the other two wrote
+    0.0005)."""
+    text = fmt(v, digits)
+    assert float(text) == _rounded(v, digits), text
+    if v == 0:
+        assert text == "0"
+    else:
+        e = _exponent(v, digits)
+        assert ("e" in text) == (not -3 <= e < digits), f"{v!r} with {digits} digits: {text}"
+
+
+@given(finite.filter(lambda v: v != 0), st.integers(1, 8))
+def test_fmt_with_zeros_shows_every_significant_digit(v, digits):
+    text = fmt(v, digits, zeros=True)
+    assert float(text) == _rounded(v, digits), text
+    mantissa = text.split("e")[0].lstrip("-").replace(".", "").lstrip("0")
+    assert len(mantissa) == digits, f"{v!r} with {digits} digits: {text}"
 
 
 WIDE = """{% extends "base.html.j2" %}

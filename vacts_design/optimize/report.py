@@ -22,7 +22,7 @@ import pyarrow.parquet as pq
 from ..base.errors import RunError
 from ..base.version import __version__
 from ..report.figures import axis_label, save_figure
-from ..report.page import Markup, count, render, write_page
+from ..report.page import Markup, count, fmt, render, write_page
 from ..report.table import read_json, read_yaml
 from . import figures as F
 
@@ -54,22 +54,8 @@ def read_rows(path: Path) -> list[dict[str, Any]]:
 
 
 def _count(v: Any) -> str:
-    """An integer count with thousands separators (anything else as :func:`_fmt` gives it)."""
-    return count(v) if isinstance(v, int) and not isinstance(v, bool) else _fmt(v)
-
-
-def _fmt(v: Any, digits: int = 4) -> str:
-    if v is None:
-        return "—"
-    if isinstance(v, bool):
-        return "yes" if v else "no"
-    if isinstance(v, float):
-        if math.isnan(v):
-            return "—"
-        if math.isinf(v):
-            return "∞" if v > 0 else "−∞"
-        return f"{v:.{digits}g}"
-    return str(v)
+    """An integer count with thousands separators (anything else as :func:`fmt` gives it)."""
+    return count(v) if isinstance(v, int) and not isinstance(v, bool) else fmt(v)
 
 
 def _h(r: Mapping[str, Any]) -> float:
@@ -447,7 +433,7 @@ def _range(spec: Mapping[str, Any]) -> str:
     if "choices" in spec:
         return "choices: " + ", ".join(map(str, spec["choices"]))
     lo, hi = spec["bounds"]
-    return f"[{_fmt(float(lo))}, {_fmt(float(hi))}]"
+    return f"[{fmt(float(lo))}, {fmt(float(hi))}]"
 
 
 def _unit(key: str, spec: Mapping[str, Any]) -> str:
@@ -477,18 +463,18 @@ def _best_table(study, optima) -> tuple[str, list[str], list[list[str]]]:
         cells = [str(r["problem"]), str(r["architecture"]).upper()]
         if constrained:
             w, h = F.space_of(r)
-            cells += [_fmt(w), "none" if h >= CORRIDOR_CEILING else _fmt(h)]
+            cells += [fmt(w), "none" if h >= CORRIDOR_CEILING else fmt(h)]
             for k in others:
                 v = r.get(k)
                 scale = 1e3 if axis_label(k).endswith("[mm]") else 1.0
-                cells.append(_fmt(v * scale if isinstance(v, float) else v))
+                cells.append(fmt(v * scale if isinstance(v, float) else v))
         cells += [
-            _fmt(r.get("capacity_margin_N")),
-            _fmt(bool(r.get("admissible"))),
+            fmt(r.get("capacity_margin_N")),
+            fmt(bool(r.get("admissible"))),
             str(r.get("status")),
         ]
-        cells += [_fmt(r.get(k)) for k in keys]
-        cells += [_fmt(r.get("width_y_m")), str(r.get("note") or r.get("reason") or "")]
+        cells += [fmt(r.get(k)) for k in keys]
+        cells += [fmt(r.get("width_y_m")), str(r.get("note") or r.get("reason") or "")]
         rows.append(cells)
     multi = len(opt.get("objectives") or []) > 1
     n_fronts = sum(1 for r in chosen if multi or r.get("kind") == "front")
@@ -589,7 +575,7 @@ def build_optimization_report(run_dir: str | Path) -> Path:
         files.append(("best/", "complete system configs of the best designs"))
     files += [(f, "figure (SVG)") for fig in figs for f in fig.files if f.endswith(".svg")]
     prov_rows = [
-        (k, _fmt(prov.get(k)))
+        (k, fmt(prov.get(k)))
         for k in (
             "start_time",
             "end_time",

@@ -37,7 +37,7 @@ from numpy.typing import NDArray
 from ..base.errors import RunError
 from . import plotdata as plots
 from .drawing import PRELOAD, PRELOAD_3D, Drawer, FigureCache, Forked
-from .page import Markup, count, render, write_page
+from .page import Markup, count, fmt, render, write_page
 from .plotdata import PlotData
 from .table import _NUMPY_OF, EXCLUDED, Columns, _numpy, bitmap
 from .table import read_json as _json
@@ -155,29 +155,6 @@ def _texts(col: Any) -> NDArray[np.object_]:
 # --------------------------------------------------------------------------------------
 # formatting helpers
 # --------------------------------------------------------------------------------------
-def _fmt(v: Any, digits: int = 4, zeros: bool = False) -> str:
-    """A cell: ``digits`` significant digits (``zeros``: trailing zeros kept, so that the
-    values of a column of margins line up: 1.640, 1.658)."""
-    if v is None:
-        return "—"
-    if isinstance(v, (bool, np.bool_)):
-        return "yes" if v else "no"
-    if isinstance(v, (int, np.integer)):
-        return str(int(v))
-    if isinstance(v, (float, np.floating)):
-        v = float(v)
-        if not np.isfinite(v):
-            return "—"
-        if v == 0:
-            return "0"
-        if abs(v) >= 1e5 or abs(v) < 1e-3:
-            return f"{v:.{digits - 1}e}"
-        return f"{v:#.{digits}g}".rstrip(".") if zeros else f"{v:.{digits}g}"
-    if isinstance(v, (list, tuple)):
-        return "[" + ", ".join(_fmt(x, digits) for x in v) + "]"
-    return str(v)
-
-
 def _code(text: Any) -> Markup:
     return Markup("<code>{}</code>").format(text)
 
@@ -207,7 +184,7 @@ def _axis_value(cols: Columns, key: str, row: int) -> str:
         if isinstance(v, (int, float)) and not isinstance(v, bool):
             v = float(v) * (scale if len(names) == 1 else 1.0)
         vals.append(v)
-    return _fmt(vals[0]) if len(vals) == 1 else _fmt(vals)
+    return fmt(vals[0]) if len(vals) == 1 else fmt(vals)
 
 
 def _axis_header(key: str, cols: Mapping[str, Any]) -> Markup:
@@ -345,11 +322,11 @@ def _argmax_table(
     rows = []
     for it in items[:ARGMAX_ROWS]:
         r = int(it["row"])
-        cells: list[Any] = [it["curve"], _fmt(it["x"])]
+        cells: list[Any] = [it["curve"], fmt(it["x"])]
         if y2:
-            cells.append(_fmt(it.get("y")))
-        cells.append(_fmt(it["value"], zeros=True))
-        cells.append(_fmt(cols.value("point", r)) if "point" in cols else str(r))
+            cells.append(fmt(it.get("y")))
+        cells.append(fmt(it["value"], zeros=True))
+        cells.append(fmt(cols.value("point", r)) if "point" in cols else str(r))
         cells += [_axis_value(cols, k, r) for k in keys]
         cells.append(cols.value("status", r) if "status" in cols else "ok")
         rows.append(cells)
@@ -478,7 +455,7 @@ def _system_rows(system: dict) -> list[tuple[str, Any]]:
     rows.append(("architecture", str(system.get("architecture", "—")).upper()))
     pay = system.get("payload") or {}
     kind = str(pay.get("type", "—")).replace("_", " ")
-    rows.append(("payload", f"{kind}, {_fmt(pay.get('mass'))} kg"))
+    rows.append(("payload", f"{kind}, {fmt(pay.get('mass'))} kg"))
     quads = system.get("quadrotors") or []
     cables = system.get("cables") or []
     rows.append(("multirotors / cables", f"{len(quads)} / {len(cables)}"))
@@ -489,9 +466,9 @@ def _system_rows(system: dict) -> list[tuple[str, Any]]:
         rows.append(
             (
                 f"multirotor ({tag})",
-                f"mass {_fmt(q.get('mass'))} kg, COM {_fmt(q.get('com'))} m, "
-                f"layout {q.get('layout', '—')}, arm {_fmt(q.get('arm_length'))} m, "
-                f"propeller thrust [{_fmt(q.get('thrust_min'))}, {_fmt(q.get('thrust_max'))}]"
+                f"mass {fmt(q.get('mass'))} kg, COM {fmt(q.get('com'))} m, "
+                f"layout {q.get('layout', '—')}, arm {fmt(q.get('arm_length'))} m, "
+                f"propeller thrust [{fmt(q.get('thrust_min'))}, {fmt(q.get('thrust_max'))}]"
                 f" N, yaw {q.get('yaw', '—')}",
             )
         )
@@ -499,9 +476,9 @@ def _system_rows(system: dict) -> list[tuple[str, Any]]:
             rows.append(
                 (
                     f"winch {k + 1} ({tag})",
-                    f"mass {_fmt(w.get('mass'))} kg, drum radius {_fmt(w.get('drum_radius'))}"
-                    f" m, offset {_fmt(w.get('offset'))} m, RotZ {_fmt(w.get('rot_z'))}°, "
-                    f"exit {w.get('exit', '—')}, torque ≤ {_fmt(w.get('torque_max'))} N·m",
+                    f"mass {fmt(w.get('mass'))} kg, drum radius {fmt(w.get('drum_radius'))}"
+                    f" m, offset {fmt(w.get('offset'))} m, RotZ {fmt(w.get('rot_z'))}°, "
+                    f"exit {w.get('exit', '—')}, torque ≤ {fmt(w.get('torque_max'))} N·m",
                 )
             )
     if cables:
@@ -509,16 +486,16 @@ def _system_rows(system: dict) -> list[tuple[str, Any]]:
             (
                 "cables (azimuth / inclination / length)",
                 "; ".join(
-                    f"{k + 1}: {_fmt(c.get('azimuth'))}° / {_fmt(c.get('inclination'))}° / "
-                    f"{_fmt(c.get('length'))} m"
+                    f"{k + 1}: {fmt(c.get('azimuth'))}° / {fmt(c.get('inclination'))}° / "
+                    f"{fmt(c.get('length'))} m"
                     for k, c in enumerate(cables)
                 ),
             )
         )
-    rows.append(("minimum tension", f"{_fmt(system.get('tension_min'))} N"))
+    rows.append(("minimum tension", f"{fmt(system.get('tension_min'))} N"))
     task = system.get("task") or {}
     if task.get("external_wrench") is not None:
-        rows.append(("external wrench set", _fmt(task.get("external_wrench"))))
+        rows.append(("external wrench set", fmt(task.get("external_wrench"))))
     return rows
 
 
@@ -535,7 +512,7 @@ def _study_section(study: dict, cols: Columns, archs: list[str]) -> dict[str, An
     if study.get("system"):
         rows.append(("system config", _code(study["system"])))
     if study.get("set"):
-        parts = [Markup("{} = {}").format(_code(k), _fmt(v)) for k, v in study["set"].items()]
+        parts = [Markup("{} = {}").format(_code(k), fmt(v)) for k, v in study["set"].items()]
         rows.append(("fixed overrides", Markup("<br>").join(parts)))
     compare = study.get("compare") or archs
     rows.append(("architectures", ", ".join(str(a).upper() for a in compare)))
@@ -560,11 +537,11 @@ def _study_section(study: dict, cols: Columns, archs: list[str]) -> dict[str, An
             vals = g.values
             try:
                 sc = plots.axis_scale(key)
-                rng = f"{_fmt(float(vals[0]) * sc)} … {_fmt(float(vals[-1]) * sc)}"
+                rng = f"{fmt(float(vals[0]) * sc)} … {fmt(float(vals[-1]) * sc)}"
             except (TypeError, ValueError):
                 rng = ", ".join(map(str, vals[:6]))
         else:
-            rng = "; ".join(_fmt(list(r)) for r in g.values[:6]) + (" …" if n > 6 else "")
+            rng = "; ".join(fmt(list(r)) for r in g.values[:6]) + (" …" if n > 6 else "")
         arows.append([_code(key), plots.axis_label(key), str(n), rng])
     return {"rows": rows, "axes": arows}
 
@@ -585,7 +562,7 @@ def _overview(cols: Columns) -> dict[str, Any] | None:
             if sel.size:
                 top[i] = sel.max()
         best = {
-            a: (f"{_fmt(float(t))} N" if np.isfinite(t) else "—")
+            a: (f"{fmt(float(t))} N" if np.isfinite(t) else "—")
             for a, t in zip(archs, top, strict=True)
         }
     rows = []
@@ -644,10 +621,10 @@ def _best_tables(cols: Columns, study: dict) -> dict[str, Any]:
         for rank, r in enumerate(order, start=1):
             r = int(r)
             status = cols.value("status", r) if "status" in cols else "ok"
-            cells: list[Any] = [str(rank), _fmt(cols.value("point", r)) if "point" in cols else r]
+            cells: list[Any] = [str(rank), fmt(cols.value("point", r)) if "point" in cols else r]
             cells += [_axis_value(cols, key, r) for key in axes]
-            cells += [_span(_fmt(g[r], zeros=True), cls="ok" if status == "ok" else "bad"), status]
-            cells += [_fmt(cols.value(c, r)) for c in extra]
+            cells += [_span(fmt(g[r], zeros=True), cls="ok" if status == "ok" else "bad"), status]
+            cells += [fmt(cols.value(c, r)) for c in extra]
             if limcols:
                 cells.append(_limits_text([cols.value(c, r) for c in limcols]))
             rows.append(cells)
@@ -720,10 +697,10 @@ def _designs_section(run: Path, designs: dict) -> dict[str, Any]:
                 label or key,
                 str(d.get("architecture", arch)).upper(),
                 at or "—",
-                _fmt(d.get("capacity_margin")),
+                fmt(d.get("capacity_margin")),
                 d.get("status", "—"),
                 d.get("reason") or "",
-                "; ".join(_fmt(list(b)) for b in bounds),
+                "; ".join(fmt(list(b)) for b in bounds),
                 _limits_text(d.get("limits") or []),
                 Markup(" ").join(links),
             ]
@@ -777,11 +754,11 @@ def _provenance_section(prov: dict) -> dict[str, Any] | None:
     rev = _find(prov, r"git.*rev", r"revision", r"^git$")
     summary = []
     if pts is not None and wall is not None:
-        s = f"{count(pts)} design points in {_fmt(wall)} s"
+        s = f"{count(pts)} design points in {fmt(wall)} s"
         if pps is not None:
-            s += f" ({count(pps) if abs(float(pps)) >= 1000 else _fmt(pps)} points/s)"
+            s += f" ({count(pps) if abs(float(pps)) >= 1000 else fmt(pps)} points/s)"
         if jobs is not None:
-            s += f", {_fmt(jobs)} job" + ("" if jobs == 1 else "s")
+            s += f", {fmt(jobs)} job" + ("" if jobs == 1 else "s")
         if backend is not None:
             s += f", backend {backend}"
         summary.append(s)
@@ -811,12 +788,12 @@ def _provenance_section(prov: dict) -> dict[str, Any] | None:
         if isinstance(v, list):
             v = " ".join(map(str, v))
         if v is not None:
-            key_rows.append((label, _code(_fmt(v) if not isinstance(v, str) else v)))
+            key_rows.append((label, _code(fmt(v))))
     rows = []
     for k, v in _flatten(prov):
         if isinstance(v, list):
             v = " ".join(map(str, v)) if all(not isinstance(x, (list, dict)) for x in v) else v
-        rows.append((k, _code(_fmt(v) if not isinstance(v, str) else v)))
+        rows.append((k, _code(fmt(v))))
     return {"summary": "; ".join(summary), "key_rows": key_rows, "rows": rows}
 
 

@@ -17,15 +17,27 @@ import base64
 import math
 import os
 import tempfile
-from collections.abc import Mapping, Sequence
+from collections.abc import Iterable, Iterator, Mapping, Sequence
 from pathlib import Path
-from typing import Any
+from typing import Any, Literal
 
 import jinja2
 import numpy as np
 from markupsafe import Markup
 
-__all__ = ["CSP", "Markup", "count", "data_uri", "environment", "fmt", "render", "write_page"]
+__all__ = [
+    "CSP",
+    "FIXED_MIN_EXPONENT",
+    "Markup",
+    "Notation",
+    "column_notation",
+    "count",
+    "data_uri",
+    "environment",
+    "fmt",
+    "render",
+    "write_page",
+]
 
 #: What a page may load: nothing from the network; inline styles and scripts; images
 #: embedded as ``data:`` URIs.  Pages with their own needs (the explorer's plotly.js, which
@@ -36,22 +48,94 @@ CSP = (
 )
 
 
-def fmt(value: Any, digits: int = 4) -> str:
-    """A number as a researcher reads it: ``digits`` significant digits, ``—`` for None/NaN."""
+#: The two notations of :func:`fmt`: ``0.002462`` and ``2.462e-03``.
+Notation = Literal["fixed", "scientific"]
+
+#: The smallest decimal exponent written in fixed notation (``0.001``): smaller numbers
+#: (rounded to the digits shown) are scientific, and so are those with more integer digits
+#: than significant digits.
+FIXED_MIN_EXPONENT = -3
+
+
+def _exponent(v: float, digits: int) -> int:
+    """The decimal exponent of ``v`` rounded to ``digits`` significant digits (9.9996 → 1)."""
+    return int(f"{v:.{digits - 1}e}".rpartition("e")[2])
+
+
+def _own_notation(v: float, digits: int) -> Notation:
+    e = _exponent(v, digits)
+    return "fixed" if FIXED_MIN_EXPONENT <= e < digits else "scientific"
+
+
+def _numbers(values: Iterable[Any]) -> Iterator[float]:
+    """The finite non-zero floats of ``values``, lists and arrays among them opened."""
+    for v in values:
+        if isinstance(v, (list, tuple, np.ndarray)):
+            yield from _numbers(v)
+        elif isinstance(v, (float, np.floating)) and math.isfinite(v) and v != 0:
+            yield float(v)
+
+
+def column_notation(values: Iterable[Any], digits: int = 4) -> Notation:
+    """The one notation of a column of ``values``: scientific when any of its numbers needs
+    it (magnitude below ``10**FIXED_MIN_EXPONENT``, or ``10**digits`` and above), fixed otherwise.
+    Text, integers, booleans, zeros, NaN and infinities do not count; lists are opened."""
+    return (
+        "scientific"
+        if any(_own_notation(v, digits) == "scientific" for v in _numbers(values))
+        else "fixed"
+    )
+
+
+def fmt(
+    value: Any, digits: int = 4, *, zeros: bool = False, notation: Notation | None = None
+) -> str:
+    """A value as a researcher reads it: numbers to ``digits`` significant digits.
+
+    - floats: fixed notation (``0.4405``, ``406.2``) from ``10**FIXED_MIN_EXPONENT`` to
+      ``10**digits``, scientific (``7.386e-04``, ``1.545e+04``) outside, unless ``notation``
+      imposes one (a column's, from :func:`column_notation`); ``0``
+      for zero; trailing zeros dropped (``2.27``, ``2e-04``) unless ``zeros`` keeps them,
+      so that the values of a column show the same digits (``2.270``, ``2.000e-04``);
+    - None and NaN ``—``, infinities ``∞`` / ``−∞``; booleans ``yes`` / ``no``; integers
+      as they are (``count`` writes thousands separators);
+    - lists, tuples and arrays ``[a, b, c]``, their numbers in one notation;
+    - text (a :class:`~markupsafe.Markup` fragment too) unchanged, anything else ``str()``.
+    """
     if value is None:
         return "—"
+    if isinstance(value, str):
+        return value
     if isinstance(value, (bool, np.bool_)):
         return "yes" if value else "no"
     if isinstance(value, (int, np.integer)):
         return str(int(value))
     if isinstance(value, (float, np.floating)):
-        v = float(value)
-        if math.isnan(v):
-            return "—"
-        if math.isinf(v):
-            return "∞" if v > 0 else "−∞"
-        return f"{v:.{digits}g}"
+        return _float(float(value), digits, zeros, notation)
+    if isinstance(value, (list, tuple, np.ndarray)):
+        items = list(value)
+        nt = notation or column_notation(items, digits)
+        return "[" + ", ".join(fmt(x, digits, zeros=zeros, notation=nt) for x in items) + "]"
     return str(value)
+
+
+def _float(v: float, digits: int, zeros: bool, notation: Notation | None) -> str:
+    if math.isnan(v):
+        return "—"
+    if math.isinf(v):
+        return "∞" if v > 0 else "−∞"
+    if v == 0:
+        return "0"
+    if (notation or _own_notation(v, digits)) == "scientific":
+        mantissa, _, exp = f"{v:.{digits - 1}e}".partition("e")
+        return (mantissa if zeros else _strip(mantissa)) + "e" + exp
+    text = f"{v:.{max(digits - 1 - _exponent(v, digits), 0)}f}"
+    return text if zeros else _strip(text)
+
+
+def _strip(text: str) -> str:
+    """``2.2700`` → ``2.27``, ``50.00`` → ``50``."""
+    return text.rstrip("0").rstrip(".") if "." in text else text
 
 
 def count(value: Any) -> str:

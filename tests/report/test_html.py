@@ -348,6 +348,60 @@ def test_shipped_study_reports_from_a_real_run(name, tmp_path):
         assert "ACTS: γ* = 4.41 N at 50°" in text
 
 
+def _text(fragment: str) -> str:
+    return html.unescape(re.sub(r"<[^>]+>", "", fragment))
+
+
+def _cells(table: str) -> tuple[list[str], list[list[str]]]:
+    """The headers and the body rows of a ``<table>``, as text."""
+    head = [_text(h) for h in re.findall(r"<th>(.*?)</th>", table.split("<tbody>")[0])]
+    body = re.findall(r"<tr>(.*?)</tr>", table.split("<tbody>")[1], re.S)
+    return head, [[_text(c) for c in re.findall(r"<td>(.*?)</td>", r)] for r in body]
+
+
+def test_the_manipulability_columns_of_paper_fig7_have_one_notation(tmp_path):
+    """Paper Fig. 7 (studies/fig7_manipulability.yaml) between 10° and 22°, where the best
+    VACTS designs have 1/w_s from 5e-04 to 6e-03: the best-designs table wrote 0.002462
+    next to 7.386e-04.  Each column is now in one notation (scientific here), every cell
+    with four significant digits, each the stored value."""
+    runner = pytest.importorskip("vacts_design.study.runner")
+    study = yaml.safe_load((STUDIES / "fig7_manipulability.yaml").read_text())
+    study["system"] = str((STUDIES / study["system"]).resolve())
+    study["sweep"]["cables[*].inclination"] = {"linspace": [10, 22, 13]}
+    path = tmp_path / "fig7.yaml"
+    path.write_text(yaml.safe_dump(study, sort_keys=False, allow_unicode=True))
+    run = runner.run_study(path, out=tmp_path / "run", report=False)
+    best = _section(build_report(run).read_text(), "best")
+    data = read_results(Path(run) / "results.parquet")
+    row_of = {
+        (str(a).upper(), int(p)): i
+        for i, (a, p) in enumerate(zip(data["architecture"], data["point"], strict=True))
+    }
+    columns = {
+        "reciprocal manipulability 1/w_s [-]": "reciprocal_manipulability",
+        "manipulability w_s [-]": "manipulability",
+    }
+    seen = {}
+    for arch, table in re.findall(
+        r"<h3>(\w+) — top.*?<table class=\"best\">(.*?)</table>", best, re.S
+    ):
+        head, rows = _cells(table)
+        assert len(rows) == 10
+        for label, col in columns.items():
+            cells = [r[head.index(label)] for r in rows]
+            seen[arch, col] = cells
+            assert len({"e" in c for c in cells}) == 1, f"{arch} {label}: {cells}"
+            for r, c in zip(rows, cells, strict=True):
+                v = float(data[col][row_of[arch, int(r[head.index("point")])]])
+                assert float(c) == float(f"{v:.3e}"), f"{arch} {label}: {c} for {v}"
+                digits = c.split("e")[0].lstrip("-").replace(".", "").lstrip("0")
+                assert len(digits) == 4, f"{arch} {label}: {c} has not 4 significant digits"
+    assert set(seen) == {(a, c) for a in ("ACTS", "VACTS") for c in columns.values()}
+    vacts = seen["VACTS", "reciprocal_manipulability"]
+    assert vacts[:3] == ["2.462e-03", "1.877e-03", "3.177e-03"] and "7.386e-04" in vacts
+    assert all("e" not in c for c in seen["VACTS", "manipulability"])  # 159.2 … 1940
+
+
 # --------------------------------------------------------------------------------------
 # reductions, excluded designs, byte-stable rebuilds (issue 13)
 # --------------------------------------------------------------------------------------

@@ -171,6 +171,77 @@ def test_fmt_with_zeros_shows_every_significant_digit(v, digits):
     assert len(mantissa) == digits, f"{v!r} with {digits} digits: {text}"
 
 
+# --------------------------------------------------------------------------------------
+# a table column: one notation (fmt_column, fmt_table; imported in the tests, new with them)
+# --------------------------------------------------------------------------------------
+def test_a_column_of_reciprocal_manipulability_has_one_notation():
+    """The VACTS best designs of paper Fig. 7: 1/w_s from 5.2e-04 to 6.3e-03. The study
+    report wrote 0.002462 above 7.386e-04 (the exponent from 1e-3 down); a column is now
+    in one notation, every cell with its four significant digits."""
+    from vacts_design.report.page import fmt_column
+
+    values = [0.002462, 0.001877, 0.00103, 0.0007386, 0.0005156]
+    assert fmt_column(values, zeros=True) == [
+        "2.462e-03",
+        "1.877e-03",
+        "1.030e-03",
+        "7.386e-04",
+        "5.156e-04",
+    ]
+    assert fmt_column([2.27, 2.396, 406.2, 1354.0], zeros=True) == [
+        "2.270",
+        "2.396",
+        "406.2",
+        "1354",
+    ]
+    # text, None, NaN, infinities and zero are cells too, and decide nothing
+    assert fmt_column([1.5, "none", None, math.nan, -math.inf, 0.0, 3]) == [
+        "1.5",
+        "none",
+        "—",
+        "—",
+        "−∞",
+        "0",
+        "3",
+    ]
+    # a column of vectors: every number of the column in one notation
+    assert fmt_column([[0.0, 2e-4], [1.0, 2.5]]) == ["[0, 2e-04]", "[1e+00, 2.5e+00]"]
+
+
+def _notation_of(text: str) -> str:
+    return "scientific" if "e" in text else "fixed"
+
+
+@given(st.lists(finite, min_size=1, max_size=12), st.integers(1, 8), st.booleans())
+def test_a_column_reads_back_to_its_values_in_one_notation(values, digits, zeros):
+    from vacts_design.report.page import column_notation, fmt_column
+
+    cells = fmt_column(values, digits, zeros=zeros)
+    shown = {_notation_of(c) for v, c in zip(values, cells, strict=True) if v != 0}
+    assert len(shown) <= 1, cells
+    # scientific exactly when one of its numbers could not be written in fixed notation
+    needs = any(v != 0 and not -3 <= _exponent(v, digits) < digits for v in values)
+    assert column_notation(values, digits) == ("scientific" if needs else "fixed")
+    assert shown <= {column_notation(values, digits)}, cells
+    for v, c in zip(values, cells, strict=True):
+        assert float(c) == _rounded(v, digits), f"{v!r} → {c} in {cells}"
+        if zeros and v != 0:
+            mantissa = c.split("e")[0].lstrip("-").replace(".", "").lstrip("0")
+            assert len(mantissa) == digits, f"{v!r} → {c} in {cells}"
+
+
+def test_a_table_is_formatted_column_by_column():
+    from vacts_design.report.page import fmt_table
+
+    cell = Markup("<em>a</em>")
+    rows = [[cell, 0.5, 2e-4, 4.0], ["b", 12.0, 0.3, 4.25]]
+    assert fmt_table(rows, zeros={3}) == [
+        [cell, "0.5", "2e-04", "4.000"],
+        ["b", "12", "3e-01", "4.250"],
+    ]
+    assert fmt_table(rows)[0][0] is cell and fmt_table([]) == []
+
+
 WIDE = """{% extends "base.html.j2" %}
 {% import "macros.html.j2" as m %}
 {% block content %}{{ m.table(headers, rows, "best") }}{{ m.kv(kv) }}{% endblock %}"""

@@ -15,7 +15,7 @@ import numpy as np
 
 from ..base.errors import RunError
 from ..base.version import __version__
-from ..report.page import fmt, render, write_page
+from ..report.page import fmt, fmt_column, render, write_page
 from ..report.table import read_json, read_yaml
 
 __all__ = ["build_maneuver_report", "is_maneuver_run"]
@@ -342,7 +342,7 @@ def build_maneuver_report(run_dir: str | Path) -> Path:
         ):
             p = pct.get(key)
             if p:
-                rows.append([label] + [fmt(p[f"p{q}"]) for q in (5, 50, 95)])
+                rows.append([label, *fmt_column([p[f"p{q}"] for q in (5, 50, 95)])])
         mc = {
             "kv": [
                 ("runs", str(n_runs)),

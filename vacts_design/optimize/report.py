@@ -22,7 +22,7 @@ import pyarrow.parquet as pq
 from ..base.errors import RunError
 from ..base.version import __version__
 from ..report.figures import axis_label, save_figure
-from ..report.page import Markup, count, fmt, render, write_page
+from ..report.page import Markup, count, fmt, fmt_table, render, write_page
 from ..report.table import read_json, read_yaml
 from . import figures as F
 
@@ -433,7 +433,7 @@ def _range(spec: Mapping[str, Any]) -> str:
     if "choices" in spec:
         return "choices: " + ", ".join(map(str, spec["choices"]))
     lo, hi = spec["bounds"]
-    return f"[{fmt(float(lo))}, {fmt(float(hi))}]"
+    return fmt([float(lo), float(hi)])  # the two bounds in one notation
 
 
 def _unit(key: str, spec: Mapping[str, Any]) -> str:
@@ -460,22 +460,20 @@ def _best_table(study, optima) -> tuple[str, list[str], list[list[str]]]:
     rows = []
     limit = 60
     for r in chosen[:limit]:
-        cells = [str(r["problem"]), str(r["architecture"]).upper()]
+        cells: list[Any] = [str(r["problem"]), str(r["architecture"]).upper()]
         if constrained:
             w, h = F.space_of(r)
-            cells += [fmt(w), "none" if h >= CORRIDOR_CEILING else fmt(h)]
+            cells += [w, "none" if h >= CORRIDOR_CEILING else h]
             for k in others:
                 v = r.get(k)
                 scale = 1e3 if axis_label(k).endswith("[mm]") else 1.0
-                cells.append(fmt(v * scale if isinstance(v, float) else v))
-        cells += [
-            fmt(r.get("capacity_margin_N")),
-            fmt(bool(r.get("admissible"))),
-            str(r.get("status")),
-        ]
-        cells += [fmt(r.get(k)) for k in keys]
-        cells += [fmt(r.get("width_y_m")), str(r.get("note") or r.get("reason") or "")]
+                cells.append(v * scale if isinstance(v, float) else v)
+        cells += [r.get("capacity_margin_N"), bool(r.get("admissible")), str(r.get("status"))]
+        cells += [r.get(k) for k in keys]
+        cells += [r.get("width_y_m"), str(r.get("note") or r.get("reason") or "")]
         rows.append(cells)
+    # one notation a column; γ* with all its digits (2.350, as the study report's γ)
+    rows = fmt_table(rows, zeros={head.index("γ* [N]")})
     multi = len(opt.get("objectives") or []) > 1
     n_fronts = sum(1 for r in chosen if multi or r.get("kind") == "front")
     knee = (

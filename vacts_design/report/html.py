@@ -37,7 +37,7 @@ from numpy.typing import NDArray
 from ..base.errors import RunError
 from . import plotdata as plots
 from .drawing import PRELOAD, PRELOAD_3D, Drawer, FigureCache, Forked
-from .page import Markup, count, fmt, render, write_page
+from .page import Markup, column_notation, count, fmt, fmt_column, fmt_table, render, write_page
 from .plotdata import PlotData
 from .table import _NUMPY_OF, EXCLUDED, Columns, _numpy, bitmap
 from .table import read_json as _json
@@ -175,7 +175,9 @@ def _leaf(key: str) -> str:
     return re.sub(r"\[[^\]]*\]", "", key.split(".")[-1])
 
 
-def _axis_value(cols: Columns, key: str, row: int) -> str:
+def _axis_value(cols: Columns, key: str, row: int) -> Any:
+    """The value of sweep axis ``key`` at ``row`` in the unit of its label (a list for a
+    vector axis), for :func:`~vacts_design.report.page.fmt_column`."""
     names = plots.axis_columns(cols.keys(), key)
     scale = plots.axis_scale(key)
     vals = []
@@ -184,7 +186,7 @@ def _axis_value(cols: Columns, key: str, row: int) -> str:
         if isinstance(v, (int, float)) and not isinstance(v, bool):
             v = float(v) * (scale if len(names) == 1 else 1.0)
         vals.append(v)
-    return fmt(vals[0]) if len(vals) == 1 else fmt(vals)
+    return vals[0] if len(vals) == 1 else vals
 
 
 def _axis_header(key: str, cols: Mapping[str, Any]) -> Markup:
@@ -322,14 +324,12 @@ def _argmax_table(
     rows = []
     for it in items[:ARGMAX_ROWS]:
         r = int(it["row"])
-        cells: list[Any] = [it["curve"], fmt(it["x"])]
-        if y2:
-            cells.append(fmt(it.get("y")))
-        cells.append(fmt(it["value"], zeros=True))
-        cells.append(fmt(cols.value("point", r)) if "point" in cols else str(r))
+        cells: list[Any] = [it["curve"], it["x"], *([it.get("y")] if y2 else []), it["value"]]
+        cells.append(cols.value("point", r) if "point" in cols else str(r))
         cells += [_axis_value(cols, k, r) for k in keys]
         cells.append(cols.value("status", r) if "status" in cols else "ok")
         rows.append(cells)
+    rows = fmt_table(rows, zeros={3 if y2 else 2})  # one notation a column; the value's digits
     more = len(items) - len(rows)
     return {"headers": head, "rows": rows, "more": more, "total": len(items)}
 
@@ -537,11 +537,11 @@ def _study_section(study: dict, cols: Columns, archs: list[str]) -> dict[str, An
             vals = g.values
             try:
                 sc = plots.axis_scale(key)
-                rng = f"{fmt(float(vals[0]) * sc)} … {fmt(float(vals[-1]) * sc)}"
+                rng = " … ".join(fmt_column([float(vals[0]) * sc, float(vals[-1]) * sc]))
             except (TypeError, ValueError):
                 rng = ", ".join(map(str, vals[:6]))
         else:
-            rng = "; ".join(fmt(list(r)) for r in g.values[:6]) + (" …" if n > 6 else "")
+            rng = "; ".join(fmt_column([list(r) for r in g.values[:6]])) + (" …" if n > 6 else "")
         arows.append([_code(key), plots.axis_label(key), str(n), rng])
     return {"rows": rows, "axes": arows}
 
@@ -561,9 +561,10 @@ def _overview(cols: Columns) -> dict[str, Any] | None:
             sel = g[ok & (arch == i)] if len(archs) > 1 else g[ok]
             if sel.size:
                 top[i] = sel.max()
+        cells = fmt_column([float(t) for t in top])  # one notation for the architectures
         best = {
-            a: (f"{fmt(float(t))} N" if np.isfinite(t) else "—")
-            for a, t in zip(archs, top, strict=True)
+            a: (f"{c} N" if np.isfinite(t) else "—")
+            for a, t, c in zip(archs, top, cells, strict=True)
         }
     rows = []
     for a in sc["architectures"]:
@@ -621,13 +622,17 @@ def _best_tables(cols: Columns, study: dict) -> dict[str, Any]:
         for rank, r in enumerate(order, start=1):
             r = int(r)
             status = cols.value("status", r) if "status" in cols else "ok"
-            cells: list[Any] = [str(rank), fmt(cols.value("point", r)) if "point" in cols else r]
+            cells: list[Any] = [str(rank), cols.value("point", r) if "point" in cols else r]
             cells += [_axis_value(cols, key, r) for key in axes]
-            cells += [_span(fmt(g[r], zeros=True), cls="ok" if status == "ok" else "bad"), status]
-            cells += [fmt(cols.value(c, r)) for c in extra]
+            cells += [g[r], status, *(cols.value(c, r) for c in extra)]
             if limcols:
                 cells.append(_limits_text([cols.value(c, r) for c in limcols]))
             rows.append(cells)
+        # one notation a column; γ and the metrics with all their digits (0.3940, 2.270)
+        gi = 2 + len(axes)
+        rows = fmt_table(rows, zeros={gi, *range(gi + 2, gi + 2 + len(extra))})
+        for cells in rows:
+            cells[gi] = _span(cells[gi], cls="ok" if cells[gi + 1] == "ok" else "bad")
         tables.append(
             {
                 "arch": a.upper(),
@@ -676,14 +681,21 @@ def _limits_section(cols: Columns, study_name: str, figs: _Figures) -> dict[str,
     return out
 
 
+def _bounds(d: Mapping[str, Any]) -> list[Any]:
+    """A design's tension intervals ``[[lo, hi], ...]`` (``tension_bounds``, or the
+    ``tension_lo`` and ``tension_hi`` lists)."""
+    lo, hi = d.get("tension_lo") or [], d.get("tension_hi") or []
+    return list(d.get("tension_bounds") or zip(lo, hi, strict=False))
+
+
 def _designs_section(run: Path, designs: dict) -> dict[str, Any]:
+    keys = sorted(designs)
+    bounds = [_bounds(designs[key]) for key in keys]
+    nt = column_notation(bounds)  # one notation for the column of tension intervals
     rows = []
-    for key in sorted(designs):
+    for key, bs in zip(keys, bounds, strict=True):
         d = designs[key]
         label, _, arch = key.rpartition("-")
-        bounds = d.get("tension_bounds") or list(
-            zip(d.get("tension_lo") or [], d.get("tension_hi") or [], strict=False)
-        )
         where = d.get("sweep") or d.get("values") or d.get("sweep_values") or {}
         at = Markup("<br>").join(
             _span(plots.format_value(k, _tuple(v)), title=k) for k, v in where.items()
@@ -697,10 +709,10 @@ def _designs_section(run: Path, designs: dict) -> dict[str, Any]:
                 label or key,
                 str(d.get("architecture", arch)).upper(),
                 at or "—",
-                fmt(d.get("capacity_margin")),
+                d.get("capacity_margin"),
                 d.get("status", "—"),
                 d.get("reason") or "",
-                "; ".join(fmt(list(b)) for b in bounds),
+                "; ".join(fmt(list(b), notation=nt) for b in bs),
                 _limits_text(d.get("limits") or []),
                 Markup(" ").join(links),
             ]
@@ -717,7 +729,7 @@ def _designs_section(run: Path, designs: dict) -> dict[str, Any]:
             "binding limits",
             "files",
         ],
-        "rows": rows,
+        "rows": fmt_table(rows, zeros={3}),  # one notation a column; γ with all its digits
     }
 
 

@@ -9,6 +9,13 @@ resources the page fetched (``data-fetched``), which the headless-browser tests 
 Templates are autoescaped (``select_autoescape`` on ``.j2``): values are text unless a caller
 marks a trusted fragment with :class:`markupsafe.Markup`.  Undefined names are errors, so a
 misspelt variable fails the report's tests instead of rendering as nothing.
+
+Every number a report writes goes through :func:`fmt` (the template filter ``fmt`` too):
+significant digits, one rule for fixed and scientific notation, ``—`` for a missing value.
+A table column goes through :func:`fmt_column` (a whole table through :func:`fmt_table`):
+all its numbers in one notation, so that a column compares by eye (``2.462e-03`` above
+``7.386e-04``, not ``0.002462``).  Columns of one quantity only: a key-value table, or a
+table whose rows are different quantities, formats each value (or row) on its own.
 """
 
 from __future__ import annotations
@@ -17,7 +24,7 @@ import base64
 import math
 import os
 import tempfile
-from collections.abc import Iterable, Iterator, Mapping, Sequence
+from collections.abc import Container, Iterable, Iterator, Mapping, Sequence
 from pathlib import Path
 from typing import Any, Literal
 
@@ -35,6 +42,8 @@ __all__ = [
     "data_uri",
     "environment",
     "fmt",
+    "fmt_column",
+    "fmt_table",
     "render",
     "write_page",
 ]
@@ -78,8 +87,9 @@ def _numbers(values: Iterable[Any]) -> Iterator[float]:
 
 def column_notation(values: Iterable[Any], digits: int = 4) -> Notation:
     """The one notation of a column of ``values``: scientific when any of its numbers needs
-    it (magnitude below ``10**FIXED_MIN_EXPONENT``, or ``10**digits`` and above), fixed otherwise.
-    Text, integers, booleans, zeros, NaN and infinities do not count; lists are opened."""
+    it (magnitude below ``10**FIXED_MIN_EXPONENT``, or ``10**digits`` and above), fixed
+    otherwise.  Text, integers, booleans, zeros, NaN and infinities do not count; lists
+    are opened."""
     return (
         "scientific"
         if any(_own_notation(v, digits) == "scientific" for v in _numbers(values))
@@ -94,9 +104,9 @@ def fmt(
 
     - floats: fixed notation (``0.4405``, ``406.2``) from ``10**FIXED_MIN_EXPONENT`` to
       ``10**digits``, scientific (``7.386e-04``, ``1.545e+04``) outside, unless ``notation``
-      imposes one (a column's, from :func:`column_notation`); ``0``
-      for zero; trailing zeros dropped (``2.27``, ``2e-04``) unless ``zeros`` keeps them,
-      so that the values of a column show the same digits (``2.270``, ``2.000e-04``);
+      imposes one (a column's: :func:`column_notation`, as :func:`fmt_column` does);
+      ``0`` for zero; trailing zeros dropped (``2.27``, ``2e-04``) unless ``zeros`` keeps
+      them, so that the values of a column show the same digits (``2.270``, ``2.000e-04``);
     - None and NaN ``—``, infinities ``∞`` / ``−∞``; booleans ``yes`` / ``no``; integers
       as they are (``count`` writes thousands separators);
     - lists, tuples and arrays ``[a, b, c]``, their numbers in one notation;
@@ -136,6 +146,25 @@ def _float(v: float, digits: int, zeros: bool, notation: Notation | None) -> str
 def _strip(text: str) -> str:
     """``2.2700`` → ``2.27``, ``50.00`` → ``50``."""
     return text.rstrip("0").rstrip(".") if "." in text else text
+
+
+def fmt_column(values: Sequence[Any], digits: int = 4, *, zeros: bool = False) -> list[str]:
+    """The cells of a table column: each value as :func:`fmt` gives it, all numbers in the
+    column's one :func:`column_notation` (``2.462e-03`` above ``7.386e-04``, not
+    ``0.002462``)."""
+    nt = column_notation(values, digits)
+    return [fmt(v, digits, zeros=zeros, notation=nt) for v in values]
+
+
+def fmt_table(
+    rows: Sequence[Sequence[Any]], digits: int = 4, *, zeros: Container[int] = ()
+) -> list[list[str]]:
+    """The rows of a table with every column as :func:`fmt_column` gives it (the columns
+    whose index is in ``zeros`` keep trailing zeros); text cells stay as they are."""
+    columns = [
+        fmt_column(col, digits, zeros=j in zeros) for j, col in enumerate(zip(*rows, strict=True))
+    ]
+    return [list(r) for r in zip(*columns, strict=True)] if columns else [[] for _ in rows]
 
 
 def count(value: Any) -> str:

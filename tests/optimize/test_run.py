@@ -251,3 +251,23 @@ def test_constrained_study_figures_and_verdict(tmp_path):
     assert {"bound:y_upper", "bound:z_upper", "formation"} <= set(opt)
     # 4 spaces x 2 architectures, and the knee of each architecture's front
     assert sorted(opt["kind"]) == ["front"] * 2 + ["point"] * 8
+
+
+def test_the_report_carries_the_run_end_time_and_rebuilds_to_the_same_bytes(single_run, tmp_path):
+    """The page says when the run ended (provenance.json), never when it was built: an
+    older run's report, rebuilt today, gives the same bytes as its first build."""
+    import shutil
+
+    run = tmp_path / "run"
+    shutil.copytree(single_run, run)
+    prov = json.loads((run / "provenance.json").read_text())
+    prov["start_time"], prov["end_time"] = "2001-02-03T04:05:00Z", "2001-02-03T04:05:06Z"
+    (run / "provenance.json").write_text(json.dumps(prov))
+    code, _, err = cli("report", str(run))
+    assert code == 0, err
+    first = (run / "report.html").read_bytes()
+    assert "of the run ended 2001-02-03T04:05:06Z" in first.decode()
+    assert time.strftime("%Y-%m-%d", time.gmtime()) not in first.decode()
+    code, _, err = cli("report", str(run))
+    assert code == 0, err
+    assert (run / "report.html").read_bytes() == first

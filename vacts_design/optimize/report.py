@@ -9,7 +9,6 @@ designs, the figures (:mod:`vacts_design.optimize.figures`), provenance and file
 
 from __future__ import annotations
 
-import datetime as _dt
 import math
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
@@ -616,7 +615,8 @@ def build_optimization_report(run_dir: str | Path) -> Path:
             ("files", "Files"),
         ],
         run_name=run.resolve().name,
-        built=_dt.datetime.now(_dt.UTC).strftime("%Y-%m-%d %H:%M UTC"),
+        # the run's end time, never the build time: a rebuild gives the same bytes
+        built=str(prov.get("end_time") or ""),
         study_rows=study_rows,
         variable_rows=_variable_rows(study),
         objectives_text=", ".join(f"{s} {m}" for m, s in objectives) or "—",

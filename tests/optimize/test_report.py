@@ -32,9 +32,10 @@ def _row(problem: str, arch: str, gamma: float, azimuth: float) -> dict:
 
 
 def test_each_column_of_the_best_designs_has_one_notation():
-    """An optimiser that ends at azimuth 3.2e-05° (as good as 0°) next to one at 176.8°:
-    the report wrote 3.2e-05 above 176.8 (fixed down to 1e-4, then exponents).  A column is
-    now in one notation, and γ* keeps its four digits (2.350, as the study report's γ)."""
+    """A column is in one notation, and γ* keeps its four digits (2.350, as the study
+    report's γ).  An optimiser that ends at azimuth 3.2e-05° (as good as 0°, below 10^-4 of
+    the column's largest) next to one at 176.8° does not make the column scientific
+    (1.768e+02, -5.091e+01): that number keeps its own notation."""
     optima = [  # the report's best designs, as optima.parquet holds them
         _row("p0-acts", "acts", 2.35, 3.2e-05),
         _row("p1-acts", "acts", 4.349, 176.8),
@@ -42,7 +43,7 @@ def test_each_column_of_the_best_designs_has_one_notation():
     ]
     _lead, head, rows = _best_table(STUDY, optima)
     col = {h: [r[j] for r in rows] for j, h in enumerate(head)}
-    assert col["azimuth φ (cable 1) [°]"] == ["3.2e-05", "1.768e+02", "-5.091e+01"]
+    assert col["azimuth φ (cable 1) [°]"] == ["3.2e-05", "176.8", "-50.91"]
     assert col["γ* [N]"] == ["2.350", "4.349", "-0.2500"]
     assert col["admissible"] == ["yes", "yes", "no"]
     assert col["width_y [m]"] == ["0.8667"] * 3

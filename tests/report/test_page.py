@@ -123,7 +123,11 @@ def test_counts_have_thousands_separators_and_margins_keep_their_digits():
         ([1.0, None, math.nan], {}, "[1, —, —]"),
         # a notation imposed (a column's)
         (406.2, {"notation": "scientific"}, "4.062e+02"),
-        (7.386e-4, {"notation": "fixed"}, "0.0007386"),
+        (1354.0, {"notation": "fixed"}, "1354"),
+        # a column in fixed notation holds a number below 1e-3 only where it is negligible
+        # (column_notation): it stays in its own notation, not 0.0000000000001
+        (7.386e-4, {"notation": "fixed"}, "7.386e-04"),
+        (1e-13, {"notation": "fixed"}, "1e-13"),
     ],
 )
 def test_fmt_writes_a_value_the_same_way_in_every_report(value, kw, text):
@@ -205,7 +209,26 @@ def test_a_column_of_reciprocal_manipulability_has_one_notation():
         "3",
     ]
     # a column of vectors: every number of the column in one notation
-    assert fmt_column([[0.0, 2e-4], [1.0, 2.5]]) == ["[0, 2e-04]", "[1e+00, 2.5e+00]"]
+    assert fmt_column([[0.0, 3e-4], [1.0, 2.5]]) == ["[0, 3e-04]", "[1e+00, 2.5e+00]"]
+
+
+def test_a_negligible_number_does_not_put_its_column_in_scientific_notation():
+    """The optimum designs of ``studies/constrained_width.yaml``: one azimuth of 3.2e-05°
+    (zero to the optimiser's tolerance) wrote the whole column as ``1.799e+02``,
+    ``-4.499e+01``.  A number below 10^-digits of the column's largest keeps its own
+    notation and decides nothing."""
+    from vacts_design.report.page import column_notation, fmt, fmt_column
+
+    azimuths = [179.9, -44.99, 3.2e-05, 59.15]
+    assert column_notation(azimuths) == "fixed"
+    assert fmt_column(azimuths) == ["179.9", "-44.99", "3.2e-05", "59.15"]
+    assert fmt_column(azimuths, zeros=True) == ["179.9", "-44.99", "3.200e-05", "59.15"]
+    # at 10^-digits of the largest it counts: the column is scientific
+    assert fmt_column([2.5, 2.5e-4]) == ["2.5e+00", "2.5e-04"]
+    assert fmt_column([[0.0, 2e-4], [1.0, 2.5]]) == ["[0, 2e-04]", "[1, 2.5]"]
+    assert fmt([179.9, 3.2e-05]) == "[179.9, 3.2e-05]"
+    # a large number always counts
+    assert fmt_column([12345.0, 1e-9]) == ["1.234e+04", "1e-09"]
 
 
 def _notation_of(text: str) -> str:
@@ -217,13 +240,22 @@ def test_a_column_reads_back_to_its_values_in_one_notation(values, digits, zeros
     from vacts_design.report.page import column_notation, fmt_column
 
     cells = fmt_column(values, digits, zeros=zeros)
-    shown = {_notation_of(c) for v, c in zip(values, cells, strict=True) if v != 0}
+    top = max(abs(v) for v in values)
+    # the numbers that count: all but those below 10^-digits of the largest
+    significant = [v != 0 and abs(v) >= top * 10.0**-digits for v in values]
+    shown = {_notation_of(c) for c, s in zip(cells, significant, strict=True) if s}
     assert len(shown) <= 1, cells
-    # scientific exactly when one of its numbers could not be written in fixed notation
-    needs = any(v != 0 and not -3 <= _exponent(v, digits) < digits for v in values)
+    # scientific exactly when one of them could not be written in fixed notation
+    needs = any(
+        s and not -3 <= _exponent(v, digits) < digits
+        for v, s in zip(values, significant, strict=True)
+    )
     assert column_notation(values, digits) == ("scientific" if needs else "fixed")
     assert shown <= {column_notation(values, digits)}, cells
-    for v, c in zip(values, cells, strict=True):
+    for v, c, s in zip(values, cells, significant, strict=True):
+        if v != 0 and not s:  # a negligible number: the column's scientific, else its own
+            own = _notation_of(fmt(v, digits))
+            assert _notation_of(c) == ("scientific" if needs else own), f"{v!r} → {c} in {cells}"
         assert float(c) == _rounded(v, digits), f"{v!r} → {c} in {cells}"
         if zeros and v != 0:
             mantissa = c.split("e")[0].lstrip("-").replace(".", "").lstrip("0")

@@ -85,14 +85,27 @@ def _numbers(values: Iterable[Any]) -> Iterator[float]:
             yield float(v)
 
 
+def _significant(values: Iterable[Any], digits: int) -> list[float]:
+    """The numbers of ``values`` (as :func:`_numbers`) that carry the column's scale: all but
+    those below ``10**-digits`` of its largest magnitude (an azimuth of 3.2e-05° beside
+    179.9°: zero to the digits the column shows)."""
+    nums = list(_numbers(values))
+    if not nums:
+        return []
+    floor = max(abs(v) for v in nums) * 10.0**-digits
+    return [v for v in nums if abs(v) >= floor]
+
+
 def column_notation(values: Iterable[Any], digits: int = 4) -> Notation:
-    """The one notation of a column of ``values``: scientific when any of its numbers needs
-    it (magnitude below ``10**FIXED_MIN_EXPONENT``, or ``10**digits`` and above), fixed
-    otherwise.  Text, integers, booleans, zeros, NaN and infinities do not count; lists
-    are opened."""
+    """The one notation of a column of ``values``: scientific when any of its significant
+    numbers needs it (magnitude below ``10**FIXED_MIN_EXPONENT``, or ``10**digits`` and
+    above), fixed otherwise.  Text, integers, booleans, zeros, NaN and infinities do not
+    count; lists are opened; a number below ``10**-digits`` of the column's largest does not
+    count either (in a fixed column it keeps its own notation: ``179.9`` above ``3.2e-05``,
+    not ``1.799e+02`` above ``3.2e-05``)."""
     return (
         "scientific"
-        if any(_own_notation(v, digits) == "scientific" for v in _numbers(values))
+        if any(_own_notation(v, digits) == "scientific" for v in _significant(values, digits))
         else "fixed"
     )
 
@@ -105,6 +118,8 @@ def fmt(
     - floats: fixed notation (``0.4405``, ``406.2``) from ``10**FIXED_MIN_EXPONENT`` to
       ``10**digits``, scientific (``7.386e-04``, ``1.545e+04``) outside, unless ``notation``
       imposes one (a column's: :func:`column_notation`, as :func:`fmt_column` does);
+      with ``notation="fixed"`` a number below ``10**FIXED_MIN_EXPONENT`` stays scientific
+      (in a column of fixed notation, only a negligible one is: :func:`column_notation`);
       ``0`` for zero; trailing zeros dropped (``2.27``, ``2e-04``) unless ``zeros`` keeps
       them, so that the values of a column show the same digits (``2.270``, ``2.000e-04``);
     - None and NaN ``—``, infinities ``∞`` / ``−∞``; booleans ``yes`` / ``no``; integers
@@ -136,7 +151,9 @@ def _float(v: float, digits: int, zeros: bool, notation: Notation | None) -> str
         return "∞" if v > 0 else "−∞"
     if v == 0:
         return "0"
-    if (notation or _own_notation(v, digits)) == "scientific":
+    own = _own_notation(v, digits)
+    small = own == "scientific" and _exponent(v, digits) < FIXED_MIN_EXPONENT
+    if (notation or own) == "scientific" or small:
         mantissa, _, exp = f"{v:.{digits - 1}e}".partition("e")
         return (mantissa if zeros else _strip(mantissa)) + "e" + exp
     text = f"{v:.{max(digits - 1 - _exponent(v, digits), 0)}f}"

@@ -21,7 +21,7 @@ import yaml
 
 from tests.support import CONFIGS, STUDIES, open_in_chromium
 from vacts_design.cli import main
-from vacts_design.optimize.engines import nondominated
+from vacts_design.optimize.engines import better, nondominated
 from vacts_design.optimize.run import run_optimization
 
 VACTS = CONFIGS / "vacts_table2.yaml"
@@ -157,6 +157,54 @@ def test_same_numbers_whatever_jobs(tmp_path):
     assert names == sorted(f"p0000{k}-{a}.yaml" for k in range(3) for a in ("acts", "vacts"))
 
 
+def test_each_space_takes_the_best_design_an_optimisation_of_its_group_found(tmp_path):
+    """Three corridors (1.55, 1.7, 1.9 m), a small budget so that the optimisations end
+    apart: each space's optimum is the best admissible design among the optima of the
+    spaces of its architecture, evaluated there (a brute-force check of every pair), with
+    the design and value its own optimisation found beside it."""
+    from vacts_design.optimize.evaluate import evaluate_rows
+    from vacts_design.optimize.nesting import check_nesting
+    from vacts_design.optimize.spec import load_optimization
+
+    p = _sweep_study(tmp_path, name="ex", budget=60)
+    run = run_optimization(p, out=tmp_path / "ex", report=False)
+    opt = pd.read_parquet(run / "optima.parquet").set_index("problem")
+    problems = {q.pid: q for q in load_optimization(p).problems}
+    ex = json.loads((run / "provenance.json").read_text())["exchange"]
+    assert ex["groups"] == 2 and ex["problems"] == 6 and ex["adopted"] == 2  # (this seed)
+    assert ex["adopted"] == int((opt["found_by"] != opt.index).sum())
+    for pid, r in opt.iterrows():
+        q = problems[pid]
+        keys = [v.key for v in q.variables]
+        src = opt.loc[r["found_by"]]
+        assert src["architecture"] == r["architecture"]
+        # the design is the one its finder's own optimisation ended with
+        assert [r[k] for k in keys] == [src[f"own:{k}"] for k in keys]
+        own = np.array([r[f"own:{k}"] for k in keys])
+        if r["found_by"] == pid:
+            assert r["objective:capacity_margin"] == r["own_objective:capacity_margin"]
+        else:  # better by Lampinen's rule: admissible and larger, or less infeasible
+            mine = evaluate_rows([q], [own[None, :]])[0]
+            taken = evaluate_rows([q], [np.array([r[k] for k in keys])[None, :]])[0]
+            v_own, v_taken = (float(np.maximum(e.G[0], 0).sum()) for e in (mine, taken))
+            assert bool(r["admissible"]) == (v_taken == 0)
+            assert better(float(taken.F[0, 0]), v_taken, float(mine.F[0, 0]) - 1e-9, v_own)
+            if v_own == 0:
+                assert r["objective:capacity_margin"] > r["own_objective:capacity_margin"]
+        # no other optimum of its group is admissible here and better
+        for other, o in opt[opt["architecture"] == r["architecture"]].iterrows():
+            x = np.array([o[f"own:{k}"] for k in keys])
+            e = evaluate_rows([q], [x[None, :]])[0]
+            if (e.G[0] <= 0).all():
+                assert e.values[0, 0] <= r["objective:capacity_margin"] + 1e-9, (pid, other)
+        if np.array_equal(own, [r[k] for k in keys]):
+            continue
+        code, out, _ = cli("point", str(run / "best" / f"{pid.rsplit('-c', 1)[0]}.yaml"), "--json")
+        assert code == 0
+        assert json.loads(out)["capacity_margin"] == pytest.approx(r["capacity_margin_N"], abs=1e-9)
+    assert check_nesting(opt.reset_index().to_dict("records"), []).shortfalls == ()
+
+
 @pytest.mark.slow
 def test_killed_run_resumes_to_the_uninterrupted_result(tmp_path):
     p = _sweep_study(tmp_path, budget=2500)
@@ -246,9 +294,17 @@ def test_constrained_study_figures_and_verdict(tmp_path):
     assert {"gamma-width", "winner-map", "formations", "front-free-20mm", "convergence"} <= names
     text = (run / "report.html").read_text()
     assert "What the model says" in text and "of 4 spaces" in text
+    assert "How sure these optima are" in text and "pairs of nested spaces" in text
     assert "Assumptions that decide it" in text and "clearance between multirotor spheres" in text
     opt = pd.read_parquet(run / "optima.parquet")
-    assert {"bound:y_upper", "bound:z_upper", "formation"} <= set(opt)
+    assert {"bound:y_upper", "bound:z_upper", "formation", "found_by"} <= set(opt)
+    from vacts_design.optimize.nesting import check_nesting
+
+    # after the exchange no space keeps less than a space inside it
+    assert (
+        check_nesting(opt.to_dict("records"), ["quadrotors[*].winches[0].drum_radius"]).shortfalls
+        == ()
+    )
     # 4 spaces x 2 architectures, and the knee of each architecture's front
     assert sorted(opt["kind"]) == ["front"] * 2 + ["point"] * 8
 

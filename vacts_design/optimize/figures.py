@@ -338,6 +338,7 @@ def gamma_width_plot(
     axes = np.atleast_1d(
         fig.subplots(math.ceil(max(len(keys), 1) / 2), min(max(len(keys), 1), 2), squeeze=False)
     ).ravel()
+    own_note = False
     for ax, key in zip(axes, keys, strict=False):
         mine = [r for r in best if _others(r, others) == key]
         curves = {}
@@ -353,6 +354,21 @@ def gamma_width_plot(
             ax.plot(
                 w, g, color=_color(arch), ls=_ls(arch), marker="o", ms=3, label=f"{arch.upper()} γ*"
             )
+            # where another space's design is better: the space's own optimum, hollow
+            taken = [
+                (p[0], p[1]["own_objective:capacity_margin"])
+                for p in pts
+                if p[1].get("found_by") not in (None, p[1].get("problem"))
+                and p[1].get("own_objective:capacity_margin") is not None
+                and p[1]["admissible"]
+            ]
+            if taken:
+                ax.plot(
+                    [t[0] for t in taken], [t[1] for t in taken], ls="none", marker="o", ms=5,
+                    mfc="none", color=_color(arch),
+                    label=f"{arch.upper()}: own optimum",
+                )  # fmt: skip
+                own_note = True
             none = w[np.isnan(g)]
             if none.size:
                 ax.plot(none, np.zeros_like(none), ls="none", marker="x", color=_color(arch), ms=6)
@@ -379,6 +395,12 @@ def gamma_width_plot(
         "γ* is the best over the optimisation variables of each space (and over the choices); "
         "crosses on the axis: no admissible design in that space"
     )
+    if own_note:
+        fig.vacts_notes.append(
+            "hollow circles: the γ* a space's own optimisation reached, where the design "
+            "another optimisation of the study found is admissible there and better (the "
+            "line: the better one)"
+        )
     return fig
 
 

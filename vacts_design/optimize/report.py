@@ -24,6 +24,7 @@ from ..report.figures import axis_label, save_figure
 from ..report.page import Markup, count, fmt, fmt_table, render, write_page
 from ..report.table import read_json, read_yaml
 from . import figures as F
+from .nesting import applies, check_nesting
 
 __all__ = ["CORRIDOR_CEILING", "build_optimization_report", "read_rows", "verdict"]
 
@@ -231,6 +232,81 @@ def _assumptions(system: Mapping[str, Any], study: Mapping[str, Any]) -> list[st
         "times the cost of an evaluation",
         "the ACTS's cables: 1 m, fixed — longer fixed cables lean less in the same width",
     ]
+
+
+def certainty(
+    rows: Sequence[Mapping[str, Any]], study: Mapping[str, Any], others: Sequence[str]
+) -> list[str]:
+    """How sure the γ* of the spaces are: what the exchange of designs between the
+    optimisations of a group changed (:mod:`vacts_design.optimize.exchange`, from the
+    ``found_by`` and ``own_objective`` columns) and the check of nested spaces
+    (:mod:`vacts_design.optimize.nesting`)."""
+    points = [r for r in rows if r.get("chosen") and r.get("kind") == "point"]
+    metric = next(
+        (k[len("own_objective:") :] for r in points for k in r if k.startswith("own_objective:")),
+        None,
+    )
+    out: list[str] = []
+    if metric is not None:
+        taken = [r for r in points if r.get("found_by") not in (None, r.get("problem"))]
+        text = (
+            f"Each optimum is the best admissible design among those its own optimisation and "
+            f"the other optimisations of its architecture (and choice) ended with, evaluated in "
+            f"its space. In {len(taken)} of the {len(points)} spaces another optimisation's "
+            f"design is better there than the space's own optimum"
+        )
+        name, unit = ("γ", " N") if metric == "capacity_margin" else (metric, "")
+        if taken:
+            gain = [
+                float(r[f"objective:{metric}"]) - float(r[f"own_objective:{metric}"]) for r in taken
+            ]
+            big = taken[int(np.argmax(gain))]
+            if metric == "capacity_margin":
+                text += (
+                    f" (by more than 0.01 N in {sum(1 for g in gain if g > 0.01)}, more than "
+                    f"0.1 N in {sum(1 for g in gain if g > 0.1)})"
+                )
+            w, h = F.space_of(big)
+            where = f"width {w:.2f} m, " + (
+                "no ceiling" if h >= CORRIDOR_CEILING else f"ceiling {h:.2f} m"
+            )
+            sub = F._other_text(others, tuple(big.get(k) for k in others)) if others else ""
+            text += (
+                f", by up to {max(gain):.3g}{unit} ({str(big['architecture']).upper()}, {where}"
+                + (f", {sub}" if sub else "")
+                + f": {name} = {float(big[f'objective:{metric}']):.4g}{unit} with the design of "
+                f"{big['found_by']}, {float(big[f'own_objective:{metric}']):.4g}{unit} with its "
+                "own). The optimiser alone misses those optima: an optimum here is the best "
+                "design found, a lower bound of the space's best, and the γ* figure marks the "
+                "spaces' own optima where another design is better"
+            )
+        out.append(text + ".")
+    why = applies(study)
+    if why is None:
+        check = check_nesting(rows, others)
+        text = (
+            "Nested spaces: a design that fits a space fits every space that contains it "
+            "(no wall closer) and keeps its γ, so γ* cannot fall as the space grows. "
+        )
+        if not check.shortfalls:
+            text += (
+                f"It does not here: in all {check.pairs} pairs of nested spaces "
+                f"({check.spaces} spaces contain another) the larger space keeps at least the "
+                "γ* of the smaller."
+            )
+        else:
+            s = check.shortfalls[0]
+            text += (
+                f"In {len(check.shortfalls)} of the {check.spaces} spaces that contain another "
+                f"it does, by up to {s.gap:.3g} N ({s.problem}: "
+                + ("no admissible design" if s.found is None else f"γ* = {s.found:.4g} N")
+                + f", while the optimum of {s.source}, γ* = {s.bound:.4g} N, fits there too):"
+                " those optima were missed."
+            )
+        out.append(text)
+    else:
+        out.append(f"Nested spaces are not compared: {why}.")
+    return out
 
 
 def _sentence(note: str) -> str:
@@ -551,6 +627,7 @@ def build_optimization_report(run_dir: str | Path) -> Path:
         )
     lead, best_headers, best_rows = _best_table(study, optima)
     verdict_text = verdict(optima, _others(study)) if _is_constrained(study) else []
+    sure = certainty(optima, study, _others(study)) if _is_constrained(study) else []
     files = [
         (name, what)
         for name, what in (
@@ -623,6 +700,7 @@ def build_optimization_report(run_dir: str | Path) -> Path:
         constraints_text=ctext or "none",
         verdict=verdict_text,
         assumptions=_assumptions(system, study) if verdict_text else [],
+        certainty=sure,
         best_lead=lead,
         best_headers=best_headers,
         best_rows=best_rows,

@@ -10,8 +10,13 @@ Run directory (default ``results/<name>/``):
     values, the variables of its best design, its objective and constraint values, every
     metric of that design re-evaluated, ``admissible`` (every ``G ≤ 0``), ``chosen`` (the
     best combination of its point and architecture), ``status``/``reason``, ``note`` (why a
-    problem has no admissible design: the least-infeasible one and the constraint it breaks)
-    and the formation as JSON.  Multi-objective problems give their knee design here.
+    problem has no admissible design: the least-infeasible one and the constraint it breaks;
+    where the design was found by another problem's optimisation) and the formation as JSON.
+    One objective: the best design the problem sees among those every optimisation of its
+    group ended with (:mod:`vacts_design.optimize.exchange`), ``found_by`` (the problem
+    whose optimisation found it), ``own:<variable>`` (the problem's own optimum) and
+    ``own_objective:<metric>`` (what that reaches there).  Multi-objective problems give
+    their knee design here.
 ``pareto.parquet``
     Multi-objective problems and ``fronts``: every non-dominated admissible design
     (variables, objectives, constraint values, ``active[...]``: the constraints within
@@ -59,6 +64,7 @@ from ..study.provenance import collect
 from ..study.storage import RunDirectory, RunLock, resolve_run_dir, write_atomic, write_json_atomic
 from .engines import Engine, advance, better, make_engine, nondominated
 from .evaluate import Evaluation, evaluate_rows, evaluation_of, metrics_of, overrides_of
+from .exchange import exchange
 from .spec import OptimizationStudy, Problem, load_optimization
 
 __all__ = ["ACTIVE_TOL", "SENSITIVITY_POINTS", "knee_index", "run_optimization"]
@@ -300,13 +306,41 @@ def _finish(opt: OptimizationStudy, engines: dict[str, Engine]) -> dict[str, Any
     rows: list[dict[str, Any]] = []
     pareto: list[dict[str, Any]] = []
     knees: dict[str, np.ndarray] = {}
-    # single objective: the engine's best
+    exchanged: dict[str, Any] = {
+        "groups": 0,
+        "problems": 0,
+        "adopted": 0,
+        "rows": 0,
+        "seconds": 0.0,
+    }
+    # single objective: the best design each problem sees, its engine's or another's of its
+    # group (exchange)
     for group in _by_group(singles).values():
-        X = [np.asarray(engines[p.pid].result()["x"], dtype=np.float64)[None, :] for p in group]
-        for p, x, (ev, cols, geo) in zip(
-            group, X, _evaluate_designs(group, X, source), strict=True
+        own = [np.asarray(engines[p.pid].result()["x"], dtype=np.float64) for p in group]
+        t = time.perf_counter()
+        ex = exchange(group, own, source)
+        exchanged["seconds"] += time.perf_counter() - t
+        exchanged["groups"] += 1
+        exchanged["problems"] += len(group)
+        exchanged["adopted"] += ex.adopted
+        exchanged["rows"] += ex.rows
+        X = [x[None, :] for x in ex.x]
+        for k, (p, x, (ev, cols, geo)) in enumerate(
+            zip(group, X, _evaluate_designs(group, X, source), strict=True)
         ):
-            rows.append(_row(p, x[0], ev, cols, geo, 0, engines[p.pid], axes))
+            row = _row(p, x[0], ev, cols, geo, 0, engines[p.pid], axes)
+            row["found_by"] = group[ex.source[k]].pid
+            for v, xi in zip(p.variables, own[k], strict=True):
+                row[f"own:{v.key}"] = float(xi)
+            for o, val in zip(p.objectives, ex.own_values[k], strict=True):
+                row[f"own_objective:{o.metric}"] = float(val)
+            if ex.source[k] != k:
+                row["note"] = _sentence_join(
+                    row["note"],
+                    f"the design found by the optimisation of {row['found_by']} (this "
+                    f"space's own optimum: {_own_text(p, ex.own_values[k])})",
+                )
+            rows.append(row)
     # several objectives: the admissible non-dominated designs of its front
     for group in _by_group(multis).values():
         X = []
@@ -330,7 +364,18 @@ def _finish(opt: OptimizationStudy, engines: dict[str, Engine]) -> dict[str, Any
                 pareto.append(_pareto_row(p, x[j], ev, cols, j, bool(j == k), axes))
             rows.append(_row(p, x[k], ev, cols, geo, k, engines[p.pid], axes))
     _choose(rows)
-    return {"rows": rows, "pareto": pareto, "knees": knees}
+    return {"rows": rows, "pareto": pareto, "knees": knees, "exchange": exchanged}
+
+
+def _own_text(p: Problem, values: np.ndarray) -> str:
+    """``capacity_margin 1.586`` (its unit is the metric's)."""
+    return ", ".join(
+        f"{o.metric} {float(v):.4g}" for o, v in zip(p.objectives, values, strict=True)
+    )
+
+
+def _sentence_join(a: str, b: str) -> str:
+    return f"{a}; {b}" if a else b
 
 
 def _base(p: Problem, axes: Sequence[Any] = ()) -> dict[str, Any]:
@@ -646,6 +691,7 @@ def run_optimization(
             "lock_taken_over": lock.took_over,
             "fingerprint": fp,
             "optimizer_versions": _versions(),
+            "exchange": result["exchange"],
             "best_files": best_files,
             "architectures": list(opt.study.compare),
         }

@@ -54,6 +54,31 @@ def test_point_human_tables_put_each_value_under_its_header(capsys, thrust_max):
         assert row[starts[0]] == "[" and row[starts[1]] == "[" and row[starts[2]].isdigit()
 
 
+def test_point_without_gamma_shows_no_binding_facet(capsys):
+    """Multirotors that cannot hover have no γ and so no binding facet: no line in the text,
+    ``binding_facet`` (and ``binding_vertex``) null in the JSON, not facet 0."""
+    cfg = str(ROOT / "configs/vacts_table2.yaml")
+    args = ("point", cfg, "--set", "quadrotors[*].thrust_max=1")
+    code, out, _ = run(capsys, *args)
+    assert code == 0
+    assert "capacity margin γ = — N" in out and "cannot hover" in out
+    assert "binding facet" not in out
+    code, out, _ = run(capsys, *args, "--json")
+    assert code == 0
+    data = json.loads(out)
+    assert data["capacity_margin"] is None
+    assert data["binding_facet"] is None
+    assert data["binding_vertex"] is None
+    # a design with γ (here negative) keeps its facet
+    code, out, _ = run(capsys, "point", cfg)
+    assert "binding facet: spanned by cables 1, 2 (positive side)" in out
+    code, out, _ = run(capsys, "point", cfg, "--json")
+    data = json.loads(out)
+    assert data["capacity_margin"] < 0
+    assert data["binding_facet"] == {"index": 0, "cables": [0, 1], "side": "positive"}
+    assert data["binding_vertex"] == 0
+
+
 def test_set_paths_and_wildcards(capsys):
     cfg = str(ROOT / "configs/vacts_table2.yaml")
     code, out, _ = run(

@@ -151,6 +151,31 @@ def test_cannot_hover_and_heavy_payload_reasons():
     assert "outside the available wrench set" in res.reasons()[0]
 
 
+@pytest.mark.parametrize("fused", [None, False])
+def test_binding_facet_only_where_gamma_is_finite(fused):
+    """A batch of hovering and non-hovering designs (thrust_max 1 N: cannot hover): the
+    binding facet and vertex are given exactly where γ is finite, on both paths."""
+    thrust_max = np.array([1.0, 4.5, 1.0, 12.5, 2.0, 6.0])
+    res = evaluate_batch(VACTS, {"quadrotors[*].thrust_max": thrust_max}, fused=fused)
+    has_gamma = np.isfinite(res.capacity_margin)
+    assert has_gamma.any() and not has_gamma.all()
+    assert all("cannot hover" in r for r in res.reasons()[~has_gamma])
+    facet = res.columns()["binding_facet"]
+    np.testing.assert_array_equal(facet >= 0, has_gamma)
+    np.testing.assert_array_equal(res.margin.vertex >= 0, has_gamma)
+    assert np.all(facet[~has_gamma] == -1)
+    points = [res.point(b) for b in range(res.size)]
+    np.testing.assert_array_equal([p["binding_facet"] is not None for p in points], has_gamma)
+    np.testing.assert_array_equal([p["binding_vertex"] is not None for p in points], has_gamma)
+    # the designs with γ keep the facet each has alone
+    for b in np.flatnonzero(has_gamma):
+        one = evaluate_batch(
+            VACTS, {"quadrotors[*].thrust_max": thrust_max[b : b + 1]}, fused=fused
+        )
+        assert one.point(0)["binding_facet"] == points[b]["binding_facet"]
+        assert one.point(0)["binding_vertex"] == points[b]["binding_vertex"]
+
+
 def test_winch_torque_binds():
     res = evaluate_point(VACTS, {"quadrotors[*].winches[0].torque_max": 0.02})
     assert list(res.limit_names()[0]) == ["winch_torque"] * 3

@@ -8,7 +8,7 @@
 from __future__ import annotations
 
 from collections.abc import Iterable, Mapping, Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from typing import Any
 
 import numpy as np
@@ -112,6 +112,8 @@ class BatchResult:
         Index into :data:`REASONS` and the multirotor / cable it names (1-based, 0 if none).
     tension : TensionResult
     margin : MarginResult
+        The margin pass; ``facet`` and ``vertex`` are -1 (no binding facet) wherever
+        ``capacity_margin`` is NaN (cannot hover, tension error, ...), whatever ``gamma``.
     manipulability : ndarray, shape (B,) or None
     wrench_volume : ndarray, shape (B,) or None
     W : ndarray, shape (B, d, m)
@@ -186,6 +188,7 @@ class BatchResult:
         """Tidy columns (one entry per design) for the chosen metrics, with units in names.
 
         Text columns are object arrays of str, or :class:`Coded` with ``coded=True``.
+        ``binding_facet`` is -1 where a design has none (no γ, or a flat wrench set).
         """
         metrics = set(metrics)
         n = self.size
@@ -291,7 +294,7 @@ class BatchResult:
                     "propeller_thrusts_at_max_tension_N": self._propellers(b, j),
                 }
             )
-        facet = int(self.margin.facet[b])
+        facet, vertex = int(self.margin.facet[b]), int(self.margin.vertex[b])
         out = {
             "architecture": self.architecture,
             "capacity_margin": num(self.capacity_margin[b]),
@@ -304,7 +307,7 @@ class BatchResult:
             "limits": [c["limit_hi"] for c in cables],
             "limits_lo": [c["limit_lo"] for c in cables],
             "binding_facet": (None if t.polygons else _facet_dict(sysb.dim, sysb.n_cables, facet)),
-            "binding_vertex": int(self.margin.vertex[b]),
+            "binding_vertex": vertex if vertex >= 0 else None,
             "manipulability": None if self.manipulability is None else num(self.manipulability[b]),
             "wrench_volume": None if self.wrench_volume is None else num(self.wrench_volume[b]),
             "cables": cables,
@@ -790,7 +793,7 @@ class _FusedProblems:
 
 def _slice_system(sysb: SystemBatch, b0: int, b1: int) -> SystemBatch:
     """The designs ``b0 <= b < b1`` of a batch (views; twin multirotors stay one object)."""
-    from dataclasses import fields, replace
+    from dataclasses import fields
 
     def cut(x):
         return x[b0:b1] if isinstance(x, np.ndarray) and x.ndim and len(x) == B else x
@@ -997,7 +1000,15 @@ def evaluate_batch(
     voids = [v for v in (cannot_hover, tension_error) if v is not None]
     if voids:
         gamma = np.where(voids[0] if len(voids) == 1 else voids[0] | voids[1], np.nan, gamma)
-    feasible = (code == 0) & np.isfinite(gamma) & (gamma >= 0)
+    has_gamma = np.isfinite(gamma)
+    feasible = (code == 0) & has_gamma & (gamma >= 0)
+    if not has_gamma.all():  # no γ (cannot hover, tension error, ...): no binding facet
+        void = ~has_gamma  # nor vertex, whatever the margin pass made of the void set
+        margin = replace(
+            margin,
+            facet=np.where(void, -1, margin.facet),
+            vertex=np.where(void, -1, margin.vertex),
+        )
     which = feasible.astype(np.intp)
     if code.any():
         which[(code == 1) | (code == 7)] = 2

@@ -4,8 +4,8 @@
 # wrench analysis) are replaced at the start by those of the multirotors placed at the mean
 # of their cables' ends (SPEC §5) at their rest attitudes; the cables of a pair are not
 # targets.  The platform rises 10 cm, turns 10 degrees about z and comes back.  Not in make
-# demo (its γ along the trajectory goes through the general-polytope path: 15-20 ms an
-# instant here).
+# demo (its γ along the trajectory goes through the general-polytope path: about 6 ms an
+# instant on this 2-core machine, 3.16 s over 501 instants).
 name: pairs-platform
 description: >-
   configs/pairs_rigid_body.yaml (0.8 kg platform, three quadrotors with two winches each)

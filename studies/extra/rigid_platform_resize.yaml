@@ -2,7 +2,8 @@
 # configs/rigid_body_6.yaml by six cables.  The formation grows (cables 1.0 -> 1.2 m), the
 # platform tilts 5 degrees about x and turns 10 degrees about z, and everything comes back.
 # Cable angles are in the platform's frame (eq. 1): with them held, tilting or turning the
-# platform carries the whole formation with it.  Not in make demo (20-35 s of simulation here).
+# platform carries the whole formation with it.  Not in make demo (about 10 s of simulation
+# on this 2-core machine).
 name: rigid-platform-resize
 description: >-
   configs/rigid_body_6.yaml (2 kg platform, six quadrotors with drum winches) under eq. 30 on

@@ -191,6 +191,10 @@ def test_each_space_takes_the_best_design_an_optimisation_of_its_group_found(tmp
             assert better(float(taken.F[0, 0]), v_taken, float(mine.F[0, 0]) - 1e-9, v_own)
             if v_own == 0:
                 assert r["objective:capacity_margin"] > r["own_objective:capacity_margin"]
+            assert r["note"].endswith(
+                f"the design found by the optimisation of {r['found_by']} (its own "
+                f"optimisation reached γ = {r['own_objective:capacity_margin']:.4g} N)"
+            )
         # no other optimum of its group is admissible here and better
         for other, o in opt[opt["architecture"] == r["architecture"]].iterrows():
             x = np.array([o[f"own:{k}"] for k in keys])

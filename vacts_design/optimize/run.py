@@ -337,8 +337,8 @@ def _finish(opt: OptimizationStudy, engines: dict[str, Engine]) -> dict[str, Any
             if ex.source[k] != k:
                 row["note"] = _sentence_join(
                     row["note"],
-                    f"the design found by the optimisation of {row['found_by']} (this "
-                    f"space's own optimum: {_own_text(p, ex.own_values[k])})",
+                    f"the design found by the optimisation of {row['found_by']} (its own "
+                    f"optimisation reached {_own_text(p, ex.own_values[k])})",
                 )
             rows.append(row)
     # several objectives: the admissible non-dominated designs of its front
@@ -368,9 +368,10 @@ def _finish(opt: OptimizationStudy, engines: dict[str, Engine]) -> dict[str, Any
 
 
 def _own_text(p: Problem, values: np.ndarray) -> str:
-    """``capacity_margin 1.586`` (its unit is the metric's)."""
+    """``γ = 1.586 N`` (another metric: ``width_y = 0.8``, in the metric's unit)."""
     return ", ".join(
-        f"{o.metric} {float(v):.4g}" for o, v in zip(p.objectives, values, strict=True)
+        f"γ = {float(v):.4g} N" if o.metric == "capacity_margin" else f"{o.metric} = {float(v):.4g}"
+        for o, v in zip(p.objectives, values, strict=True)
     )
 
 

@@ -47,3 +47,48 @@ def test_each_column_of_the_best_designs_has_one_notation():
     assert col["γ* [N]"] == ["2.350", "4.349", "-0.2500"]
     assert col["admissible"] == ["yes", "yes", "no"]
     assert col["width_y [m]"] == ["0.8667"] * 3
+
+
+def _space(pid, half_width, gamma, *, own=None, found_by=None, admissible=True):
+    """A chosen optimum in the corridor of width 2 × half_width (no ceiling)."""
+    r = {
+        "problem": pid, "kind": "point", "chosen": True, "architecture": "vacts",
+        "choices": "{}", "admissible": admissible, "capacity_margin_N": gamma,
+        "objective:capacity_margin": gamma,
+        "bound:x_lower": float("-inf"), "bound:x_upper": float("inf"),
+        "bound:y_lower": -half_width, "bound:y_upper": half_width,
+        "bound:z_lower": float("-inf"), "bound:z_upper": 100.0, "payload_z": 0.0,
+    }  # fmt: skip
+    if own is not None:  # a run with the exchange
+        r["found_by"] = found_by or pid
+        r["own_objective:capacity_margin"] = own
+    return r
+
+
+def test_how_sure_the_optima_are_says_what_the_exchange_changed_and_checks_the_nesting():
+    from vacts_design.optimize.report import certainty
+
+    # a run made before the exchange: the 1.2 m corridor ended below the 1.0 m one
+    old = [_space("p0", 0.4, 0.50), _space("p1", 0.5, 0.78), _space("p2", 0.6, 0.70)]
+    (nest,) = certainty(old, STUDY, [])
+    assert nest.endswith(
+        "In 1 of the 2 spaces that contain another it does, by up to 0.08 N (p2: γ* = 0.7 N, "
+        "while the optimum of p1, γ* = 0.78 N, fits there too): those optima were missed."
+    ), nest
+    # the same spaces after the exchange: p2 took p1's design
+    new = [
+        _space("p0", 0.4, 0.50, own=0.50),
+        _space("p1", 0.5, 0.78, own=0.78),
+        _space("p2", 0.6, 0.78, own=0.70, found_by="p1"),
+    ]
+    took, nest = certainty(new, STUDY, [])
+    assert "In 1 of the 3 spaces another optimisation's design is better there" in took
+    assert "(by more than 0.01 N in 1, more than 0.1 N in 0), by up to 0.08 N" in took
+    assert "width 1.20 m, no ceiling: γ = 0.78 N with the design of p1, 0.7 N with its own" in took
+    assert "in all 3 pairs of nested spaces (2 spaces contain another)" in nest
+    # a study the nesting argument does not cover says why
+    minimise = {
+        **STUDY,
+        "optimize": {"objectives": [{"metric": "capacity_margin", "sense": "min"}]},
+    }
+    assert certainty(new, minimise, [])[-1] == "Nested spaces are not compared: it minimises γ."

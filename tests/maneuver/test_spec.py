@@ -166,6 +166,12 @@ BAD = [
         "(quadrotors[0].winches[0].length_range), got 1.6",
     ),
     (
+        "a start length outside the winch's length_range",
+        edit(set={"cables[*].length": 0.1}),
+        "system",
+        "expected cables[0].length at t = 0 (",
+    ),
+    (
         "a NaN",
         edit(maneuver__duration=float("nan")),
         "maneuver.duration",
@@ -196,6 +202,21 @@ def test_bad_input_is_one_line_with_file_and_key_path(tmp_path, capsys, what, do
         assert code == 2 and out.out == "", out
         assert out.err.strip() == f"vacts: error: {msg}"
     assert not (tmp_path / "o").exists()
+
+
+def test_a_start_length_outside_the_length_range_is_refused(tmp_path):
+    """The config's cable lengths are the configuration at t = 0: inside the winch's
+    length_range (SPEC §5), like every length target; maneuver.start may replace them."""
+    doc = edit(set={"cables[*].length": 0.1})
+    with pytest.raises(StudyError) as e:
+        load_maneuver(write(tmp_path, doc))
+    assert str(e.value).endswith(
+        "after set; maneuver.start may set it) in its winch's length_range [0.3, 1.5] m "
+        "(quadrotors[0].winches[0].length_range), got 0.1"
+    ), str(e.value)
+    doc["maneuver"]["start"] = {"cables[*].length": 1.0}
+    s = load_maneuver(write(tmp_path, doc))
+    assert s.start[-1][1] == 1.0
 
 
 def test_acts_lengths_are_refused(tmp_path):

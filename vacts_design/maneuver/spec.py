@@ -612,6 +612,33 @@ def _check_length(system: dict, i: int, v: float, source: str, where: str) -> No
         )
 
 
+def _check_start_lengths(
+    system: dict, x0: np.ndarray, source: str, origin: str, given: set[int]
+) -> None:
+    """The cable lengths at t = 0 taken from the system config (those ``maneuver.start`` does
+    not give, which :func:`_check_length` has checked) must lie in their winch's
+    ``length_range`` too (SPEC §5): the start is a configuration the maneuver reaches."""
+    if system["architecture"] != "vacts":
+        return  # an ACTS has no winches: its cables keep the config's lengths
+    m = len(system["cables"])
+    lead = task_lead(system)
+    for i, c in enumerate(system["cables"]):
+        k = _index(m, i, "length", lead)
+        lr = length_range(system, i)
+        if k in given or lr is None:
+            continue
+        v = float(x0[k])
+        if not lr[0] - 1e-12 <= v <= lr[1] + 1e-12:
+            raise StudyError(
+                source,
+                "system",
+                f"cables[{i}].length at t = 0 ({origin}; maneuver.start may set it) in its "
+                f"winch's length_range [{lr[0]:g}, {lr[1]:g}] m "
+                f"(quadrotors[{c['quadrotor']}].winches[{c['winch']}].length_range)",
+                v,
+            )
+
+
 def initial_task(system: dict) -> np.ndarray:
     """The task state of the system config, SPEC §6 order, SI: the payload at the config's
     ``environment.payload_position`` (SPEC §5), or at the origin without an environment; a
@@ -879,6 +906,8 @@ def load_maneuver(path: str | os.PathLike) -> ManeuverStudy:
         x0[i] = v
     if paired_cables(system):
         x0 = x0 + _pair_start(system, x0, source)
+    origin = f"{sys_file} after set" if fixed else str(sys_file)
+    _check_start_lengths(system, x0, source, origin, {i for i, _, _ in start_list})
     _check_hanging(system, x0, source, "maneuver.start" if start_list else "system", "at t = 0")
     segments = _segments(raw, system, duration, source)
     x = x0.copy()

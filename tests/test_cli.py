@@ -135,6 +135,19 @@ def test_bad_files_exit_2(capsys, tmp_path):
     assert code == 2 and "garbage.yaml" in err
 
 
+def test_report_of_a_directory_that_is_no_run_names_every_kind_of_run(capsys, tmp_path):
+    """vacts report rebuilds the report of vacts run, optimize and simulate: a directory
+    holding none of their tables is not called a grid run missing results.parquet."""
+    (tmp_path / "notes.txt").write_text("x")
+    code, out, err = run(capsys, "report", str(tmp_path))
+    assert code == 1 and out == ""
+    assert err == (
+        f"vacts: error: {tmp_path}: not a run directory (none of results.parquet, "
+        "optima.parquet, timeseries.parquet: vacts run, vacts optimize or vacts simulate "
+        "writes one)\n"
+    )
+
+
 def test_validate_ok(capsys):
     code, out, _ = run(capsys, "validate", str(ROOT / "configs/prototype.yaml"))
     assert code == 0 and "valid system config" in out

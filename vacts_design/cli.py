@@ -326,7 +326,19 @@ def _cmd_run(args) -> int:
     return 0
 
 
+#: The table each kind of run directory holds (``vacts run``, ``optimize``, ``simulate``).
+_RUN_TABLES = ("results.parquet", "optima.parquet", "timeseries.parquet")
+
+
 def _cmd_report(args) -> int:
+    run = Path(args.run_dir)
+    if run.is_dir() and not any((run / name).is_file() for name in _RUN_TABLES):
+        from .base.errors import RunError
+
+        raise RunError(
+            f"{run}: not a run directory (none of {', '.join(_RUN_TABLES)}: "
+            "vacts run, vacts optimize or vacts simulate writes one)"
+        )
     if (Path(args.run_dir) / "optima.parquet").is_file():
         from .optimize.report import build_optimization_report
 

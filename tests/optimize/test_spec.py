@@ -121,6 +121,13 @@ def write(tmp_path, optimize=None, **top):
             "expected a mapping {key path: {bounds: [lower, upper]} or {choices: [a, b, ...]}}",
         ),
         ({"fronts": [{"budget": 10}]}, {}, "optimize.fronts[0]", "expected key 'label'"),
+        (
+            {"fronts": [{"label": "Free 20mm"}]},
+            {},
+            "optimize.fronts[0].label",
+            "expected a slug [a-z0-9][a-z0-9_.-]* (lower-case letters, digits, _ . -), "
+            "got 'Free 20mm'",
+        ),
     ],
 )
 def test_errors_name_the_file_and_key(tmp_path, optimize, top, where, expected):

@@ -47,6 +47,7 @@ from ..config.schema import MAX_MAGNITUDE, is_real, schema_validator
 from ..model.constraints import BOOLEAN_METRICS, Constraint
 from ..study.spec import (
     ARCHITECTURES,
+    SLUG,
     Study,
     check_metric_name,
     load_study,
@@ -105,12 +106,13 @@ _VARIABLES = {
     "additionalProperties": _VARIABLE,
     "x-expected": "a mapping {key path: {bounds: [lower, upper]} or {choices: [a, b, ...]}}",
 }
+_SLUG_TEXT = "a slug [a-z0-9][a-z0-9_.-]* (lower-case letters, digits, _ . -)"
 _FRONT = {
     "type": "object",
     "additionalProperties": False,
     "required": ["label"],
     "properties": {
-        "label": {"type": "string", "pattern": r"^[a-z0-9][a-z0-9_.-]*$", "maxLength": 64},
+        "label": {"type": "string", "pattern": SLUG, "maxLength": 64, "x-expected": _SLUG_TEXT},
         "set": {"type": "object"},
         "objectives": {"type": "array", "minItems": 2, "items": _OBJECTIVE},
         "budget": {"type": "integer", "minimum": 1, "maximum": MAX_BUDGET},

@@ -140,6 +140,30 @@ def test_errors_name_the_file_and_key(tmp_path, optimize, top, where, expected):
     assert "\n" not in msg
 
 
+def test_a_grid_point_the_config_refuses_is_refused_before_anything_runs(tmp_path, capsys):
+    """Zipped walls whose point puts the lower wall above the upper one: each value alone
+    is a number the schema takes, the point's config is not (its best design could not be
+    written as a config).  Refused by vacts validate and vacts optimize, naming the point."""
+    p = write(
+        tmp_path,
+        set={"environment.bounds.y": [-1.5, 1.5]},
+        sweep={"environment.bounds.y[0]": [-1.0, 0.8], "environment.bounds.y[1]": [1.0, 0.6]},
+        zip=[["environment.bounds.y[0]", "environment.bounds.y[1]"]],
+    )
+    expected = (
+        f"{p}: sweep (environment.bounds.y[0]=0.8, environment.bounds.y[1]=0.6): expected "
+        "values the system accepts (environment.bounds.y: [lower, upper] with lower < upper), "
+        "got [0.8, 0.6]"
+    )
+    with pytest.raises(StudyError) as err:
+        load_optimization(p)
+    assert str(err.value) == expected
+    out = tmp_path / "out"
+    assert main(["optimize", str(p), "-q", "--out", str(out)]) == 2
+    assert capsys.readouterr().err == f"vacts: error: {expected}\n"
+    assert not out.exists()
+
+
 def test_cli_exit_2_and_validate(tmp_path):
     bad = write(tmp_path, {"objectives": [{"metric": "nonsense"}]})
     err = io.StringIO()

@@ -488,6 +488,31 @@ def _point_values(study: Study, p: int) -> dict[str, Any]:
     return study.point_values(p) if study.axes else {}
 
 
+def _check_point(system: dict, values: Mapping[str, Any], source: str) -> None:
+    """A grid point's sweep values together must make a config the system accepts (zipped
+    walls in order, ``lower < upper``): its best design is written as a complete config
+    (``best/PROBLEM.yaml``), so a point the config refuses is refused here, before anything
+    is computed, not after every optimisation has run."""
+    if not values:
+        return
+    try:
+        override_system(system, dict(values), source=source, label="sweep")
+    except ConfigError as err:
+        where = (
+            "sweep ("
+            + ", ".join(
+                f"{k}={float(v):g}" if is_real(v) else f"{k}={v}" for k, v in values.items()
+            )
+            + ")"
+        )
+        raise StudyError(
+            source,
+            where,
+            f"values the system accepts ({err.path or '<root>'}: {err.expected})",
+            err.got,
+        ) from None
+
+
 def load_optimization(path: str | os.PathLike) -> OptimizationStudy:
     """Load and validate an optimisation study (see the module docstring).
 
@@ -634,6 +659,7 @@ def load_optimization(path: str | os.PathLike) -> OptimizationStudy:
     canonical: dict[str, str] = {}
     for p in range(n_points):
         values = _point_values(study, p)
+        _check_point(system, values, source)
         for arch in study.compare:
             seen = {k: v for k, v in values.items() if arch == "vacts" or k not in winch_axes}
             for k, comb in enumerate(_combinations(variables[arch])):

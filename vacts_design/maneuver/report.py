@@ -120,15 +120,33 @@ def _comparison(ts: dict[str, Any], stats: dict, study: dict) -> list[str]:
     s = stats["runs"][0]
     ez = s["payload_error_mean_cm"][2]
     if not study.get("controller", {}).get("moment_feedforward", False) and abs(ez) > 0.1:
-        paras.append(
-            f"The simulated payload sits {abs(ez):.1f} cm {'above' if ez > 0 else 'below'} its "
-            "target on average: the attitude loop has no cable-moment feed-forward (as on the "
-            "paper's hardware), so each multirotor holds a small tilt error against the "
-            "moment its cable exerts through the guide point, and the PD law of eq. 30 (no "
-            "integral term) settles with a matching offset. This is the effect the paper "
-            "blames for its z error (Sec. V); set controller.moment_feedforward: true to "
-            "remove it."
-        )
+        sits = f"The simulated payload sits {abs(ez):.1f} cm {'above' if ez > 0 else 'below'}"
+        dist = study.get("disturbances") or {}
+        force = dist.get("external_force")
+        pushed = force is not None and bool(np.any(np.asarray(force, dtype=float) != 0))
+        if pushed or float(dist.get("mass_error") or 0.0) > 0:
+            # run 0's drawn force and mass error shift the payload too: not all the feed-forward
+            f = s.get("external_force_N") or [0.0, 0.0, 0.0]
+            paras.append(
+                f"{sits} its target on average in run 0, and not only for want of a "
+                f"cable-moment feed-forward: run 0's disturbances (external force "
+                f"[{', '.join(f'{v:+.2f}' for v in f)}] N, payload mass "
+                f"{float(s.get('payload_mass_kg', float('nan'))):.3f} kg while the controller "
+                "keeps the nominal) are constant force errors the PD law of eq. 30 (no "
+                "integral term) holds as an offset. The part that remains without them is the "
+                "effect the paper blames for its z error (Sec. V): the attitude loop has no "
+                "cable-moment feed-forward (as on the paper's hardware); set "
+                "controller.moment_feedforward: true to remove that part."
+            )
+        else:
+            paras.append(
+                f"{sits} its target on average: the attitude loop has no cable-moment "
+                "feed-forward (as on the paper's hardware), so each multirotor holds a small "
+                "tilt error against the moment its cable exerts through the guide point, and "
+                "the PD law of eq. 30 (no integral term) settles with a matching offset. This "
+                "is the effect the paper blames for its z error (Sec. V); set "
+                "controller.moment_feedforward: true to remove it."
+            )
     return paras
 
 

@@ -204,6 +204,17 @@ def test_bad_input_is_one_line_with_file_and_key_path(tmp_path, capsys, what, do
     assert not (tmp_path / "o").exists()
 
 
+def test_a_message_naming_the_system_file_keeps_its_whole_path(tmp_path):
+    """The file a 'got' sentence names is not cut to 60 characters ('configs/proto...')."""
+    deep = tmp_path / ("a-folder-with-a-rather-long-name-" * 2) / "prototype.yaml"
+    deep.parent.mkdir()
+    deep.write_text((CONFIGS / "prototype.yaml").read_text())
+    doc = edit(system=str(deep), set={"cables[*].inclination": 90})
+    with pytest.raises(StudyError) as e:
+        load_maneuver(write(tmp_path, doc))
+    assert str(e.value).endswith(f"got cables[0].inclination = 90 in {deep}"), str(e.value)
+
+
 def test_a_start_length_outside_the_length_range_is_refused(tmp_path):
     """The config's cable lengths are the configuration at t = 0: inside the winch's
     length_range (SPEC §5), like every length target; maneuver.start may replace them."""

@@ -74,7 +74,14 @@ class RunError(VactsError, RuntimeError):
     """A study run cannot proceed (locked run directory, corrupt results, unsafe output path)."""
 
 
-def _short(value: object, limit: int = 60) -> str:
+#: Longest ``got`` part: a value is abbreviated to 60 characters, prose (a sentence the
+#: package wrote, which may name a file) to 240.
+_GOT_LIMIT, _PROSE_LIMIT = 60, 240
+
+
+def _short(value: object, limit: int | None = None) -> str:
+    if limit is None:
+        limit = _PROSE_LIMIT if isinstance(value, Prose) else _GOT_LIMIT
     text = repr(value)
     text = " ".join(text.split())
     return text if len(text) <= limit else text[: limit - 3] + "..."

@@ -139,12 +139,24 @@ def test_report_of_a_directory_that_is_no_run_names_every_kind_of_run(capsys, tm
     """vacts report rebuilds the report of vacts run, optimize and simulate: a directory
     holding none of their tables is not called a grid run missing results.parquet."""
     (tmp_path / "notes.txt").write_text("x")
+    kinds = "vacts run, vacts optimize or vacts simulate writes one"
     code, out, err = run(capsys, "report", str(tmp_path))
-    assert code == 1 and out == ""
+    assert code == 2 and out == ""  # bad input, as a missing file: exit 2
     assert err == (
         f"vacts: error: {tmp_path}: not a run directory (none of results.parquet, "
-        "optima.parquet, timeseries.parquet: vacts run, vacts optimize or vacts simulate "
-        "writes one)\n"
+        f"optima.parquet, timeseries.parquet: {kinds})\n"
+    )
+    code, out, err = run(capsys, "report", str(tmp_path / "nowhere"))
+    assert (code, err) == (
+        2,
+        f"vacts: error: {tmp_path / 'nowhere'}: no such directory (expected a run directory: "
+        f"{kinds})\n",
+    )
+    code, out, err = run(capsys, "report", str(tmp_path / "notes.txt"))
+    assert (code, err) == (
+        2,
+        f"vacts: error: {tmp_path / 'notes.txt'}: not a directory (expected a run directory: "
+        f"{kinds})\n",
     )
 
 
@@ -233,3 +245,25 @@ def test_the_command_runs_one_openblas_thread_unless_told_otherwise():
     env["OPENBLAS_NUM_THREADS"] = "2"
     out = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True)
     assert out.stdout.split()[0] == "2", out.stderr
+
+
+@pytest.mark.parametrize(
+    ("command", "expected"),
+    [
+        ("run", "a positive number of workers (or -1: all CPUs)"),
+        ("optimize", "a positive number of processes (or -1: all CPUs)"),
+        ("simulate", "an integer from 1 to 1024 (or -1: all CPUs)"),
+    ],
+)
+def test_a_bad_jobs_option_names_the_option_not_a_key_path(capsys, tmp_path, command, expected):
+    """``--jobs 0`` said ``--jobs: <root>: expected ...``: an option has no key path.  Every
+    command that takes ``--jobs`` takes -1 for all CPUs."""
+    study = {
+        "run": ROOT / "studies" / "inclination.yaml",
+        "optimize": ROOT / "studies" / "constrained_width_small.yaml",
+        "simulate": ROOT / "studies" / "resize.yaml",
+    }[command]
+    code = main([command, str(study), "--jobs", "0", "--out", str(tmp_path / "o")])
+    err = capsys.readouterr().err.strip()
+    assert code == 2 and err == f"vacts: error: --jobs: expected {expected}, got 0", err
+    assert not (tmp_path / "o").exists()

@@ -24,7 +24,7 @@ os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
 
 import numpy as np  # (after the environment is set)
 
-from .base.errors import ConfigError, VactsError
+from .base.errors import ConfigError, UsageError, VactsError
 from .base.version import __version__
 
 __all__ = ["main"]
@@ -331,14 +331,16 @@ _RUN_TABLES = ("results.parquet", "optima.parquet", "timeseries.parquet")
 
 
 def _cmd_report(args) -> int:
-    run = Path(args.run_dir)
-    if run.is_dir() and not any((run / name).is_file() for name in _RUN_TABLES):
-        from .base.errors import RunError
+    from .base.errors import UsageError
 
-        raise RunError(
-            f"{run}: not a run directory (none of {', '.join(_RUN_TABLES)}: "
-            "vacts run, vacts optimize or vacts simulate writes one)"
-        )
+    run = Path(args.run_dir)
+    kinds = "vacts run, vacts optimize or vacts simulate writes one"
+    if not run.exists():
+        raise UsageError(f"{run}: no such directory (expected a run directory: {kinds})")
+    if not run.is_dir():
+        raise UsageError(f"{run}: not a directory (expected a run directory: {kinds})")
+    if not any((run / name).is_file() for name in _RUN_TABLES):
+        raise UsageError(f"{run}: not a run directory (none of {', '.join(_RUN_TABLES)}: {kinds})")
     if (Path(args.run_dir) / "optima.parquet").is_file():
         from .optimize.report import build_optimization_report
 
@@ -393,7 +395,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     debug = os.environ.get("VACTS_DEBUG") == "1"
     try:
         return handlers[args.command](args)
-    except ConfigError as exc:
+    except (ConfigError, UsageError) as exc:  # bad input: exit 2
         if debug:
             raise
         print(f"vacts: error: {exc}", file=sys.stderr)

@@ -93,16 +93,27 @@ def test_report_opens_offline_and_rebuilds_the_same(run_dir, tmp_path, chromium)
     assert {p.name: p.read_bytes() for p in (run_dir / "figures").iterdir()} == figures
 
 
+def test_jobs_minus_one_is_every_cpu_as_for_run_and_optimize(monkeypatch):
+    from vacts_design.base.errors import ConfigError
+    from vacts_design.maneuver import run as R
+
+    monkeypatch.setattr(R.os, "cpu_count", lambda: 7)
+    assert R._check_args(3, -1) == (3, 7)
+    with pytest.raises(ConfigError) as err:
+        R._check_args(-1, 1)
+    assert str(err.value) == "--runs: expected an integer from 1 to 100000, got -1"
+
+
 @pytest.mark.parametrize(
     ("args", "needle"),
     [
         (
             ["--runs", "0"],
-            "vacts: error: --runs: <root>: expected an integer from 1 to 100000, got 0",
+            "vacts: error: --runs: expected an integer from 1 to 100000, got 0",
         ),
         (
             ["--jobs", "0"],
-            "vacts: error: --jobs: <root>: expected an integer from 1 to 1024, got 0",
+            "vacts: error: --jobs: expected an integer from 1 to 1024 (or -1: all CPUs), got 0",
         ),
     ],
 )

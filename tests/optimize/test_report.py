@@ -72,7 +72,8 @@ def test_how_sure_the_optima_are_says_what_the_exchange_changed_and_checks_the_n
     old = [_space("p0", 0.4, 0.50), _space("p1", 0.5, 0.78), _space("p2", 0.6, 0.70)]
     (nest,) = certainty(old, STUDY, [])
     assert nest.endswith(
-        "In 1 of the 2 spaces that contain another it does, by up to 0.08 N (p2: γ* = 0.7 N, "
+        "In 1 of the 2 optimisations whose space contains another's it does, by up to 0.08 N "
+        "(p2: γ* = 0.7 N, "
         "while the optimum of p1, γ* = 0.78 N, fits there too): those optima were missed."
     ), nest
     # the same spaces after the exchange: p2 took p1's design
@@ -82,10 +83,11 @@ def test_how_sure_the_optima_are_says_what_the_exchange_changed_and_checks_the_n
         _space("p2", 0.6, 0.78, own=0.70, found_by="p1"),
     ]
     took, nest = certainty(new, STUDY, [])
-    assert "In 1 of the 3 spaces another optimisation's design is better there" in took
+    assert "In 1 of the 3 optimisations (one per space, architecture and choice) another " in took
+    assert "another optimisation's design is better there than its own optimum" in took
     assert "(by more than 0.01 N in 1, more than 0.1 N in 0), by up to 0.08 N" in took
     assert "width 1.20 m, no ceiling: γ = 0.78 N with the design of p1, 0.7 N with its own" in took
-    assert "in all 3 pairs of nested spaces (2 spaces contain another)" in nest
+    assert "in all 3 pairs of one architecture's nested spaces (2 optimisations have" in nest
     # a study the nesting argument does not cover says why
     minimise = {
         **STUDY,

@@ -298,7 +298,7 @@ def test_constrained_study_figures_and_verdict(tmp_path):
     assert {"gamma-width", "winner-map", "formations", "front-free-20mm", "convergence"} <= names
     text = (run / "report.html").read_text()
     assert "What the model says" in text and "of 4 spaces" in text
-    assert "How sure these optima are" in text and "pairs of nested spaces" in text
+    assert "How sure these optima are" in text and "nested spaces" in text
     assert "Assumptions that decide it" in text and "clearance between multirotor spheres" in text
     opt = pd.read_parquet(run / "optima.parquet")
     assert {"bound:y_upper", "bound:z_upper", "formation", "found_by"} <= set(opt)

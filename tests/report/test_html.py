@@ -216,10 +216,10 @@ def test_cli_report_rebuilds(light_run, tmp_path, capsys):
     assert main(["report", str(run)]) == 0
     assert f"report: {run / 'report.html'}" in capsys.readouterr().out
     assert len(list((run / "figures").glob("*.png"))) == 2  # the line plot + limits
-    # not a run directory: one line, exit 1
-    assert main(["report", str(tmp_path / "nowhere")]) == 1
+    # not a run directory: one line, exit 2 (a bad argument, as a missing file)
+    assert main(["report", str(tmp_path / "nowhere")]) == 2
     err = capsys.readouterr().err
-    assert err.count("\n") == 1 and "not a directory" in err
+    assert err.count("\n") == 1 and "no such directory" in err
 
 
 def test_bad_plot_declaration_is_reported_not_fatal(light_run, tmp_path):

@@ -9,6 +9,7 @@ __all__ = [
     "Prose",
     "RunError",
     "StudyError",
+    "UsageError",
     "VactsError",
     "one_line",
 ]
@@ -41,7 +42,8 @@ class ConfigError(VactsError, ValueError):
         self.path = path
         self.expected = expected
         self.got = got
-        where = f"{source}: {path or '<root>'}"
+        # a command-line option (``--jobs``) has no key path: no ``<root>`` after it
+        where = source if not path and source.startswith("--") else f"{source}: {path or '<root>'}"
         msg = f"{where}: expected {expected}"
         if show_got:
             msg += f", got {_short(got)}"
@@ -72,6 +74,11 @@ class ComputationError(VactsError, ArithmeticError):
 
 class RunError(VactsError, RuntimeError):
     """A study run cannot proceed (locked run directory, corrupt results, unsafe output path)."""
+
+
+class UsageError(VactsError):
+    """A command-line argument names nothing the command can work on (a missing path, a
+    directory that is no run directory): like a bad input file, exit code 2."""
 
 
 #: Longest ``got`` part: a value is abbreviated to 60 characters, prose (a sentence the

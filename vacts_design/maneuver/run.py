@@ -47,11 +47,18 @@ _OUTPUTS = ("timeseries.parquet", "statistics.json", "provenance.json", "report.
 
 
 def _check_args(runs: Any, jobs: Any) -> tuple[int, int]:
+    """``--runs`` and ``--jobs`` (-1: every CPU, as for ``vacts run`` and ``optimize``)."""
     for name, v, hi in (("--runs", runs, MAX_RUNS), ("--jobs", jobs, 1024)):
-        if isinstance(v, bool) or not isinstance(v, int | np.integer) or not 1 <= v <= hi:
+        ok = not isinstance(v, bool) and isinstance(v, int | np.integer)
+        if ok and name == "--jobs" and v == -1:
+            continue
+        if not ok or not 1 <= v <= hi:
             from ..base.errors import ConfigError
 
-            raise ConfigError(name, "", f"an integer from 1 to {hi}", v)
+            extra = " (or -1: all CPUs)" if name == "--jobs" else ""
+            raise ConfigError(name, "", f"an integer from 1 to {hi}{extra}", v)
+    if jobs == -1:
+        jobs = os.cpu_count() or 1
     return int(runs), int(jobs)
 
 

@@ -252,8 +252,9 @@ def certainty(
         text = (
             f"Each optimum is the best admissible design among those its own optimisation and "
             f"the other optimisations of its architecture (and choice) ended with, evaluated in "
-            f"its space. In {len(taken)} of the {len(points)} spaces another optimisation's "
-            f"design is better there than the space's own optimum"
+            f"its space. In {len(taken)} of the {len(points)} optimisations (one per space, "
+            f"architecture and choice) another optimisation's design is better there than "
+            f"its own optimum"
         )
         name, unit = ("γ", " N") if metric == "capacity_margin" else (metric, "")
         if taken:
@@ -290,15 +291,15 @@ def certainty(
         )
         if not check.shortfalls:
             text += (
-                f"It does not here: in all {check.pairs} pairs of nested spaces "
-                f"({check.spaces} spaces contain another) the larger space keeps at least the "
-                "γ* of the smaller."
+                f"It does not here: in all {check.pairs} pairs of one architecture's nested "
+                f"spaces ({check.spaces} optimisations have another's space inside theirs) the "
+                "larger space keeps at least the γ* of the smaller."
             )
         else:
             s = check.shortfalls[0]
             text += (
-                f"In {len(check.shortfalls)} of the {check.spaces} spaces that contain another "
-                f"it does, by up to {s.gap:.3g} N ({s.problem}: "
+                f"In {len(check.shortfalls)} of the {check.spaces} optimisations whose space "
+                f"contains another's it does, by up to {s.gap:.3g} N ({s.problem}: "
                 + ("no admissible design" if s.found is None else f"γ* = {s.found:.4g} N")
                 + f", while the optimum of {s.source}, γ* = {s.bound:.4g} N, fits there too):"
                 " those optima were missed."

@@ -206,3 +206,23 @@ def test_translating_payload_and_walls_changes_nothing(vacts_table2, shift, incl
     assert g1.fits[0] == g0.fits[0]
     assert r1.reasons()[0] == r0.reasons()[0]
     assert r1.capacity_margin[0] == r0.capacity_margin[0]
+
+
+def test_walls_an_override_reverses_are_refused_in_every_design(vacts_table2):
+    """A config refuses y = [0.8, 0.6]; an override that makes one design's walls so used
+    to give that design 'excluded: outside the y bounds'."""
+    from vacts_design.base.errors import ConfigError
+
+    s = with_env(vacts_table2, bounds={"x": None, "y": [-1.5, 1.5], "z": None}, clearance=0.1)
+    ok = evaluate_batch(s, {"environment.bounds.y[0]": np.array([-1.0, 1.2])})
+    assert ok.size == 2
+    with pytest.raises(ConfigError) as err:
+        evaluate_batch(s, {"environment.bounds.y[0]": np.array([-1.0, 1.5, 2.0])}, source="S")
+    assert str(err.value) == (
+        "S: environment.bounds.y: expected [lower, upper] with lower < upper in every design, "
+        "got [1.5, 1.5]"
+    )
+    with pytest.raises(ConfigError) as err:
+        evaluate_batch(s, {"environment.bounds.z": np.array([[0.5, 0.2]])}, source="S")
+    assert str(err.value).endswith("environment.bounds.z: expected [lower, upper] with lower "
+                                   "< upper, got [0.5, 0.2]")  # fmt: skip

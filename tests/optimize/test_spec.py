@@ -152,8 +152,7 @@ def test_a_grid_point_the_config_refuses_is_refused_before_anything_runs(tmp_pat
     )
     expected = (
         f"{p}: sweep (environment.bounds.y[0]=0.8, environment.bounds.y[1]=0.6): expected "
-        "values the system accepts (environment.bounds.y: [lower, upper] with lower < upper), "
-        "got [0.8, 0.6]"
+        "walls with lower < upper at every grid point (environment.bounds.y), got [0.8, 0.6]"
     )
     with pytest.raises(StudyError) as err:
         load_optimization(p)

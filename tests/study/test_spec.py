@@ -401,3 +401,50 @@ def test_reduction_errors_name_the_key(tmp_path, plot, where, expected):
     msg = str(err.value)
     assert msg.startswith(f"{tmp_path / 'study.yaml'}: {where}: expected "), msg
     assert expected in msg and "\n" not in msg
+
+
+@pytest.mark.parametrize(
+    ("sweep", "zipped", "message"),
+    [
+        # one swept side against the config's other (checked axis by axis)
+        (
+            {"environment.bounds.y[0]": [2.0, -1.0]},
+            False,
+            "sweep['environment.bounds.y[0]']: expected values the system accepts "
+            "(environment.bounds.y: [lower, upper] with lower < upper in every design), "
+            "got [2.0, 1.5]",
+        ),
+        # both sides swept: their product holds a point with the walls reversed
+        (
+            {"environment.bounds.y[0]": [-1.0, 0.5], "environment.bounds.y[1]": [0.3, 1.0]},
+            False,
+            "sweep (environment.bounds.y[0]=0.5, environment.bounds.y[1]=0.3): expected walls "
+            "with lower < upper at every grid point (environment.bounds.y), got [0.5, 0.3]",
+        ),
+        (
+            {"environment.bounds.z[0]": [0.0, 2.0], "environment.bounds.z[1]": [1.0, 1.5]},
+            True,
+            "sweep (environment.bounds.z[0]=2, environment.bounds.z[1]=1.5): expected walls "
+            "with lower < upper at every grid point (environment.bounds.z), got [2.0, 1.5]",
+        ),
+    ],
+)
+def test_reversed_walls_are_refused_before_anything_runs(tmp_path, sweep, zipped, message):
+    """A grid point whose walls are reversed used to run, every design 'excluded: outside
+    the y bounds'; vacts point refuses such a config, and so does the study now."""
+    doc = {"set": {"environment.bounds.y": [-1.5, 1.5]}, "sweep": sweep}
+    if zipped:
+        doc["zip"] = [list(sweep)]
+    p = write_study(tmp_path, doc)
+    with pytest.raises(StudyError) as err:
+        load_study(p)
+    assert str(err.value) == f"{p}: {message}"
+    # the same sides in an order that keeps lower < upper everywhere: a valid study
+    fine = {k: sorted(v, reverse=k.endswith("[0]")) for k, v in sweep.items()}
+    ok = {
+        "set": doc["set"],
+        "sweep": {k: [min(v) - 3, min(v) - 2] if k.endswith("[0]") else v for k, v in fine.items()},
+    }
+    if zipped:
+        ok["zip"] = doc["zip"]
+    assert load_study(write_study(tmp_path, ok, "ok.yaml")).size in (2, 4)

@@ -661,7 +661,7 @@ def build_system(
         mq_all[:, j] = mq
         mj_all[:, j] = mass
 
-    env = _environment(data, numeric, leaves, cq, cw)
+    env = _environment(data, numeric, leaves, cq, cw, source)
     ext = data["task"]["external_wrench"]  # a box (d, 2) or vertices (V, d): see wrench.py
     ext_arr = None
     if ext is not None:
@@ -696,7 +696,7 @@ def build_system(
 
 
 def _environment(
-    data: dict, numeric: dict[str, NDArray], leaves: _Leaves, cq: tuple, cw: tuple
+    data: dict, numeric: dict[str, NDArray], leaves: _Leaves, cq: tuple, cw: tuple, source: str
 ) -> dict[str, Any]:
     """The environment arrays of :class:`SystemBatch` (SPEC §5): an absent environment is
     :data:`~vacts_design.config.schema.DEFAULT_ENVIRONMENT` (free space).
@@ -709,10 +709,10 @@ def _environment(
         paths += [f"quadrotors[{j}].radius", f"quadrotors[{j}].arm_length"]
     paths += [f"quadrotors[{cq[i]}].winches[{cw[i] or 0}].length_range" for i in range(len(cq))]
     if any(leaves.touched(p) for p in paths):
-        return _environment_arrays(data, numeric, leaves, cq, cw)
+        return _environment_arrays(data, numeric, leaves, cq, cw, source)
     env = leaves.memo.get("environment")
     if env is None:
-        env = _environment_arrays(data, numeric, leaves, cq, cw)
+        env = _environment_arrays(data, numeric, leaves, cq, cw, source)
         for v in env.values():
             if isinstance(v, np.ndarray) and v.flags.writeable:
                 v.flags.writeable = False
@@ -721,9 +721,10 @@ def _environment(
 
 
 def _environment_arrays(
-    data: dict, numeric: dict[str, NDArray], leaves: _Leaves, cq: tuple, cw: tuple
+    data: dict, numeric: dict[str, NDArray], leaves: _Leaves, cq: tuple, cw: tuple, source: str
 ) -> dict[str, Any]:
-    """The arrays of :func:`_environment`, computed."""
+    """The arrays of :func:`_environment`, computed; walls that overrides set must keep
+    lower < upper in every design, as the config's must (ConfigError naming the first)."""
     B = leaves.size
     env = data["environment"]
     has = env is not None
@@ -745,6 +746,16 @@ def _environment_arrays(
         for k in range(2):
             if f"{path}[{k}]" in numeric:
                 bounds[:, a, k] = np.broadcast_to(numeric[f"{path}[{k}]"], (B,))
+        if path in numeric or f"{path}[0]" in numeric or f"{path}[1]" in numeric:
+            bad = np.flatnonzero(~(bounds[:, a, 0] < bounds[:, a, 1]))
+            if bad.size:
+                lo, hi = (float(v) for v in bounds[bad[0], a])
+                raise ConfigError(
+                    source,
+                    path,
+                    "[lower, upper] with lower < upper" + (" in every design" if B > 1 else ""),
+                    [None if math.isinf(lo) else lo, None if math.isinf(hi) else hi],
+                )
     quads = data["quadrotors"]
     radius = np.empty((B, len(quads)))
     for j, q in enumerate(quads):

@@ -1143,7 +1143,49 @@ def load_study(path: str | os.PathLike) -> Study:
         constraints=constraints,
     )
     _check_values(study, build_system)
+    _check_walls(study)
     return study
+
+
+def _check_walls(study: Study) -> None:
+    """Walls whose two sides are swept by two axes keep lower < upper at every grid point
+    (one swept side against the config's other, or both sides in one vector axis, is
+    :func:`_check_values`' check): the two sides over the grid dimensions they move along,
+    StudyError naming the first point."""
+    nd = len(study.shape)
+    for ax in "xyz":
+        path = f"environment.bounds.{ax}"
+        sides: list[NDArray] = []
+        movers: list[Axis] = []
+        for k in (0, 1):
+            side = None
+            for a in study.axes:
+                if a.kind != "text" and f"{path}[{k}]" in a.targets:
+                    dims = [1] * nd
+                    dims[a.dim] = a.n
+                    side = np.asarray(a.values, dtype=float).reshape(dims)
+                    movers.append(a)
+            if side is None:
+                break
+            sides.append(side)
+        if len(sides) < 2 or movers[0] is movers[1]:
+            continue
+        lo, hi = np.broadcast_arrays(*sides)
+        bad = np.argwhere(~(lo < hi))
+        if not len(bad):
+            continue
+        at = tuple(int(i) for i in bad[0])
+        where = "sweep (" + ", ".join(f"{a.key}={_plain(a.value(at[a.dim]))}" for a in movers) + ")"
+        raise StudyError(
+            study.source,
+            where,
+            f"walls with lower < upper at every grid point ({path})",
+            [float(lo[at]), float(hi[at])],
+        )
+
+
+def _plain(v: Any) -> str:
+    return f"{float(v):g}" if isinstance(v, int | float) and not isinstance(v, bool) else str(v)
 
 
 def _build_constraints(raw: dict, system: dict, source: str) -> tuple[Constraint, ...]:

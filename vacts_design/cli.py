@@ -294,6 +294,11 @@ def _cmd_simulate(args) -> int:
         report=not args.no_report,
     )
     print(f"results: {run_dir}")
+    stats = Path(run_dir) / "statistics.json"
+    if stats.is_file():
+        from .maneuver.stats import headline
+
+        print(f"summary: {headline(json.loads(stats.read_text(encoding='utf-8'))['runs'])}")
     report = Path(run_dir) / "report.html"
     if report.exists():
         print(f"report:  {report}")

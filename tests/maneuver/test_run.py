@@ -27,6 +27,19 @@ def run_dir(tmp_path_factory):
     return out
 
 
+def test_simulate_prints_what_the_runs_did(tmp_path, capsys):
+    import json
+
+    from vacts_design.maneuver.stats import headline
+
+    out = tmp_path / "run"
+    assert main(["simulate", str(STUDY), "--out", str(out), "-q", "--no-report"]) == 0
+    lines = capsys.readouterr().out.splitlines()
+    runs = json.loads((out / "statistics.json").read_text())["runs"]
+    assert lines == [f"results: {out}", f"summary: {headline(runs)}"]
+    assert lines[1].startswith("summary: payload error max ") and " cm, tension " in lines[1]
+
+
 def test_run_directory_and_tidy_time_series(run_dir):
     names = {p.name for p in run_dir.iterdir()}
     assert {"study.yaml", "system.yaml", "provenance.json", "statistics.json",

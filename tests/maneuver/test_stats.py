@@ -57,3 +57,40 @@ def test_run_statistics_and_summary():
     b = bands(log, margin)
     assert b["tension_N"].shape == (len(BAND_PERCENTILES), 101, 3)
     np.testing.assert_allclose(b["tension_N"][2], 3.0)  # the median run
+
+
+def _record(err, tmin, tmax, gamma, *, saturated=False, slack=False, lost=False, orient=None):
+    r = {
+        "payload_error_max_cm": err, "tension_min_N": tmin, "tension_max_N": tmax,
+        "capacity_margin_min_N": gamma, "saturated": saturated, "slack": slack,
+        "lost_margin": lost,
+    }  # fmt: skip
+    if orient is not None:
+        r["orientation_error_max_deg"] = orient
+    return r
+
+
+def test_the_headline_vacts_simulate_prints():
+    """vacts simulate printed only the paths; it now says in one line what the runs did."""
+    from vacts_design.maneuver.stats import headline
+
+    one = [_record(3.1784, 2.9733, 3.0325, 2.7405)]
+    assert headline(one) == (
+        "payload error max 3.18 cm, tension 2.97-3.03 N, smallest γ 2.74 N; "
+        "no winch saturated, no cable slack"
+    )
+    one = [_record(9.0, 0.0, 6.0, None, saturated=True, slack=True)]
+    assert headline(one) == (
+        "payload error max 9 cm, tension 0-6 N, smallest γ — (not computable); "
+        "a winch saturated; a cable went slack"
+    )
+    runs = [
+        _record(1.45, 2.72, 5.0, 0.5, saturated=True, orient=1.01),
+        _record(2.79, 3.0, 5.78, 0.115, saturated=True, orient=1.17),
+        _record(5.52, 2.9, 4.0, 1.2, lost=True, orient=5.25),
+    ]
+    assert headline(runs) == (
+        "3 runs: payload error max 1.45-5.52 cm (median 2.79), orientation error max "
+        "1.01-5.25° (median 1.17), tension 2.72-5.78 N, smallest γ 0.115 N; a winch saturated "
+        "in 2, a cable went slack in 0, the margin was lost in 1 of them"
+    )

@@ -131,3 +131,42 @@ def bands(log: dict[str, Any], margin: dict[str, NDArray] | None) -> dict[str, N
                 margin["capacity_margin_dynamic"], q, axis=0
             )
     return out
+
+
+def headline(records: list[dict]) -> str:
+    """One line of what the runs did (``vacts simulate`` prints it): the largest payload
+    error (cm), the orientation error of a rigid payload (deg), the tension range (N), the
+    smallest γ along the maneuver (N), and how many runs saturated a winch, let a cable go
+    slack or lost the margin."""
+    n = len(records)
+
+    def span(key: str, unit: str) -> str:
+        vals = [r[key] for r in records if r.get(key) is not None]
+        if not vals:
+            return "—"
+        lo, hi = min(vals), max(vals)
+        if n == 1 or lo == hi:
+            return f"{lo:.3g}{unit}"
+        median = f" (median {float(np.median(vals)):.3g})" if n > 2 else ""
+        return f"{lo:.3g}-{hi:.3g}{unit}{median}"
+
+    parts = [f"payload error max {span('payload_error_max_cm', ' cm')}"]
+    if "orientation_error_max_deg" in records[0]:
+        parts.append(f"orientation error max {span('orientation_error_max_deg', '°')}")
+    lo = min(r["tension_min_N"] for r in records)
+    hi = max(r["tension_max_N"] for r in records)
+    parts.append(f"tension {lo:.3g}-{hi:.3g} N")
+    if "capacity_margin_min_N" in records[0]:
+        g = [r["capacity_margin_min_N"] for r in records if r["capacity_margin_min_N"] is not None]
+        parts.append("smallest γ " + (f"{min(g):.3g} N" if g else "— (not computable)"))
+    events = [
+        (sum(bool(r["saturated"]) for r in records), "a winch saturated"),
+        (sum(bool(r["slack"]) for r in records), "a cable went slack"),
+    ]
+    if "lost_margin" in records[0]:
+        events.append((sum(bool(r["lost_margin"]) for r in records), "the margin was lost"))
+    if n == 1:
+        what = "; ".join(text for k, text in events if k) or "no winch saturated, no cable slack"
+        return ", ".join(parts) + "; " + what
+    counts = ", ".join(f"{text} in {k}" for k, text in events)
+    return f"{n} runs: " + ", ".join(parts) + f"; {counts} of them"

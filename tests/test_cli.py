@@ -165,6 +165,26 @@ def test_validate_ok(capsys):
     assert code == 0 and "valid system config" in out
 
 
+def test_validate_and_simulate_blame_a_stray_optimize_section_alike(capsys, tmp_path):
+    """A maneuver study with an optimize section: vacts validate took it for an optimisation
+    study and blamed its maneuver section; both commands must name the stray key."""
+    text = (ROOT / "studies/extra/pairs_platform.yaml").read_text()
+    system = str(ROOT / "configs/pairs_rigid_body.yaml")
+    study = tmp_path / "stray.yaml"
+    study.write_text(
+        text.replace("../../configs/pairs_rigid_body.yaml", system) + "optimize: {method: de}\n"
+    )
+    expected = (
+        f"vacts: error: {study}: optimize: expected one of the keys name, description, "
+        "system, set, maneuver, controller, disturbances, integrator, reference, got "
+        "'optimize'\n"
+    )
+    for argv in (["validate", str(study)], ["simulate", str(study), "--out", str(tmp_path / "o")]):
+        code, out, err = run(capsys, *argv)
+        assert (code, out, err) == (2, "", expected), argv
+    assert not (tmp_path / "o").exists()
+
+
 def test_console_script_runs_without_traceback(tmp_path):
     """The installed entry point: exit 2 and no traceback on a config error."""
     bad = tmp_path / "neg.yaml"

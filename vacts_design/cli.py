@@ -230,15 +230,8 @@ def _cmd_validate(args) -> int:
     from .config.yamlio import load_yaml
 
     data = load_yaml(args.file)
-    if isinstance(data, dict) and "optimize" in data:
-        from .optimize.spec import load_optimization
-
-        opt = load_optimization(args.file)
-        print(
-            f"{args.file}: valid optimisation study '{opt.name}' ({len(opt.problems)} "
-            f"optimisations, method {opt.method}, budget {opt.budget} design evaluations each)"
-        )
-        return 0
+    # a maneuver section makes a maneuver study whatever else the file holds (vacts run and
+    # vacts simulate tell it so): a stray optimize section is then its error, not maneuver
     if isinstance(data, dict) and "maneuver" in data:
         from .maneuver.spec import load_maneuver
 
@@ -246,6 +239,15 @@ def _cmd_validate(args) -> int:
         print(
             f"{args.file}: valid maneuver study '{man.name}' ({man.duration:g} s, "
             f"{len(man.segments)} segments, {man.ticks} controller ticks)"
+        )
+        return 0
+    if isinstance(data, dict) and "optimize" in data:
+        from .optimize.spec import load_optimization
+
+        opt = load_optimization(args.file)
+        print(
+            f"{args.file}: valid optimisation study '{opt.name}' ({len(opt.problems)} "
+            f"optimisations, method {opt.method}, budget {opt.budget} design evaluations each)"
         )
         return 0
     if isinstance(data, dict) and ("sweep" in data or "system" in data):

@@ -46,15 +46,22 @@ def _cm(v: Any) -> str:
 
 
 def _tracking(stats: dict, ref: dict | None, m: int) -> dict[str, Any]:
+    """The tracking table of run 0: payload axes and cables in cm (as the paper); a rigid
+    payload's statistics (those holding ``orientation_error_*_deg``) add its orientation
+    error in degrees, so its headers leave the unit to each quantity."""
     run = stats["runs"][0]
     ref = ref or {}
-    headers = ["quantity", "simulated mean [cm]", "simulated std [cm]"]
-    if ref:
-        headers += ["paper mean [cm]", "paper std [cm]"]
+    rigid = "orientation_error_mean_deg" in run
+    if rigid:  # quantities of two units: each row names its own
+        cm, headers = " [cm]", ["quantity", "simulated mean", "simulated std", "simulated max"]
+        headers += ["paper mean", "paper std"] if ref else []
+    else:
+        cm, headers = "", ["quantity", "simulated mean [cm]", "simulated std [cm]"]
+        headers += ["paper mean [cm]", "paper std [cm]"] if ref else []
     rows = []
 
     def row(name, mean, std, rmean, rstd):
-        r = [name, _cm(mean), f"{std:.2f}"]
+        r = [name + cm, _cm(mean), f"{std:.2f}"] + (["—"] if rigid else [])
         if ref:
             r += [_cm(rmean), "—" if rstd is None else f"{rstd:.2f}"]
         rows.append(r)
@@ -75,7 +82,23 @@ def _tracking(stats: dict, ref: dict | None, m: int) -> dict[str, Any]:
             (ref.get("cable_error_mean_cm") or [None] * m)[i],
             (ref.get("cable_error_std_cm") or [None] * m)[i],
         )
-    return {"headers": headers, "rows": rows}
+    note = None
+    if rigid:
+        paper = ["—", "—"] if ref else []
+        means = fmt_column(run["orientation_error_mean_deg"])
+        stds = fmt_column(run["orientation_error_std_deg"])
+        for k, ax in enumerate("xyz"):
+            rows.append([f"orientation error about {ax} [deg]", means[k], stds[k], "—", *paper])
+        rows.append(
+            ["orientation error angle [deg]", "—", "—", fmt(run["orientation_error_max_deg"])]
+            + paper
+        )
+        note = (
+            "The orientation error of the rigid payload is the rotation vector of R_p R_dᵀ "
+            "(actual relative to desired, world axes, degrees): its mean and standard "
+            "deviation per axis, and the largest angle it reaches."
+        )
+    return {"headers": headers, "rows": rows, "note": note}
 
 
 def _saturation_story(ts: dict[str, Any], controller: dict) -> str:
@@ -354,6 +377,7 @@ def build_maneuver_report(run_dir: str | Path) -> Path:
         rows = []
         for key, label in (
             ("payload_error_max_cm", "largest payload error [cm]"),
+            ("orientation_error_max_deg", "largest orientation error angle [deg]"),
             ("tension_min_N", "smallest tension [N]"),
             ("tension_max_N", "largest tension [N]"),
             ("capacity_margin_dynamic_min_N", "smallest dynamic γ [N]"),

@@ -7,11 +7,13 @@ import json
 from html.parser import HTMLParser
 from pathlib import Path
 
+import numpy as np
 import pytest
 import yaml
 
 from tests.support import CONFIGS, DATA, ROOT
 from vacts_design.cli import main
+from vacts_design.maneuver.output import read_timeseries
 from vacts_design.maneuver.report import build_maneuver_report
 from vacts_design.report.page import fmt, fmt_column
 
@@ -138,3 +140,20 @@ def test_a_point_mass_report_has_no_orientation_error(point_mass_run):
         f"cable {i} length" for i in (1, 2, 3)
     ]
     assert not any("orientation" in p for p in page.paragraphs["tracking"])
+
+
+def test_the_pairs_report_says_how_far_feedback_moved_the_winches(pairs_run):
+    """No segment of the pairs maneuver targets a cable length: the report said "no winch
+    can saturate", though eq. 31's feedback drives them; it quotes the stored numbers."""
+    first = _stats(pairs_run)["runs"][0]
+    ts = read_timeseries(pairs_run / "timeseries.parquet")
+    assert not np.any(ts["winch_speed_desired"])
+    assert np.abs(ts["winch_speed"][0]).max() < 5e-5 and not any(first["winch_saturated_fraction"])
+    story = [p for p in _page(pairs_run).paragraphs["tracking"] if "winch" in p]
+    assert story == [
+        "No segment of this maneuver moves a cable length (the desired winch speeds are "
+        "zero), so the winches move only by the feedback of eq. 31 on the cable-length "
+        f"errors: in run {first['run']} the winches stay still (|l̇| below 0.05 mm/s "
+        "throughout), and the speed limit clipped none of them (0.0 % of the time on every "
+        "cable)."
+    ]

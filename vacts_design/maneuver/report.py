@@ -101,11 +101,37 @@ def _tracking(stats: dict, ref: dict | None, m: int) -> dict[str, Any]:
     return {"headers": headers, "rows": rows, "note": note}
 
 
-def _saturation_story(ts: dict[str, Any], controller: dict) -> str:
-    """Where the quintic's peak speed stands against the clip limit, per cable (run 0)."""
+def _saturation_story(ts: dict[str, Any], controller: dict, run: dict, winched: bool = True) -> str:
+    """Where the quintic's peak speed stands against the clip limit, per cable (run 0).
+
+    Without a desired cable motion the winches still follow eq. 31's feedback on the length
+    errors: the sentence gives run 0's largest drum speed |l̇| (timeseries) and its winch
+    saturation fractions (statistics) instead."""
     vd = np.abs(ts["winch_speed_desired"])
     if not np.any(vd > 0):
-        return "No cable length moves in this maneuver: no winch can saturate."
+        if not winched:
+            return "The cables keep their lengths (ACTS: no winches): no winch can saturate."
+        speed = np.abs(ts["winch_speed"][0])  # (ticks + 1, m), m/s
+        i = int(np.argmax(speed.max(axis=0)))
+        k = int(np.argmax(speed[:, i]))
+        peak = float(speed[k, i]) * 1000
+        moved = (
+            f"the largest |l̇| is {peak:.1f} mm/s (cable {i + 1} at {ts['time'][k]:g} s)"
+            if peak >= 0.05
+            else "the winches stay still (|l̇| below 0.05 mm/s throughout)"
+        )
+        sat = run["winch_saturated_fraction"]
+        j = int(np.argmax(sat))
+        clipped = (
+            f"the speed limit clipped cable {j + 1} the most, {100 * sat[j]:.1f} % of the time"
+            if sat[j] > 0
+            else "the speed limit clipped none of them (0.0 % of the time on every cable)"
+        )
+        return (
+            "No segment of this maneuver moves a cable length (the desired winch speeds are "
+            "zero), so the winches move only by the feedback of eq. 31 on the cable-length "
+            f"errors: in run {run['run']} {moved}, and {clipped}."
+        )
     k = int(np.argmax(vd.max(axis=1)))
     lim = ts["winch_speed_limit"][0, k]
     parts = []
@@ -124,7 +150,7 @@ def _saturation_story(ts: dict[str, Any], controller: dict) -> str:
     )
 
 
-def _comparison(ts: dict[str, Any], stats: dict, study: dict) -> list[str]:
+def _comparison(ts: dict[str, Any], stats: dict, study: dict, winched: bool = True) -> list[str]:
     ref = study.get("reference")
     paras = []
     if ref:
@@ -139,7 +165,7 @@ def _comparison(ts: dict[str, Any], stats: dict, study: dict) -> list[str]:
             "the study, so it tracks far better; the disturbances were not tuned to match "
             "the paper."
         )
-    paras.append(_saturation_story(ts, study.get("controller", {})))
+    paras.append(_saturation_story(ts, study.get("controller", {}), stats["runs"][0], winched))
     s = stats["runs"][0]
     ez = s["payload_error_mean_cm"][2]
     if not study.get("controller", {}).get("moment_feedforward", False) and abs(ez) > 0.1:
@@ -446,7 +472,9 @@ def build_maneuver_report(run_dir: str | Path) -> Path:
         ],
         summary=summary,
         tracking=_tracking(stats, study.get("reference"), m),
-        comparison=_comparison(ts, stats, study),
+        comparison=_comparison(
+            ts, stats, study, winched=system.get("architecture", "vacts") == "vacts"
+        ),
         first_run=first["run"],
         figures=figs,
         margin=margin,

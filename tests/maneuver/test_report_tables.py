@@ -127,8 +127,15 @@ def test_the_monte_carlo_table_of_a_rigid_payload_gives_its_largest_orientation_
     rows = _page(pairs_run).tables["monte-carlo"][-1]
     assert [
         "largest orientation error angle [deg]",
-        *fmt_column([p[k] for k in ("p5", "p50", "p95")]),
+        *fmt_column([p[k] for k in ("p5", "p50", "p95")], zeros=True),
     ] in rows
+    # every cell of the table with its four significant digits (2.42 | 2.49 | 2.506 before)
+    header, *body = rows
+    assert header == ["per-run statistic", "5 %", "median", "95 %"]
+    for row in body:
+        for cell in row[1:]:
+            digits = cell.split("e")[0].lstrip("-").replace(".", "").lstrip("0")
+            assert cell == "0" or len(digits) == 4, row
 
 
 def test_a_point_mass_report_has_no_orientation_error(point_mass_run):

@@ -482,3 +482,23 @@ def test_unsafe_names_and_output_directories(tmp_path):
     with pytest.raises(RunError, match="symbolic link"):
         run_study(SMALL, out=run, report=False)
     assert list(elsewhere.iterdir()) == []
+
+
+def test_provenance_records_the_command_as_it_was_typed(tmp_path):
+    """Under ``python -m vacts_design.cli`` sys.argv[0] is the path of cli.py: provenance
+    said ``.../vacts_design/cli.py run ...``, a command nobody typed."""
+    study = tmp_path / "s.yaml"
+    study.write_text(
+        yaml.safe_dump(
+            {
+                "name": "cmd",
+                "system": str(ROOT / "configs" / "vacts_table2.yaml"),
+                "sweep": {"cables[*].inclination": [40, 50]},
+            }
+        )
+    )
+    out = tmp_path / "run"
+    argv = [sys.executable, "-m", "vacts_design.cli", "run", str(study), "--out", str(out), "-q"]
+    subprocess.run([*argv, "--no-report"], check=True, cwd=ROOT, capture_output=True)
+    command = json.loads((out / "provenance.json").read_text())["command"]
+    assert command[1:] == [*argv[1:], "--no-report"]

@@ -410,7 +410,8 @@ def build_maneuver_report(run_dir: str | Path) -> Path:
         ):
             p = pct.get(key)
             if p:
-                rows.append([label, *fmt_column([p[f"p{q}"] for q in (5, 50, 95)])])
+                # every percentile of a statistic to its four digits (2.420, 2.490, 2.506)
+                rows.append([label, *fmt_column([p[f"p{q}"] for q in (5, 50, 95)], zeros=True)])
         mc = {
             "kv": [
                 ("runs", str(n_runs)),

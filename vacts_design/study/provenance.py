@@ -154,7 +154,9 @@ def collect(
             "executable": sys.executable,
         },
         "cpu_count": os.cpu_count(),
-        "command": list(sys.argv),
+        # the interpreter's own command line: `python -m vacts_design.cli run ...` is not
+        # `.../vacts_design/cli.py run ...` (sys.argv[0] under -m); library callers: sys.argv
+        "command": list(getattr(sys, "orig_argv", None) or sys.argv),
         "study": {
             "name": study.name,
             "path": str(study.path),

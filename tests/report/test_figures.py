@@ -371,6 +371,18 @@ def test_heatmap_of_a_positive_metric_uses_a_sequential_map(stored):
     assert not isinstance(ax.collections[0].norm, mcolors.TwoSlopeNorm)
 
 
+def test_heatmap_caption_names_the_reduction_applied(stored):
+    # the default reduction is the best design of each cell: max for γ, min for 1/w_s,
+    # named as a study writes it ("best" is no value of reduce)
+    data, _ = stored
+    for z, how in (("capacity_margin", "max"), ("reciprocal_manipulability", "min")):
+        fig = plots.heatmap_plot(data, x=fab.RADIUS, y=fab.INCL, z=z, axes=AXES)
+        assert fig.vacts_notes[0] == (
+            f"each cell: best over winch offset (reduce: {how}); only admissible designs "
+            "(status ≠ excluded) count"
+        )
+
+
 def test_heatmap_on_a_one_row_grid_hatches_cells(stored):
     data, _ = stored
     sel = np.asarray(data[fab.RADIUS]) == 0.05

@@ -426,7 +426,8 @@ def test_captions_name_every_reduction(html_text):
     assert caption.count("best over") == 1
     assert "</strong> capacity margin γ against inclination θ. Capacity" not in caption
     heat = _figure(html_text, "04-heatmap-capacity_margin-drum_radius-inclination-vacts")
-    assert "Each cell: best over winch offset (reduce: best); only admissible" in heat
+    # the reduction it applied, as the study names it (max | min | mean | slice)
+    assert "Each cell: best over winch offset (reduce: max); only admissible" in heat
 
 
 def test_slice_names_the_grid_values_and_lists_its_designs(light_run, tmp_path):

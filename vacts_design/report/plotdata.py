@@ -922,14 +922,15 @@ def heatmap_data(
     xs = xv * (axis_scale(x) if xcats is None else 1)
     ys = yv * (axis_scale(y) if ycats is None else 1)
     grids = []
-    phrase = ""
+    phrase = how = ""
     argmax: list[dict[str, Any]] = []
     for arch in archs:
         mask = _arch_mask(cols, arch)
-        red, arg, has, _how, ph = _reduction(
+        red, arg, has, how_arch, ph = _reduction(
             cols, gkey, nx * ny, hidden, mask, zvals, reduce, at, lower_better
         )
-        phrase = phrase or ph
+        if ph and not phrase:
+            phrase, how = ph, how_arch
         Z = np.where(has, red, np.nan).reshape(ny, nx)
         if ph:
             for cell in np.flatnonzero(np.isfinite(red) & has & (arg >= 0)):
@@ -948,7 +949,7 @@ def heatmap_data(
     finite = allz[np.isfinite(allz)]
     notes: list[str] = []
     if phrase:
-        notes.append(f"each cell: {phrase} (reduce: {reduce or 'best'}){ADMISSIBLE}")
+        notes.append(f"each cell: {phrase} (reduce: {how}){ADMISSIBLE}")
     if is_gamma or (finite.size and finite.min() < 0 < finite.max()):
         # centred at 0; each side spans its own range so small margins stay visible
         lo = float(finite.min()) if finite.size else -1.0

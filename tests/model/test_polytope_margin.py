@@ -1,5 +1,7 @@
 """Two cables on one multirotor (s_j = 2): tension polygons and the qhull margin path."""
 
+import warnings
+
 import numpy as np
 import pytest
 from hypothesis import given, settings
@@ -72,6 +74,22 @@ def test_pairs_margin_monotone_in_thrust_and_symmetric():
     )
     g = res.capacity_margin
     assert np.all(np.isfinite(g)) and np.all(np.diff(g) >= -1e-9)
+
+
+def test_pairs_that_cannot_hover_warn_nothing():
+    # a multirotor that cannot hover has an empty tension polygon: its bounds are NaN, its
+    # reason says why, and nothing is printed (it was "RuntimeWarning: All-NaN slice
+    # encountered" twice on stderr, from `vacts point` too)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        res = evaluate_batch(PAIRS, {"quadrotors[*].thrust_max": np.array([1.0, 4.5])})
+    assert np.isnan(res.tension.lo[0]).all() and np.isnan(res.tension.hi[0]).all()
+    assert np.isfinite(res.tension.lo[1]).all() and np.isfinite(res.tension.hi[1]).all()
+    assert list(res.reasons()) == [
+        "infeasible: multirotor 1 cannot hover (its weight exceeds its thrust window)",
+        "",
+    ]
+    assert np.isnan(res.capacity_margin[0]) and res.capacity_margin[1] > 0
 
 
 @settings(max_examples=5, deadline=None)

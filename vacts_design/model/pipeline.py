@@ -493,10 +493,11 @@ def _pair(sysb, j, ms, mine, u_world, samples, out, source) -> None:
     pts, empty, split = pair_tension_polygon(
         ms, u1, u2, psi, directions=PAIR_DIRECTIONS, samples=samples
     )
-    with np.errstate(invalid="ignore"):
-        for k, i in enumerate(mine):
-            out["lo"][:, i] = np.where(empty, np.nan, np.nanmin(pts[..., k], axis=1))
-            out["hi"][:, i] = np.where(empty, np.nan, np.nanmax(pts[..., k], axis=1))
+    # fmin/fmax skip NaN as nanmin/nanmax do (which reduce with them), and give NaN for a
+    # polygon with no point (a multirotor that cannot hover) without a RuntimeWarning
+    for k, i in enumerate(mine):
+        out["lo"][:, i] = np.where(empty, np.nan, np.fmin.reduce(pts[..., k], axis=1))
+        out["hi"][:, i] = np.where(empty, np.nan, np.fmax.reduce(pts[..., k], axis=1))
     zero = np.zeros(sysb.size)
     s0 = ms.slacks_multi([zero, zero], [u1, u2], psi)
     hover_ok = (s0["hi"] >= 0) & ~s0["window_empty"]

@@ -61,7 +61,7 @@ def test_point_without_gamma_shows_no_binding_facet(capsys):
     args = ("point", cfg, "--set", "quadrotors[*].thrust_max=1")
     code, out, _ = run(capsys, *args)
     assert code == 0
-    assert "capacity margin γ = — N" in out and "cannot hover" in out
+    assert "capacity margin γ = —  [infeasible]" in out and "cannot hover" in out  # no "— N"
     assert "binding facet" not in out
     code, out, _ = run(capsys, *args, "--json")
     assert code == 0

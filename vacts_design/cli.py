@@ -135,7 +135,9 @@ def _human(res, path: str, elapsed: float) -> str:
     if d["status"] == "excluded":
         verdict = "excluded" + (", γ ≥ 0" if d["feasible"] else "")
     lines.append(
-        f"capacity margin γ = {_fmt(d['capacity_margin'])} N  [{verdict}]"
+        f"capacity margin γ = {_fmt(d['capacity_margin'])}"
+        + (" N" if d["capacity_margin"] is not None else "")  # no unit after "—"
+        + f"  [{verdict}]"
         + (f"  — {d['reason']}" if d["reason"] else "")
     )
     if d["binding_facet"] is not None:

@@ -502,7 +502,18 @@ def test_excluded_designs_are_counted_never_picked(tmp_path):
     listing = text.split('id="01-line-capacity_margin-vs-inclination-designs"')[1]
     listing = listing.split("</details>")[0]
     assert "<td>excluded</td>" not in listing
-    assert "excluded: breaks a constraint of the study" in _section(text, "limits")
+    limits = _section(text, "limits")
+    assert "excluded: breaks a constraint of the study" in limits
+    # excluded designs may keep γ ≥ 0: the section said "are not feasible" of every row that
+    # is not ok, and "infeasible designs" of the rows its limits are counted over
+    statuses = sorted(set(cols["status"]) - {"ok"})
+    what = f"not ok ({', '.join(statuses)})"
+    n_bad = sum(1 for s in cols["status"] if s != "ok")
+    assert f"rows (design × architecture) are {what}." in limits
+    assert f"{n_bad:,} of {len(cols['status']):,} rows" in limits
+    assert "What limits the designs that are not ok" in limits
+    assert f"(designs that are {what}; counted per design" in limits
+    assert "are not feasible" not in text and "What limits the infeasible designs" not in text
 
 
 def test_rebuilding_gives_the_same_bytes(light_run, tmp_path):
@@ -753,3 +764,45 @@ def test_the_top_designs_are_the_brute_force_top_k_ties_by_row(seed, n, k, disti
     finally:
         html_mod.TOP_SAMPLE = old
     np.testing.assert_array_equal(got, want)
+
+
+def test_a_text_sweep_axis_has_no_unit():
+    """studies/yaw_policy.yaml sweeps yaw over radial | optimal: the sweep table and the
+    best designs' header said "yaw [°]" (the unit of a numeric yaw) above text."""
+    import numpy as np
+
+    from vacts_design.report import explore
+    from vacts_design.report.html import _axis_header, _study_section
+    from vacts_design.report.table import Columns
+
+    cols = Columns(
+        {
+            "quadrotors[*].yaw": np.array(["radial", "optimal", "radial"], dtype=object),
+            "cables[*].inclination": np.array([40.0, 50.0, 60.0]),
+            "capacity_margin_N": np.array([1.0, 2.0, 3.0]),
+        }
+    )
+    study = {"sweep": {"quadrotors[*].yaw": ["radial", "optimal"], "cables[*].inclination": [40]}}
+    assert str(_axis_header("quadrotors[*].yaw", cols)) == (
+        '<span title="quadrotors[*].yaw">yaw</span>'
+    )
+    assert str(_axis_header("cables[*].inclination", cols)).endswith(">inclination θ [°]</span>")
+    labels = [r[1] for r in _study_section(study, cols, ["vacts"])["axes"]]
+    assert labels == ["yaw", "inclination θ [°]"]
+    shown = {c["name"]: c["label"] for c in explore._columns(cols, np.arange(3), study)}
+    assert shown["quadrotors[*].yaw"] == "yaw"
+    assert shown["cables[*].inclination"] == "inclination θ [°]"
+
+
+def test_the_limits_of_a_run_without_excluded_designs_speak_of_infeasible_ones(html_text, run_dir):
+    import pandas as pd
+
+    st = pd.read_parquet(run_dir / "results.parquet", columns=["status"])["status"]
+    assert sorted(set(st)) == ["infeasible", "ok"]  # the fixture: no excluded, no error row
+    limits = _section(html_text, "limits")
+    assert (
+        f"{(st != 'ok').sum():,} of {len(st):,} rows (design × architecture) are infeasible."
+        in limits
+    )
+    assert "What limits the infeasible designs" in limits
+    assert "(infeasible designs; counted per design" in limits

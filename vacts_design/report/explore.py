@@ -203,7 +203,7 @@ def _columns(cols: Columns, rows: np.ndarray, study: Mapping[str, Any]) -> list[
         except KeyError:
             continue
         for k, c in enumerate(names):
-            label = plots.axis_label(key)
+            label = plots.axis_label(key, text=cols.is_text(c))
             if len(names) > 1:
                 label = label.replace(" [", f" {'xyz'[k] if k < 3 else k} [", 1)
             if cols.is_text(c):

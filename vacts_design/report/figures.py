@@ -990,7 +990,9 @@ def _draw_limits(p: dict[str, Any]) -> _NotedFigure:
             transform=axb.transAxes,
         )
         axb.set_axis_off()
-    scope = "infeasible designs" if cnt["limits_scope"] == "infeasible" else "all designs"
+    what = cnt.get("not_ok_text", "infeasible")
+    which = "infeasible designs" if what == "infeasible" else "designs " + what
+    scope = which if cnt["limits_scope"] == "infeasible" else "all designs"
     axb.set_title(f"(b) binding upper-tension limit, {scope}")
     for ax in (axa, axb):
         if len(archs) > 1 and ax.get_legend_handles_labels()[0]:

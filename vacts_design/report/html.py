@@ -189,9 +189,10 @@ def _axis_value(cols: Columns, key: str, row: int) -> Any:
     return vals[0] if len(vals) == 1 else vals
 
 
-def _axis_header(key: str, cols: Mapping[str, Any]) -> Markup:
-    label = plots.axis_label(key)
-    if len(plots.axis_columns(cols.keys(), key)) > 1:
+def _axis_header(key: str, cols: Columns) -> Markup:
+    names = plots.axis_columns(cols.keys(), key)
+    label = plots.axis_label(key, text=all(cols.is_text(c) for c in names))
+    if len(names) > 1:
         label += " (x, y, z)"
     return _span(label, title=key)
 
@@ -542,7 +543,8 @@ def _study_section(study: dict, cols: Columns, archs: list[str]) -> dict[str, An
                 rng = ", ".join(map(str, vals[:6]))
         else:
             rng = "; ".join(fmt_column([list(r) for r in g.values[:6]])) + (" …" if n > 6 else "")
-        arows.append([_code(key), plots.axis_label(key), str(n), rng])
+        text = all(cols.is_text(c) for c in names)
+        arows.append([_code(key), plots.axis_label(key, text=text), str(n), rng])
     return {"rows": rows, "axes": arows}
 
 
@@ -649,6 +651,11 @@ def _limits_section(cols: Columns, study_name: str, figs: _Figures) -> dict[str,
     cnt = plots.limit_counts(cols)
     archs = cnt["architectures"]
     out: dict[str, Any] = {"rows": cnt["rows"], "not_ok": cnt["not_ok"], "fig": None}
+    what = out["what"] = cnt["not_ok_text"]  # "infeasible", or "not ok (excluded, ...)"
+    out["title"] = (
+        "What limits the infeasible designs" if what == "infeasible" else
+        "What limits the designs that are not ok"
+    )  # fmt: skip
     out["reasons"] = {
         "headers": ["reason", *(a.upper() for a in archs), "total"],
         "rows": [
@@ -656,7 +663,8 @@ def _limits_section(cols: Columns, study_name: str, figs: _Figures) -> dict[str,
             for r, v in cnt["reasons"].items()
         ],
     }
-    out["scope"] = "infeasible designs" if cnt["limits_scope"] == "infeasible" else "all designs"
+    which = "infeasible designs" if what == "infeasible" else "designs that are " + what
+    out["scope"] = which if cnt["limits_scope"] == "infeasible" else "all designs"
     out["limits"] = {
         "headers": ["binding limit", *(a.upper() for a in archs), "total"],
         "rows": [
@@ -670,11 +678,9 @@ def _limits_section(cols: Columns, study_name: str, figs: _Figures) -> dict[str,
             _Fig(
                 "limits",
                 "What limits the designs",
-                "(a) Number of infeasible designs per reason, per architecture. (b) The limit that "
-                "sets each cable's upper tension bound t̄ (propeller saturation, winch torque, …), "
-                "counted over the "
-                + ("infeasible" if cnt["limits_scope"] == "infeasible" else "all")
-                + " designs.",
+                f"(a) Number of {which} per reason, per architecture. (b) The limit that "
+                "sets each cable's upper tension bound t̄ (propeller saturation, winch torque, "
+                f"…), counted over the {out['scope']}.",
             ),
             data,
         )
@@ -971,7 +977,7 @@ def _page(
         ("overview", "Results at a glance"),
         ("best", "Best designs"),
         ("figures", "Figures"),
-        ("limits", "What limits the infeasible designs"),
+        ("limits", limits["title"]),
         ("designs", "Exported designs"),
         ("provenance", "Provenance"),
         ("files", "Files"),

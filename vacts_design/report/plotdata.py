@@ -175,10 +175,11 @@ def _axis_info(key: str) -> tuple[str, str, float]:
     return label, unit, scale
 
 
-def axis_label(key: str) -> str:
-    """Axis label with its unit in brackets, e.g. ``drum radius [mm]``."""
+def axis_label(key: str, text: bool = False) -> str:
+    """Axis label with its unit in brackets, e.g. ``drum radius [mm]``; ``text``: the axis
+    holds text values (``yaw: radial | optimal``), which have no unit: the label alone."""
     label, unit, _ = _axis_info(key)
-    return f"{label} [{unit}]"
+    return label if text else f"{label} [{unit}]"
 
 
 def axis_scale(key: str) -> float:
@@ -586,17 +587,23 @@ def limit_counts(data: Mapping[str, Any]) -> dict[str, Any]:
     """Counts per reason (non-ok rows) and per binding upper-tension limit, per architecture.
 
     Returns ``{'architectures': [...], 'reasons': {reason: {arch: n}},
-    'limits': {limit: {arch: n}}, 'limits_scope': 'infeasible' | 'all', 'cables': m}``;
-    ``limits`` counts (design, cable) pairs whose upper tension bound is set by the limit.
+    'limits': {limit: {arch: n}}, 'limits_scope': 'infeasible' | 'all', 'cables': m,
+    'rows': n, 'not_ok': k, 'not_ok_text': ...}``; ``limits`` counts (design, cable) pairs
+    whose upper tension bound is set by the limit, over the rows that are not ok
+    (``limits_scope`` 'infeasible') or all; ``not_ok_text`` says what those rows are:
+    ``infeasible``, or ``not ok (excluded, infeasible)`` when some broke a constraint (an
+    excluded design may keep γ ≥ 0) or could not be computed.
     Counted on integer codes (one ``bincount`` per column, no string per row).
     """
     cols = as_columns(data)
     n = cols.rows
     arch, archs = arch_codes(cols)
+    kinds: list[str] = []
     if "status" in cols:
         st = cols.coded("status")
         ok = np.flatnonzero(st.labels == "ok")
         bad = np.asarray(st.codes) != (ok[0] if ok.size else -1)
+        kinds = sorted(set(cols.labels_of("status")) - {"ok"})
     else:
         bad = np.zeros(n, bool)
     reasons: dict[str, dict[str, int]] = {}
@@ -622,6 +629,9 @@ def limit_counts(data: Mapping[str, Any]) -> dict[str, Any]:
         "cables": len(limcols),
         "rows": n,
         "not_ok": int(bad.sum()),
+        "not_ok_text": (
+            "infeasible" if kinds in ([], ["infeasible"]) else f"not ok ({', '.join(kinds)})"
+        ),
     }
 
 

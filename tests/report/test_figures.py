@@ -561,3 +561,46 @@ print(json.dumps({{"pyplot": pyplot, "changed": changed}}))
     assert proc.returncode == 0, proc.stderr
     out = json.loads(proc.stdout.strip().splitlines()[-1])
     assert out == {"pyplot": False, "changed": []}
+
+
+def test_a_heatmap_cell_of_excluded_designs_only_is_no_admissible_design_not_a_failure():
+    """A 3 x 3 grid of γ: the cell (1, 1) holds only excluded designs, the cell (2, 0) no
+    number.  The excluded cell was grey, "not computable"; the infeasible cell beside it
+    (γ < 0 at (0, 1)) was not hatched: the contour through cell centres leaves out the
+    quads touching a masked cell."""
+    from matplotlib.patches import Rectangle
+
+    xs, ys = [1.0, 2.0, 3.0], [10.0, 20.0, 30.0]
+    x, y = np.meshgrid(xs, ys)
+    g = np.array([[1.0, 2.0, 3.0], [-1.0, 5.0, 2.0], [np.nan, 1.0, 4.0]])
+    status = np.full(g.shape, "ok", dtype=object)
+    status[g < 0] = "infeasible"
+    status[1, 1] = "excluded"
+    data = {
+        "quadrotors[*].winches[0].drum_radius": x.ravel() / 1e3,
+        "cables[*].inclination": y.ravel(),
+        "capacity_margin_N": g.ravel(),
+        "status": status.ravel(),
+    }
+    fig = plots.heatmap_plot(
+        data, x="quadrotors[*].winches[0].drum_radius", y="cables[*].inclination",
+        z="capacity_margin",
+    )  # fmt: skip
+    (ax,) = _data_axes(fig)
+    texts = _legend_texts(ax)
+    assert "no admissible design" in texts and "not computable" in texts
+    cells = {
+        (round(r.get_x() + r.get_width() / 2, 6), round(r.get_y() + r.get_height() / 2, 6)):
+        r.get_hatch()
+        for r in ax.patches if isinstance(r, Rectangle)
+    }  # fmt: skip
+    assert cells[(2.0, 20.0)] == ".."  # the excluded cell
+    assert cells[(1.0, 20.0)] == "///"  # the infeasible cell beside it
+    # only the excluded cell: no "not computable" entry
+    data["capacity_margin_N"] = np.nan_to_num(g, nan=1.0).ravel()
+    fig = plots.heatmap_plot(
+        data, x="quadrotors[*].winches[0].drum_radius", y="cables[*].inclination",
+        z="capacity_margin",
+    )  # fmt: skip
+    texts = _legend_texts(_data_axes(fig)[0])
+    assert "no admissible design" in texts and "not computable" not in texts

@@ -433,6 +433,7 @@ def _draw_heatmap(p: dict[str, Any]) -> _NotedFigure:
     mesh = None
     for ax, panel in zip(axs, panels, strict=True):
         Z, bad = panel["Z"], panel["bad"]
+        void = np.asarray(panel.get("void", np.zeros(Z.shape, bool)), dtype=bool)
         ax.grid(False)
         mesh = ax.pcolormesh(xs, ys, Z, cmap=cmap, norm=norm, shading="nearest")
         handles: list[Artist] = []
@@ -445,6 +446,15 @@ def _draw_heatmap(p: dict[str, Any]) -> _NotedFigure:
                 ax.contourf(ex, ey, Zm, levels=[floor, 0.0], colors="none", hatches=["///"])
                 if np.nanmax(Z) > 0:
                     ax.contour(ex, ey, Zm, levels=[0.0], colors="k", linewidths=1.2)
+                # the contour runs through cell centres and leaves out the quads touching a
+                # masked cell: the infeasible cells beside one are hatched cell by cell
+                near = np.pad(~np.isfinite(Z), 1)
+                beside = np.zeros(Z.shape, bool)
+                for dy in (0, 1, 2):
+                    for dx in (0, 1, 2):
+                        beside |= near[dy : dy + Z.shape[0], dx : dx + Z.shape[1]]
+                if (bad & beside).any():
+                    _hatch_cells(ax, xs, ys, bad & beside)
             else:
                 _hatch_cells(ax, xs, ys, bad)
             handles.append(
@@ -453,7 +463,13 @@ def _draw_heatmap(p: dict[str, Any]) -> _NotedFigure:
                 )
             )
             handles.append(Line2D([], [], color="k", lw=1.2, label="γ = 0"))
-        if np.isnan(Z).any():
+        if void.any():  # every design of the cell excluded: nothing to show, not a failure
+            grey: dict[str, Any] = {
+                "facecolor": "white", "edgecolor": "0.55", "hatch": "..", "hatchcolor": "0.45"
+            }  # fmt: skip
+            _hatch_cells(ax, xs, ys, void, **grey)
+            handles.append(Patch(**grey, label="no admissible design"))
+        if (np.isnan(Z) & ~void).any():
             handles.append(Patch(facecolor="#c8c8c8", label="not computable"))
         best = panel["best"]
         if best is not None:
@@ -515,19 +531,14 @@ def _padded(v: np.ndarray) -> np.ndarray:
     return np.concatenate([[e[0]], v, [e[-1]]])
 
 
-def _hatch_cells(ax, xs, ys, bad) -> None:
+def _hatch_cells(ax, xs, ys, cells, **style: Any) -> None:
+    """Hatch the ``cells`` (a boolean grid) of a heatmap one rectangle each (``style``:
+    the rectangles' colours and hatch; default the infeasible region's)."""
+    style = {"facecolor": "none", "edgecolor": "#7f0000", "hatch": "///", **style}
     ex, ey = _edges(xs), _edges(ys)
-    for iy, ix in zip(*np.nonzero(bad), strict=True):
+    for iy, ix in zip(*np.nonzero(cells), strict=True):
         ax.add_patch(
-            Rectangle(
-                (ex[ix], ey[iy]),
-                ex[ix + 1] - ex[ix],
-                ey[iy + 1] - ey[iy],
-                facecolor="none",
-                edgecolor="#7f0000",
-                hatch="///",
-                lw=0.8,
-            )
+            Rectangle((ex[ix], ey[iy]), ex[ix + 1] - ex[ix], ey[iy + 1] - ey[iy], lw=0.8, **style)
         )
 
 

@@ -407,7 +407,8 @@ def _heatmap(figs: _Figures, i, spec, cols: Columns, axes, study) -> _Fig:
     if zcol.startswith("capacity_margin"):
         parts.append(
             "Colour centred at γ = 0 (blue feasible, red infeasible); hatched: infeasible"
-            " region (γ < 0) bounded by the black γ = 0 line; grey: not computable."
+            " region (γ < 0) bounded by the black γ = 0 line; grey: not computable; dotted:"
+            " no admissible design (every design of the cell excluded)."
         )
     parts.append("The star marks the best cell.")  # + the notes, once drawn
     cap = " ".join(parts)

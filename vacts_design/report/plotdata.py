@@ -932,6 +932,7 @@ def heatmap_data(
     xs = xv * (axis_scale(x) if xcats is None else 1)
     ys = yv * (axis_scale(y) if ycats is None else 1)
     grids = []
+    voids: list[NDArray[np.bool_]] = []
     phrase = how = ""
     argmax: list[dict[str, Any]] = []
     for arch in archs:
@@ -942,6 +943,7 @@ def heatmap_data(
         if ph and not phrase:
             phrase, how = ph, how_arch
         Z = np.where(has, red, np.nan).reshape(ny, nx)
+        voids.append(~has.reshape(ny, nx))  # cells whose every design is excluded
         if ph:
             for cell in np.flatnonzero(np.isfinite(red) & has & (arg >= 0)):
                 cy, cx = divmod(int(cell), nx)
@@ -976,7 +978,7 @@ def heatmap_data(
         colours = {"centred": False, "cmap": cmap, "lo": lo, "hi": hi if hi > lo else lo + 1}
     panels = []
     short, unit = _metric_short(zcol), _metric_unit(zcol)
-    for arch, Z in grids:
+    for (arch, Z), void in zip(grids, voids, strict=True):
         bad = np.isfinite(Z) & (Z < 0) if is_gamma else np.zeros(Z.shape, bool)
         if bad.any():
             notes.append(
@@ -1001,6 +1003,8 @@ def heatmap_data(
             {
                 "Z": Z,
                 "bad": bad,
+                # (only where some cell is void: the other heatmaps' data are unchanged)
+                **({"void": void} if void.any() else {}),
                 "best": best,
                 "title": f"{sub} — {arch.upper()}" if arch else sub,
             }

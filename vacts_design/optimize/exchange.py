@@ -51,10 +51,6 @@ class Exchange:
         return sum(1 for k, s in enumerate(self.source) if s != k)
 
 
-def _total(G: NDArray[np.float64]) -> NDArray[np.float64]:
-    return np.maximum(G, 0.0).sum(axis=1)
-
-
 def exchange(problems: Sequence[Problem], X: Sequence[NDArray], source: str) -> Exchange:
     """The best design each of ``problems`` (one group, one objective each) sees among the
     designs ``X[k]`` (shape ``(n_var,)``) every problem's optimisation ended with."""
@@ -69,7 +65,7 @@ def exchange(problems: Sequence[Problem], X: Sequence[NDArray], source: str) -> 
         mine = evaluate_rows([problems[k] for k in order], [own[k][None, :] for k in order], source)
         rank = sorted(
             range(len(order)),
-            key=lambda i: (float(_total(mine[i].G)[0]), float(mine[i].F[0, 0]), i),
+            key=lambda i: (float(mine[i].violation[0]), float(mine[i].F[0, 0]), i),
         )
         keep = max(1, MAX_ROWS // n)
         order = sorted(order[i] for i in rank[:keep])
@@ -80,12 +76,12 @@ def exchange(problems: Sequence[Problem], X: Sequence[NDArray], source: str) -> 
     xs: list[NDArray[np.float64]] = []
     own_values: list[NDArray[np.float64]] = []
     for k, ev in enumerate(evs):
-        viol = _total(ev.G)
+        viol = ev.violation
         f = ev.F[:, 0]
         mine_i = index.get(own[k].tobytes())
         if mine_i is None:  # its own design was left out of the candidates: evaluate it
             extra = evaluate_rows([problems[k]], [own[k][None, :]], source)[0]
-            f_own, v_own = float(extra.F[0, 0]), float(_total(extra.G)[0])
+            f_own, v_own = float(extra.F[0, 0]), float(extra.violation[0])
             own_values.append(extra.values[0])
         else:
             f_own, v_own = float(f[mine_i]), float(viol[mine_i])

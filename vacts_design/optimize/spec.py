@@ -52,6 +52,8 @@ from ..study.spec import (
     check_metric_name,
     load_study,
     parse_constraint,
+    point_text,
+    refused_values,
 )
 
 __all__ = [
@@ -498,19 +500,7 @@ def _check_point(system: dict, values: Mapping[str, Any], source: str) -> None:
     try:
         override_system(system, dict(values), source=source, label="sweep")
     except ConfigError as err:
-        where = (
-            "sweep ("
-            + ", ".join(
-                f"{k}={float(v):g}" if is_real(v) else f"{k}={v}" for k, v in values.items()
-            )
-            + ")"
-        )
-        raise StudyError(
-            source,
-            where,
-            f"values the system accepts ({err.path or '<root>'}: {err.expected})",
-            err.got,
-        ) from None
+        raise refused_values(err, source, point_text(values)) from None
 
 
 def load_optimization(path: str | os.PathLike) -> OptimizationStudy:

@@ -1175,7 +1175,7 @@ def _check_walls(study: Study) -> None:
         if not len(bad):
             continue
         at = tuple(int(i) for i in bad[0])
-        where = "sweep (" + ", ".join(f"{a.key}={_plain(a.value(at[a.dim]))}" for a in movers) + ")"
+        where = point_text({a.key: a.value(at[a.dim]) for a in movers})
         raise StudyError(
             study.source,
             where,
@@ -1184,8 +1184,24 @@ def _check_walls(study: Study) -> None:
         )
 
 
-def _plain(v: Any) -> str:
-    return f"{float(v):g}" if isinstance(v, int | float) and not isinstance(v, bool) else str(v)
+def point_text(values: Mapping[str, Any]) -> str:
+    """A grid point in an error message's key path: ``sweep (key=value, ...)``, numbers
+    as ``%g``."""
+    return (
+        "sweep ("
+        + ", ".join(f"{k}={float(v):g}" if is_real(v) else f"{k}={v}" for k, v in values.items())
+        + ")"
+    )
+
+
+def refused_values(err: ConfigError, source: str, where: str) -> StudyError:
+    """The StudyError of sweep values the system refuses (``err``: its ConfigError)."""
+    return StudyError(
+        source,
+        where,
+        f"values the system accepts ({err.path or '<root>'}: {err.expected})",
+        err.got,
+    )
 
 
 def _build_constraints(raw: dict, system: dict, source: str) -> tuple[Constraint, ...]:
@@ -1326,9 +1342,4 @@ def _build_checked(build_system, system, ov, size, arch, label, source, where) -
     try:
         build_system(system, ov, size=size, architecture=arch, source=label)
     except ConfigError as err:
-        raise StudyError(
-            source,
-            where,
-            f"values the system accepts ({err.path or '<root>'}: {err.expected})",
-            err.got,
-        ) from None
+        raise refused_values(err, source, where) from None

@@ -58,6 +58,15 @@ def test_run_directory_and_tidy_time_series(run_dir):
     for col in expected:
         assert col in df.columns, col
     assert df["winch_saturated[0]"].dtype == bool
+    import pyarrow.parquet as pq
+
+    units = {
+        f.name: (f.metadata or {}).get(b"unit")
+        for f in pq.read_schema(run_dir / "timeseries.parquet")
+    }
+    assert units["time_s"] == b"s" and units["winch_speed_mps[0]"] == b"m/s"
+    assert units["propeller_thrust_N[0][3]"] == b"N" and units["winch_torque_Nm[1]"] == b"N*m"
+    assert units["run"] is None and units["slack[2]"] is None
     assert df["time_s"].iloc[50] == 1.0
     stats = json.loads((run_dir / "statistics.json").read_text())
     assert [r["run"] for r in stats["runs"]] == [0, 1]

@@ -96,6 +96,19 @@ def test_run_directory(single_run):
         assert sens.loc[sens.architecture == arch, "objective_value"].max() >= g - 1e-3
 
 
+def test_optima_say_the_unit_of_every_numeric_column(single_run):
+    import pyarrow.parquet as pq
+
+    schema = pq.read_schema(single_run / "optima.parquet")
+    units = {f.name: (f.metadata or {}).get(b"unit") for f in schema}
+    assert units["cables[*].inclination"] == b"deg" and units["cables[*].length"] == b"m"
+    assert units["objective:capacity_margin"] == b"N" and units["capacity_margin_N"] == b"N"
+    assert units["bound:y_lower"] == b"m" and units["payload_z"] == b"m"
+    assert units["own:cables[0].azimuth"] == b"deg"
+    assert units["violation:clearance_min >= 0.15"] == b"1"
+    assert units["evaluations"] is None and units["architecture"] is None
+
+
 def test_vacts_point_reproduces_the_best_designs(single_run):
     opt = pd.read_parquet(single_run / "optima.parquet").set_index("architecture")
     for arch in ("acts", "vacts"):

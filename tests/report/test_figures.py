@@ -604,3 +604,22 @@ def test_a_heatmap_cell_of_excluded_designs_only_is_no_admissible_design_not_a_f
     )  # fmt: skip
     texts = _legend_texts(_data_axes(fig)[0])
     assert "no admissible design" in texts and "not computable" not in texts
+
+
+def test_displayed_units_are_the_stored_units_converted():
+    """The report's axis units (``report.plotdata``) and the units the result files store
+    (``config.units``, checked against the schema) say the same thing: the same unit in
+    another notation, or mm where the scale from the stored m is 1000."""
+    from vacts_design.config.units import KEY_UNITS
+    from vacts_design.report.plotdata import _LEAVES
+
+    notation = {"°": "deg", "N·m": "N*m", "N·s²": "N*s^2", "N·m·s²": "N*m*s^2", "m/s²": "m/s^2"}
+    for leaf, (_label, shown, scale) in _LEAVES.items():
+        if shown == "-":
+            assert leaf not in KEY_UNITS, leaf
+            continue
+        stored = KEY_UNITS[leaf]
+        if scale == 1e3:
+            assert (shown, stored) == ("mm", "m"), leaf
+        else:
+            assert scale == 1.0 and notation.get(shown, shown) == stored, leaf

@@ -83,6 +83,19 @@ def test_results_table_layout_and_values(small_run):
             np.testing.assert_array_equal(got.to_numpy(), values, err_msg=name)
 
 
+def test_results_file_says_the_unit_of_every_numeric_column(small_run):
+    import pyarrow.parquet as pq
+
+    schema = pq.read_schema(small_run / "results.parquet")
+    units = {f.name: (f.metadata or {}).get(b"unit") for f in schema}
+    assert units[R] == b"m" and units[I] == b"deg" and units["capacity_margin_N"] == b"N"
+    assert units["tension_max_N[2]"] == b"N"
+    assert units["point"] is None and units["status"] is None and units["feasible"] is None
+    # the chunk files carry the same schema (a one-chunk study copies its chunk)
+    chunk = next((small_run / "chunks").glob("chunk-*.parquet"))
+    assert pq.read_schema(chunk).field(R).metadata == {b"unit": b"m"}
+
+
 def test_designs_meshes_and_provenance(small_run):
     import trimesh
 

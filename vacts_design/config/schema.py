@@ -194,8 +194,10 @@ _QUADROTOR = {
         "com": _vec3([0.0, 0.0, 0.0], "[x, y, z] (centre of mass, body frame, m)"),
         "layout": {"type": "string", "enum": ["plus", "x", "custom"], "default": "plus"},
         "arm_length": _num(0.17, exclusiveMinimum=0, description="arm length (m)"),
-        "kf": _num(3.55e-6, exclusiveMinimum=0, description="thrust coefficient"),
-        "km": _num(5.4e-8, exclusiveMinimum=0, description="drag-moment coefficient"),
+        "kf": _num(
+            3.55e-6, exclusiveMinimum=0, description="thrust coefficient k_f, f = k_f ω² (N s^2)"
+        ),
+        "km": _num(5.4e-8, exclusiveMinimum=0, description="drag-moment coefficient k_m (N m s^2)"),
         "thrust_min": _num(0.0, minimum=0, description="per propeller (N)"),
         "thrust_max": _num(exclusiveMinimum=0, description="per propeller (N)"),
         # principal moments of inertia of multirotor + winches about their centre of mass,

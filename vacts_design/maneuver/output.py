@@ -18,6 +18,7 @@ import pyarrow as pa
 import pyarrow.parquet as pq
 
 from ..base.errors import RunError
+from ..study.storage import with_units
 
 __all__ = ["COLUMNS", "read_timeseries", "timeseries_table"]
 
@@ -119,7 +120,7 @@ def timeseries_table(log: dict[str, Any], margin: dict[str, Any] | None) -> pa.T
         "vacts.kind": "maneuver timeseries",
         "vacts.runs": str(N),
     }
-    return pa.Table.from_arrays(arrays, schema=pa.schema(fields, metadata=meta))
+    return pa.Table.from_arrays(arrays, schema=with_units(pa.schema(fields, metadata=meta)))
 
 
 def read_timeseries(path: str | Path) -> dict[str, Any]:

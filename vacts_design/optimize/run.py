@@ -61,7 +61,14 @@ from ..config.yamlio import dump_yaml
 from ..model.constraints import apply_constraints
 from ..study.pool import fork_available, map_shared
 from ..study.provenance import collect
-from ..study.storage import RunDirectory, RunLock, resolve_run_dir, write_atomic, write_json_atomic
+from ..study.storage import (
+    RunDirectory,
+    RunLock,
+    resolve_run_dir,
+    with_units,
+    write_atomic,
+    write_json_atomic,
+)
 from .engines import Engine, advance, better, make_engine, nondominated
 from .evaluate import Evaluation, evaluate_rows, evaluation_of, metrics_of, overrides_of
 from .exchange import exchange
@@ -503,11 +510,8 @@ def _table(rows: list[dict[str, Any]]) -> pa.Table:
         for k in r:
             if k not in names:
                 names.append(k)
-    cols = {}
-    for k in names:
-        vals = [r.get(k) for r in rows]
-        cols[k] = vals
-    return pa.table(cols)
+    table = pa.table({k: [r.get(k) for r in rows] for k in names})
+    return table.cast(with_units(table.schema))  # every numeric column's unit, as metadata
 
 
 def _write_parquet(path: Path, rows: list[dict[str, Any]]) -> None:

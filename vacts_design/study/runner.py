@@ -49,6 +49,7 @@ from .storage import (
     chunk_name,
     resolve_run_dir,
     verify_chunk,
+    with_units,
     write_atomic,
     write_chunk,
     write_json_atomic,
@@ -167,7 +168,7 @@ def _schema(study: Study, metric_fields: tuple[tuple[str, str], ...]) -> pa.Sche
         b"vacts.sweep": json.dumps([a.key for a in study.axes]).encode(),
         b"vacts.dictionary": json.dumps(list(study.columns)).encode(),
     }
-    return pa.schema(cols, metadata=meta)
+    return with_units(pa.schema(cols, metadata=meta))
 
 
 _CODE_HASH: str | None = None

@@ -47,6 +47,7 @@ import pyarrow as pa
 import pyarrow.parquet as pq
 
 from ..base.errors import RunError
+from ..config.units import column_unit
 
 __all__ = [
     "CHUNK_FORMAT",
@@ -60,6 +61,7 @@ __all__ = [
     "read_chunk_manifest",
     "resolve_run_dir",
     "verify_chunk",
+    "with_units",
     "write_atomic",
     "write_chunk",
     "write_json_atomic",
@@ -450,6 +452,27 @@ def parquet_options(schema: pa.Schema) -> dict[str, Any]:
     if delta:
         out["column_encoding"] = dict.fromkeys(delta, "DELTA_BINARY_PACKED")
     return out
+
+
+def with_units(schema: pa.Schema) -> pa.Schema:
+    """``schema`` with the unit of every numeric column as its field metadata ``unit``
+    (:func:`~vacts_design.config.units.column_unit`: ``m``, ``deg``, ``N`` …; ``1`` for a
+    dimensionless quantity); text, flags, counts and indices get none.  A reader finds it
+    with ``pyarrow.parquet.read_schema(path).field(name).metadata[b"unit"]``."""
+    is_number = (pa.types.is_floating, pa.types.is_integer)
+    fields = []
+    for f in schema:
+        unit = column_unit(f.name) if any(t(f.type) for t in is_number) else None
+        if unit is not None:
+            meta: dict[bytes | str, bytes | str] = {b"unit": unit.encode()}
+            for k, v in (f.metadata or {}).items():
+                meta.setdefault(k, v)
+            f = f.with_metadata(meta)
+        fields.append(f)
+    table_meta: dict[bytes | str, bytes | str] = {}
+    for k, v in (schema.metadata or {}).items():
+        table_meta[k] = v
+    return pa.schema(fields, metadata=table_meta or None)
 
 
 def table_bytes(table: pa.Table) -> bytes:

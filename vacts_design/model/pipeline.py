@@ -868,6 +868,21 @@ def _any_row(mask: NDArray[np.bool_]) -> NDArray[np.bool_] | None:
     return np.asarray(mask.reshape(mask.shape[0], -1).any(axis=1))
 
 
+def _metric_names(metrics: Iterable[str], source: str) -> tuple[str, ...]:
+    """``metrics`` as a tuple of names of :data:`METRICS`; ConfigError for a bare string
+    (not a list of one name) or a name that is no metric (``source``: the function whose
+    argument it is)."""
+    if isinstance(metrics, str):
+        raise ConfigError(
+            source, "metrics", f"a list of metric names (metrics=[{metrics!r}])", metrics
+        )
+    names = tuple(metrics)
+    for i, name in enumerate(names):
+        if name not in METRICS:
+            raise ConfigError(source, f"metrics[{i}]", f"one of {', '.join(METRICS)}", name)
+    return names
+
+
 def evaluate_batch(
     system: dict | SystemBatch,
     overrides: Mapping[str, ArrayLike] | None = None,
@@ -893,8 +908,10 @@ def evaluate_batch(
     architecture : {'acts', 'vacts'}, optional
         Evaluate this architecture instead of the config's.
     metrics : sequence of str
-        Which metrics to compute (default :data:`DEFAULT_METRICS`: not manipulability nor
-        wrench volume, which cost extra; :data:`METRICS` for all of them).
+        Which metrics to compute, names from :data:`METRICS` (default
+        :data:`DEFAULT_METRICS`: not manipulability nor wrench volume, which cost extra;
+        :data:`METRICS` for all of them).  Another name, or one name as a bare string, is
+        a ConfigError.
     source : str
         File name for error messages.
     samples : int
@@ -910,6 +927,7 @@ def evaluate_batch(
         ``VACTS_THREADS``, else every CPU, 1 in a forked worker); the results do not depend
         on it.
     """
+    metrics = _metric_names(metrics, "evaluate_batch()")
     if isinstance(system, SystemBatch):
         sysb = system
     else:

@@ -183,14 +183,36 @@ class BatchResult:
         return np.asarray(LIMITS, dtype=object)[codes]
 
     def columns(
-        self, metrics: Iterable[str] = METRICS, *, coded: bool = False
+        self, metrics: Iterable[str] | None = None, *, coded: bool = False
     ) -> dict[str, NDArray | Coded]:
         """Tidy columns (one entry per design) for the chosen metrics, with units in names.
 
+        ``metrics``: names from :data:`METRICS` (default: every metric this result
+        computed); a name it did not compute (``manipulability``, ``wrench_volume``,
+        ``geometry`` are computed only when :func:`evaluate_batch` is asked for them), a
+        name outside :data:`METRICS` or a bare string is a ConfigError.
         Text columns are object arrays of str, or :class:`Coded` with ``coded=True``.
         ``binding_facet`` is -1 where a design has none (no γ, or a flat wrench set).
         """
-        metrics = set(metrics)
+        if metrics is None:
+            metrics = set(METRICS)
+        else:
+            metrics = set(_metric_names(metrics, "columns()"))
+            computed = {
+                "manipulability": self.manipulability,
+                "reciprocal_manipulability": self.manipulability,
+                "wrench_volume": self.wrench_volume,
+                "geometry": self.geometry,
+            }
+            for name in sorted(metrics):
+                if name in computed and computed[name] is None:
+                    raise ConfigError(
+                        "columns()",
+                        "metrics",
+                        f"metrics this result computed (evaluate_batch(..., metrics=[..., "
+                        f"{name!r}]) computes {name})",
+                        name,
+                    )
         n = self.size
 
         def text(codes, labels):

@@ -1,6 +1,7 @@
 """The Python API refuses what a notebook user gets wrong in one line that names it (never
 a numpy error from deep inside, never a silently ignored argument)."""
 
+import numpy as np
 import pytest
 
 from tests.support import shipped_config
@@ -52,3 +53,19 @@ def test_columns_names_a_misspelt_or_uncomputed_metric():
     # the default: every metric computed, the others left out
     assert "manipulability" not in res.columns()
     assert "capacity_margin_N" in res.columns()
+
+
+def test_overrides_of_unequal_lengths_name_the_odd_one_and_the_batch_size():
+    ov = {"quadrotors[*].mass": np.ones(4), "cables[*].inclination": np.linspace(10, 80, 3)}
+    with pytest.raises(ConfigError) as err:
+        evaluate_batch(VACTS, ov)
+    assert str(err.value) == (
+        "<system>: cables[*].inclination: expected an array of length 4 (the batch size, set "
+        "by quadrotors[*].mass) or 1, got an array of length 3"
+    )
+    with pytest.raises(ConfigError) as err:
+        evaluate_batch(VACTS, {"cables[*].inclination": [30.0, 40.0, 50.0]}, size=5)
+    assert str(err.value) == (
+        "<system>: cables[*].inclination: expected an array of length 5 (the batch size, "
+        "size=5) or 1, got an array of length 3"
+    )

@@ -18,7 +18,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from ..base.errors import ConfigError
+from ..base.errors import ConfigError, Prose
 from ..config.paths import expand_path, get_path, set_path
 from ..config.schema import (
     MAX_MAGNITUDE,
@@ -169,7 +169,7 @@ def _split_overrides(
     """Expand wildcards, apply constant structural overrides, return numeric ones as arrays
     (``config``: the cache key of ``data``, to keep the expansions)."""
     numeric: dict[str, NDArray] = {}
-    sizes = set()
+    sizes: dict[int, str] = {}  # each length along the design axis → the first key with it
     structural: dict[str, Any] = {}
     for key, values in overrides.items():
         arr = np.asarray(values)
@@ -193,7 +193,7 @@ def _split_overrides(
                         val.shape,
                     )
                 numeric[concrete] = val
-                sizes.add(val.shape[0])
+                sizes.setdefault(val.shape[0], key)
                 continue
             flat = arr.reshape(arr.shape[0], -1) if arr.dtype.kind != "O" else arr
             first = flat[0]
@@ -206,14 +206,21 @@ def _split_overrides(
                     "grouped by the study runner)",
                     list(np.unique(arr.astype(str)))[:4],
                 )
-            sizes.add(arr.shape[0])
+            sizes.setdefault(arr.shape[0], key)
             value = arr[0]
             structural[concrete] = value.item() if isinstance(value, np.generic) else value
     if size is None:
         size = max(sizes) if sizes else 1
-    bad = {s for s in sizes if s not in (1, size)}
+        given = f"set by {sizes[size]}" if size > 1 else ""
+    else:
+        given = f"size={size}"
+    bad = sorted(n for n in sizes if n not in (1, size))
     if bad:
-        raise ConfigError(source, "", f"override arrays of length {size} or 1", sorted(bad))
+        length = f"{size} (the batch size, {given}) or 1" if given else f"{size}"
+        raise ConfigError(
+            source, sizes[bad[0]], f"an array of length {length}",
+            Prose(f"an array of length {bad[0]}"),
+        )  # fmt: skip
     for key, value in structural.items():
         if isinstance(value, np.ndarray):
             value = value.tolist()

@@ -69,3 +69,20 @@ def test_overrides_of_unequal_lengths_name_the_odd_one_and_the_batch_size():
         "<system>: cables[*].inclination: expected an array of length 5 (the batch size, "
         "size=5) or 1, got an array of length 3"
     )
+
+
+@pytest.mark.parametrize("size", [0, -1, 2.0, True])
+def test_a_size_that_is_no_positive_whole_number_is_refused(size):
+    with pytest.raises(ConfigError) as err:
+        evaluate_batch(VACTS, size=size)
+    assert str(err.value) == (
+        f"evaluate_batch(): size: expected a whole number of designs >= 1 (or None), got {size!r}"
+    )
+
+
+def test_an_empty_override_array_is_refused():
+    with pytest.raises(ConfigError) as err:
+        evaluate_batch(VACTS, {"cables[*].inclination": np.array([])})
+    assert str(err.value) == (
+        "<system>: cables[*].inclination: expected one value, or one per design, got no values"
+    )

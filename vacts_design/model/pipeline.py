@@ -30,7 +30,7 @@ from .margin import (
     facet_cables,
     fused_tables,
 )
-from .system import SystemBatch, _lean, build_system
+from .system import SystemBatch, _lean, build_system, check_size
 from .tension import (
     DEFAULT_SAMPLES,
     LIMITS,
@@ -950,6 +950,7 @@ def evaluate_batch(
         on it.
     """
     metrics = _metric_names(metrics, "evaluate_batch()")
+    check_size(size, "evaluate_batch()")
     if isinstance(system, SystemBatch):
         sysb = system
     else:

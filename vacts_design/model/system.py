@@ -175,6 +175,8 @@ def _split_overrides(
         arr = np.asarray(values)
         if arr.ndim == 0:
             arr = arr[None]
+        if arr.shape[0] == 0:
+            raise ConfigError(source, key, "one value, or one per design", Prose("no values"))
         as_float: dict[tuple, NDArray] = {}  # one array per shape: wildcard paths share it
         for concrete, base in _concrete(data, key, source, config):
             if arr.dtype.kind in "fiu" and not isinstance(base, str | bool):
@@ -492,6 +494,16 @@ def _thrust_model(q: dict, pre: str, leaves: _Leaves, B: int, source: str) -> Th
     )
 
 
+def check_size(size: object, caller: str) -> None:
+    """ConfigError unless ``size`` (the ``size=`` argument of ``caller``) is None or a
+    positive whole number."""
+    ok = size is None or (
+        isinstance(size, int | np.integer) and not isinstance(size, bool) and size >= 1
+    )
+    if not ok:
+        raise ConfigError(caller, "size", "a whole number of designs >= 1 (or None)", size)
+
+
 def build_system(
     system: dict,
     overrides: Mapping[str, ArrayLike] | None = None,
@@ -512,7 +524,7 @@ def build_system(
         index leaves (``layout``, ``exit``, ``yaw: radial``) must be the same for the whole
         batch.
     size : int, optional
-        Number of design points B (default: the overrides' length, or 1).
+        Number of design points B, a whole number >= 1 (default: the overrides' length, or 1).
     architecture : {'acts', 'vacts'}, optional
         Overrides the config's ``architecture``.
     source : str
@@ -522,6 +534,7 @@ def build_system(
     thrust models) are kept per config and batch size and shared by later batches of the
     same config: the arrays of a batch are read-only by contract (most are read-only views).
     """
+    check_size(size, "build_system()")
     data, key = _normalized(system, source)
     overrides = dict(overrides or {})
     if architecture is not None:

@@ -86,3 +86,23 @@ def test_an_empty_override_array_is_refused():
     assert str(err.value) == (
         "<system>: cables[*].inclination: expected one value, or one per design, got no values"
     )
+
+
+@pytest.mark.parametrize(
+    ("path", "holds"),
+    [
+        ("quadrotors[0].winches", "a list of mappings"),
+        ("quadrotors[*].winches[0]", "a mapping"),
+        ("payload", "a mapping"),
+        ("environment", "a section"),
+    ],
+)
+def test_an_override_of_a_whole_section_is_refused(path, holds):
+    """A number there was stored and never read: γ came back unchanged."""
+    with pytest.raises(ConfigError) as err:
+        evaluate_batch(VACTS, {path: np.array([0.01, 0.02])})
+    concrete = path.replace("[*]", "[0]")
+    assert str(err.value) == (
+        f"<system>: {concrete}: expected a key path to a number or a vector of numbers, "
+        f"got a path to {holds}"
+    )

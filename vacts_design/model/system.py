@@ -159,6 +159,15 @@ def _concrete(data: dict, key: str, source: str, config: bytes | None) -> list[t
     return got
 
 
+def _section(value: Any) -> str:
+    """What a config value that is no leaf holds ('a mapping', 'a list of mappings'), or ''."""
+    if isinstance(value, dict):
+        return "a mapping"
+    if isinstance(value, list) and any(isinstance(v, dict) for v in value):
+        return "a list of mappings"
+    return ""
+
+
 def _split_overrides(
     data: dict,
     overrides: Mapping[str, ArrayLike],
@@ -179,6 +188,12 @@ def _split_overrides(
             raise ConfigError(source, key, "one value, or one per design", Prose("no values"))
         as_float: dict[tuple, NDArray] = {}  # one array per shape: wildcard paths share it
         for concrete, base in _concrete(data, key, source, config):
+            inner = "a section" if concrete == "environment" else _section(base)  # (or null)
+            if inner:  # a number there would be stored and never read
+                raise ConfigError(
+                    source, concrete, "a key path to a number or a vector of numbers",
+                    Prose(f"a path to {inner}"),
+                )  # fmt: skip
             if arr.dtype.kind in "fiu" and not isinstance(base, str | bool):
                 shape = np.shape(base) if isinstance(base, list) else ()
                 if shape not in as_float:  # our own copy, read-only: the batch may share it

@@ -292,3 +292,23 @@ def test_read_results_converts_as_pyarrow_does_without_pandas(tmp_path):
     )
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
     assert out.stdout.strip() == "[]"
+
+
+def test_read_results_names_a_column_the_table_lacks(tmp_path):
+    """pyarrow leaves an unknown column out without a word: {} for a misspelt name."""
+    from vacts_design.base.errors import ConfigError
+    from vacts_design.report.html import read_results
+
+    path = _write(tmp_path, pa.table({"capacity_margin_N": [1.0], "tension_max_N[0]": [2.0]}))
+    with pytest.raises(ConfigError) as err:
+        read_results(path, ["tension_max_N[0]", "capacity_margin"])
+    assert str(err.value) == (
+        f"read_results(): columns[1]: expected a column of {path} (nearest: capacity_margin_N), "
+        "got 'capacity_margin'"
+    )
+    with pytest.raises(ConfigError) as err:
+        read_results(path, "capacity_margin_N")
+    assert str(err.value) == (
+        "read_results(): columns: expected a list of column names "
+        "(columns=['capacity_margin_N']), got 'capacity_margin_N'"
+    )

@@ -23,6 +23,7 @@ Content-Security-Policy that forbids fetching anything (``templates/base.html.j2
 
 from __future__ import annotations
 
+import difflib
 import os
 import re
 import traceback
@@ -34,7 +35,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from ..base.errors import RunError
+from ..base.errors import ConfigError, RunError
 from . import plotdata as plots
 from .drawing import PRELOAD, PRELOAD_3D, Drawer, FigureCache, Forked
 from .page import Markup, column_notation, count, fmt, fmt_column, fmt_table, render, write_page
@@ -106,13 +107,31 @@ class _Figures:
 def read_results(path: str | Path, columns: Sequence[str] | None = None) -> dict[str, np.ndarray]:
     """``results.parquet`` as a mapping column → numpy array (text columns as ``object``).
 
+    ``columns``: the names to read (default all); a name the table lacks is a ConfigError
+    that names it and the nearest column names (pyarrow alone would leave it out).
+
     For large tables prefer :class:`~vacts_design.report.table.Columns` (columns on demand,
     text as integer codes)."""
     import pyarrow as pa
     import pyarrow.parquet as pq
 
+    if isinstance(columns, str):
+        raise ConfigError(
+            "read_results()", "columns", f"a list of column names (columns=[{columns!r}])", columns
+        )
     try:  # (ParquetFile.read: read_table imports pyarrow.dataset, to_numpy pandas)
-        table = pq.ParquetFile(path).read(columns=list(columns) if columns is not None else None)
+        pf = pq.ParquetFile(path)
+        names = pf.schema_arrow.names
+        for i, name in enumerate(columns or ()):
+            if name not in names:
+                near = difflib.get_close_matches(str(name), names, n=3, cutoff=0.5)
+                hint = f" (nearest: {', '.join(near)})" if near else ""
+                raise ConfigError(
+                    "read_results()", f"columns[{i}]", f"a column of {path}{hint}", name
+                )
+        table = pf.read(columns=list(columns) if columns is not None else None)
+    except ConfigError:
+        raise
     except Exception as exc:  # pyarrow raises several types for a bad file
         raise RunError(f"{path}: cannot read the results table: {exc}") from exc
     out = {}

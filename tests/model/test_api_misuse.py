@@ -106,3 +106,16 @@ def test_an_override_of_a_whole_section_is_refused(path, holds):
         f"<system>: {concrete}: expected a key path to a number or a vector of numbers, "
         f"got a path to {holds}"
     )
+
+
+def test_a_result_shows_itself_in_one_line():
+    """A notebook cell ending in ``res`` printed every array of the result and its system."""
+    one = evaluate_batch(VACTS, size=1)
+    assert repr(one) == "<BatchResult vacts, 1 design: capacity_margin -2.26787 N; 1 infeasible>"
+    radius = np.linspace(0.005, 0.05, 1000)
+    many = evaluate_batch(VACTS, {"quadrotors[*].winches[0].drum_radius": radius})
+    assert repr(many) == (
+        f"<BatchResult vacts, 1000 designs: capacity_margin {many.capacity_margin.min():.6g} to "
+        f"{many.capacity_margin.max():.6g} N; "
+        f"{np.sum(many.status == 'infeasible')} infeasible, {np.sum(many.status == 'ok')} ok>"
+    )

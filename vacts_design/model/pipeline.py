@@ -146,6 +146,22 @@ class BatchResult:
     def size(self) -> int:
         return int(self.capacity_margin.shape[0])
 
+    def __repr__(self) -> str:
+        # (the dataclass's repr printed every array of the result and of its system: 5 kB
+        # for one design, 350 kB for a thousand)
+        g = self.capacity_margin
+        finite = g[np.isfinite(g)]
+        if self.size == 1:
+            shown = f"{g[0]:.6g} N"
+        elif finite.size:
+            shown = f"{finite.min():.6g} to {finite.max():.6g} N"
+        else:
+            shown = "none"
+        labels, counts = np.unique(self.status, return_counts=True)
+        statuses = ", ".join(f"{n} {s}" for s, n in zip(labels, counts, strict=True))
+        designs = "1 design" if self.size == 1 else f"{self.size} designs"
+        return f"<BatchResult {self.architecture}, {designs}: capacity_margin {shown}; {statuses}>"
+
     def reasons(self) -> NDArray[np.object_]:
         """The one-line reason of every design ('' when ok)."""
         return np.asarray(self._reasons_coded())

@@ -119,3 +119,20 @@ def test_a_result_shows_itself_in_one_line():
         f"{many.capacity_margin.max():.6g} N; "
         f"{np.sum(many.status == 'infeasible')} infeasible, {np.sum(many.status == 'ok')} ok>"
     )
+
+
+@pytest.mark.parametrize(
+    ("kw", "message"),
+    [
+        ({"threads": 0}, "threads: expected a whole number >= 1 (or None), got 0"),
+        ({"threads": "2"}, "threads: expected a whole number >= 1 (or None), got '2'"),
+        ({"samples": 1}, "samples: expected a whole number >= 2, got 1"),
+        ({"samples": -5}, "samples: expected a whole number >= 2, got -5"),
+    ],
+)
+def test_threads_and_samples_out_of_range_are_refused(kw, message):
+    """threads=0 or '2' ran quietly on one or two threads; samples=-5 died in numpy and
+    samples=1 (one point of the tension range: no search) was taken."""
+    with pytest.raises(ConfigError) as err:
+        evaluate_batch(VACTS, size=1, **kw)
+    assert str(err.value) == f"evaluate_batch(): {message}"

@@ -921,6 +921,13 @@ def _metric_names(metrics: Iterable[str], source: str) -> tuple[str, ...]:
     return names
 
 
+def _whole(value: object, least: int) -> bool:
+    """Whether ``value`` is an int (not a bool) of at least ``least``."""
+    if not isinstance(value, int | np.integer) or isinstance(value, bool):
+        return False
+    return bool(value >= least)
+
+
 def evaluate_batch(
     system: dict | SystemBatch,
     overrides: Mapping[str, ArrayLike] | None = None,
@@ -953,7 +960,7 @@ def evaluate_batch(
     source : str
         File name for error messages.
     samples : int
-        Sampling points of the tension-interval search.
+        Sampling points of the tension-interval search (at least 2).
     fused : bool, optional
         ``None`` (default): the tension space and the margin of every design in one compiled
         pass (:mod:`vacts_design.kernels.fused`) when the structure allows it (every
@@ -961,12 +968,16 @@ def evaluate_batch(
         path; ``False``: the staged path (stage after stage over the batch, the reference);
         ``True``: the fused pass, an error where it does not apply.
     threads : int, optional
-        Threads of the fused pass (default :func:`vacts_design.kernels.dispatch.threads`:
-        ``VACTS_THREADS``, else every CPU, 1 in a forked worker); the results do not depend
-        on it.
+        Threads of the fused pass, at least 1 (default
+        :func:`vacts_design.kernels.dispatch.threads`: ``VACTS_THREADS``, else every CPU, 1
+        in a forked worker); the results do not depend on it.
     """
     metrics = _metric_names(metrics, "evaluate_batch()")
     check_size(size, "evaluate_batch()")
+    if not _whole(samples, 2):
+        raise ConfigError("evaluate_batch()", "samples", "a whole number >= 2", samples)
+    if threads is not None and not _whole(threads, 1):
+        raise ConfigError("evaluate_batch()", "threads", "a whole number >= 1 (or None)", threads)
     if isinstance(system, SystemBatch):
         sysb = system
     else:

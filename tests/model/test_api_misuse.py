@@ -136,3 +136,21 @@ def test_threads_and_samples_out_of_range_are_refused(kw, message):
     with pytest.raises(ConfigError) as err:
         evaluate_batch(VACTS, size=1, **kw)
     assert str(err.value) == f"evaluate_batch(): {message}"
+
+
+@pytest.mark.parametrize(
+    ("values", "got"), [(np.array(["40", "50"]), "'40'"), (np.array([True, False]), "True")]
+)
+def test_text_or_booleans_for_a_number_are_refused_as_such(values, got):
+    """They were read as a text parameter: 'expected one value for every design of a batch
+    (non-numeric parameters are grouped by the study runner)'."""
+    with pytest.raises(ConfigError) as err:
+        evaluate_batch(VACTS, {"cables[*].inclination": values})
+    assert str(err.value) == f"<system>: cables[0].inclination: expected numbers, got {got}"
+
+
+def test_a_numeric_heading_can_still_become_a_policy():
+    """yaw takes a heading in degrees or a text policy."""
+    system = {**VACTS, "quadrotors": [{**q, "yaw": 30.0} for q in VACTS["quadrotors"]]}
+    res = evaluate_batch(system, {"quadrotors[*].yaw": np.array(["optimal", "optimal"])})
+    assert res.system.yaw_mode == ("optimal",) * 3

@@ -168,6 +168,13 @@ def _section(value: Any) -> str:
     return ""
 
 
+def _numeric_leaf(value: Any) -> bool:
+    """Whether a config value is a number or a vector of numbers."""
+    if isinstance(value, list):
+        return bool(value) and all(_is_number(v) for v in value)
+    return _is_number(value)
+
+
 def _split_overrides(
     data: dict,
     overrides: Mapping[str, ArrayLike],
@@ -194,6 +201,9 @@ def _split_overrides(
                     source, concrete, "a key path to a number or a vector of numbers",
                     Prose(f"a path to {inner}"),
                 )  # fmt: skip
+            text = arr.dtype.kind in "USb"  # (yaw takes text or a heading in degrees)
+            if text and _numeric_leaf(base) and _leaf_name(concrete) != "yaw":
+                raise ConfigError(source, concrete, "numbers", arr.ravel()[0].item())
             if arr.dtype.kind in "fiu" and not isinstance(base, str | bool):
                 shape = np.shape(base) if isinstance(base, list) else ()
                 if shape not in as_float:  # our own copy, read-only: the batch may share it

@@ -27,7 +27,8 @@ class ConfigError(VactsError, ValueError):
     Parameters
     ----------
     source : str
-        File name (or ``<--set>``, ``<dict>``) the bad input came from.
+        File name (or ``<--set>``, ``<dict>``, or the function whose argument is wrong:
+        ``evaluate_batch()``) the bad input came from.
     path : str
         Key path inside the document, e.g. ``quadrotors[1].winches[0].drum_radius``;
         empty for the document root.

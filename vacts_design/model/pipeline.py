@@ -100,27 +100,47 @@ _STATUS_TEXT = np.array(["infeasible", "ok", "error"], dtype="<U10")
 class BatchResult:
     """Results of :func:`evaluate_batch` for B designs of one architecture.
 
+    ``columns()`` gives them as tidy columns with units in their names, ``point(b)`` one
+    design as JSON-ready data, ``reasons()`` the one-line reason of every design.
+
     Attributes
     ----------
+    system : SystemBatch
+        The batch that was evaluated (lengths in m, angles in rad).
+    architecture : str
+        ``acts`` | ``vacts``.
     capacity_margin : ndarray, shape (B,)
-        γ in N (NaN only where ``status`` is not ``ok``/``infeasible`` with a number).
+        γ in N; NaN where there is no number (a multirotor that cannot hover or produce
+        the moment, a cable with no feasible tension, status ``error``: see ``reasons()``).
     feasible : ndarray of bool, shape (B,)
         γ ≥ 0 with a full-dimensional available wrench set.
     status : ndarray of str, shape (B,)
-        ``ok`` | ``infeasible`` | ``error``.
+        ``ok`` | ``infeasible`` | ``excluded`` (does not fit the config's environment) |
+        ``error`` (:data:`DESIGN_STATUSES`).
     reason_code, reason_index : ndarray of int, shape (B,)
         Index into :data:`REASONS` and the multirotor / cable it names (1-based, 0 if none).
     tension : TensionResult
+        Tension intervals ``lo``/``hi`` (B, m) in N, their binding limits, the multirotors'
+        thrust windows (N) and headings (rad).
     margin : MarginResult
         The margin pass; ``facet`` and ``vertex`` are -1 (no binding facet) wherever
         ``capacity_margin`` is NaN (cannot hover, tension error, ...), whatever ``gamma``.
     manipulability : ndarray, shape (B,) or None
+        w_s (eqs. 34-35), dimensionless; None unless :func:`evaluate_batch` was asked for
+        ``manipulability`` or ``reciprocal_manipulability``.
     wrench_volume : ndarray, shape (B,) or None
+        Volume of the available wrench set, N³ (a rigid body: the 6-D volume, moments in
+        N m); None unless asked for.
     W : ndarray, shape (B, d, m)
         Wrench matrices (eq. 16).
     required : ndarray, shape (B, V, d)
-        Vertices of the required wrench set (eq. 17); a read-only broadcast view when every
-        design has the same one (the fused pass).
+        Vertices of the required wrench set (eq. 17), N (N m for moments); a read-only
+        broadcast view when every design has the same one (the fused pass).
+    extras : dict
+        ``{'path': 'fused', 'staged_designs': k}`` or ``{'path': 'staged'}``.
+    geometry : FormationResult or None
+        The formation and its room (SPEC §5, lengths in m): with the ``geometry`` metric or
+        an environment.
     """
 
     system: SystemBatch
@@ -940,14 +960,18 @@ def evaluate_batch(
     fused: bool | None = None,
     threads: int | None = None,
 ) -> BatchResult:
-    """Evaluate B designs: tension intervals, capacity margin, manipulability.
+    """Evaluate B designs: tension intervals, capacity margin and, when asked, the
+    manipulability, the wrench-set volume and the formation geometry.
 
     Parameters
     ----------
     system : dict or SystemBatch
-        A system config (validated) or an already built batch.
+        A system config (from :func:`~vacts_design.config.loading.load_system`, or a plain
+        dict: validated here) or an already built batch.
     overrides : mapping, optional
-        Key path → per-design values (see :func:`vacts_design.model.system.build_system`).
+        Key path → values in the config's units (degrees, m, kg): an array (or list) of
+        shape (B,), (B, 3) for a vector leaf, or one value for every design (see
+        :func:`vacts_design.model.system.build_system`).
     size : int, optional
         Number of designs when no override gives it.
     architecture : {'acts', 'vacts'}, optional
@@ -1190,9 +1214,11 @@ def evaluate_point(
     architecture: str | None = None,
     source: str = "<system>",
 ) -> BatchResult:
-    """Evaluate one design: :func:`evaluate_batch` with a batch of one.
+    """Evaluate one design: :func:`evaluate_batch` with a batch of one, every metric of
+    :data:`METRICS` computed (what ``vacts point`` prints; ``.point(0)`` is its JSON).
 
-    ``overrides`` here map key paths to single values (``{'cables[*].inclination': 45}``).
+    ``overrides`` here map key paths to single values (``{'cables[*].inclination': 45}``,
+    a vector leaf to one vector).
     """
     ov = {
         k: np.asarray([v], dtype=object if isinstance(v, str) else float)

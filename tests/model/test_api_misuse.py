@@ -154,3 +154,21 @@ def test_a_numeric_heading_can_still_become_a_policy():
     system = {**VACTS, "quadrotors": [{**q, "yaw": 30.0} for q in VACTS["quadrotors"]]}
     res = evaluate_batch(system, {"quadrotors[*].yaw": np.array(["optimal", "optimal"])})
     assert res.system.yaw_mode == ("optimal",) * 3
+
+
+def test_overrides_beside_a_built_batch_are_refused():
+    """They were ignored: γ of the built batch came back, architecture unchanged."""
+    from vacts_design.model.system import build_system
+
+    sysb = build_system(VACTS, size=2)
+    with pytest.raises(ConfigError) as err:
+        evaluate_batch(sysb, {"cables[*].inclination": [30.0, 40.0]})
+    assert str(err.value) == (
+        "evaluate_batch(): overrides: expected none with a built SystemBatch (pass the config "
+        "dict, or give it to build_system), got {'cables[*].inclination': [30.0, 40.0]}"
+    )
+    with pytest.raises(ConfigError, match=r"^evaluate_batch\(\): architecture: expected none "):
+        evaluate_batch(sysb, architecture="acts")
+    with pytest.raises(ConfigError, match=r"^evaluate_batch\(\): size: expected none "):
+        evaluate_batch(sysb, size=3)
+    assert evaluate_batch(sysb, size=2).size == 2  # its own size is no contradiction

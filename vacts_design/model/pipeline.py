@@ -967,7 +967,8 @@ def evaluate_batch(
     ----------
     system : dict or SystemBatch
         A system config (from :func:`~vacts_design.config.loading.load_system`, or a plain
-        dict: validated here) or an already built batch.
+        dict: validated here) or an already built batch (then ``overrides``,
+        ``architecture`` and another ``size`` are refused: they are :func:`build_system`'s).
     overrides : mapping, optional
         Key path → values in the config's units (degrees, m, kg): an array (or list) of
         shape (B,), (B, 3) for a vector leaf, or one value for every design (see
@@ -1004,6 +1005,13 @@ def evaluate_batch(
         raise ConfigError("evaluate_batch()", "threads", "a whole number >= 1 (or None)", threads)
     if isinstance(system, SystemBatch):
         sysb = system
+        given = {"overrides": overrides or None, "architecture": architecture, "size": size}
+        for name, value in given.items():
+            if value is not None and not (name == "size" and value == sysb.size):
+                raise ConfigError(
+                    "evaluate_batch()", name, "none with a built SystemBatch (pass the config "
+                    "dict, or give it to build_system)", value,
+                )  # fmt: skip
     else:
         sysb = build_system(system, overrides, size=size, architecture=architecture, source=source)
     B = sysb.size

@@ -172,3 +172,17 @@ def test_overrides_beside_a_built_batch_are_refused():
     with pytest.raises(ConfigError, match=r"^evaluate_batch\(\): size: expected none "):
         evaluate_batch(sysb, size=3)
     assert evaluate_batch(sysb, size=2).size == 2  # its own size is no contradiction
+
+
+def test_point_takes_an_index_of_the_batch():
+    """point(-1) died in a numpy broadcast; point(5) of two designs with numpy's
+    'index 5 is out of bounds for axis 0 with size 2'."""
+    res = evaluate_batch(VACTS, {"cables[*].inclination": [30.0, 40.0]})
+    assert res.point(-1) == res.point(1)
+    assert res.point(1)["capacity_margin"] == res.capacity_margin[1]
+    with pytest.raises(IndexError) as err:
+        res.point(5)
+    assert str(err.value) == (
+        "point(5): expected a design index from 0 to 1 (or -1 for the last), this result "
+        "holds 2 designs"
+    )

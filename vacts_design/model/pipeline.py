@@ -317,7 +317,15 @@ class BatchResult:
         return [float(x) for x in f_p]
 
     def point(self, b: int = 0) -> dict[str, Any]:
-        """JSON-ready summary of design ``b`` (what ``vacts point --json`` prints)."""
+        """JSON-ready summary of design ``b`` (what ``vacts point --json`` prints); ``b``
+        from 0 to B - 1, or negative from the end."""
+        whole = isinstance(b, int | np.integer) and not isinstance(b, bool)
+        if not whole or not -self.size <= b < self.size:
+            raise IndexError(
+                f"point({b!r}): expected a design index from 0 to {self.size - 1} (or -1 for "
+                f"the last), this result holds {self.size} design{'s' * (self.size != 1)}"
+            )
+        b = int(b) % self.size
         sysb = self.system
         t = self.tension
 

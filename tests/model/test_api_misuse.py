@@ -6,7 +6,7 @@ import pytest
 
 from tests.support import shipped_config
 from vacts_design.base.errors import ConfigError
-from vacts_design.model.pipeline import evaluate_batch
+from vacts_design.model.pipeline import evaluate_batch, evaluate_point
 
 VACTS = shipped_config("vacts_table2.yaml")
 
@@ -185,4 +185,17 @@ def test_point_takes_an_index_of_the_batch():
     assert str(err.value) == (
         "point(5): expected a design index from 0 to 1 (or -1 for the last), this result "
         "holds 2 designs"
+    )
+
+
+def test_evaluate_point_takes_null_where_the_config_does():
+    """None was turned into NaN: 'quadrotors[0].radius: expected finite numbers, got nan'
+    for the config's own default (null: arm length + 0.08 m); True became 1.0 (1°)."""
+    res = evaluate_point(VACTS, {"quadrotors[*].radius": None, "environment.bounds.y": [None, 2]})
+    assert res.status[0] == "infeasible"
+    assert res.point(0)["geometry"]["environment"] is True
+    with pytest.raises(ConfigError) as err:
+        evaluate_point(VACTS, {"cables[*].inclination": True})
+    assert str(err.value) == (
+        "<system>: cables[0].inclination: expected a number from 0 to 180, got True"
     )

@@ -1223,6 +1223,23 @@ def _weight(sysb: SystemBatch, one=lambda x: x) -> tuple[NDArray, float]:
     return sysb.payload_mass * g, 1.0  # only the weight m_p·g enters the required wrench
 
 
+def _numbers(v: Any) -> bool:
+    """Whether ``v`` is a number (not a bool) or a nested list of them."""
+    if isinstance(v, list | tuple | np.ndarray):
+        return all(_numbers(x) for x in v)
+    return isinstance(v, int | float | np.integer | np.floating) and not isinstance(v, bool)
+
+
+def _one_value(v: Any) -> NDArray:
+    """One design's override value as a batch of one: float for numbers, else the value
+    itself (text, ``None``: the config's null, ``True``: the schema says if it is taken)."""
+    if _numbers(v):
+        return np.asarray([v], dtype=float)
+    out = np.empty(1, dtype=object)
+    out[0] = v.tolist() if isinstance(v, np.ndarray) else v
+    return out
+
+
 def evaluate_point(
     system: dict,
     overrides: Mapping[str, Any] | None = None,
@@ -1236,10 +1253,7 @@ def evaluate_point(
     ``overrides`` here map key paths to single values (``{'cables[*].inclination': 45}``,
     a vector leaf to one vector).
     """
-    ov = {
-        k: np.asarray([v], dtype=object if isinstance(v, str) else float)
-        for k, v in (overrides or {}).items()
-    }
+    ov = {k: _one_value(v) for k, v in (overrides or {}).items()}
     return evaluate_batch(
         system, ov, size=1, architecture=architecture, metrics=METRICS, source=source
     )

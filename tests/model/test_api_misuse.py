@@ -199,3 +199,22 @@ def test_evaluate_point_takes_null_where_the_config_does():
     assert str(err.value) == (
         "<system>: cables[0].inclination: expected a number from 0 to 180, got True"
     )
+
+
+def test_metrics_none_and_overrides_as_text_are_refused_in_one_line():
+    """metrics=None died in 'TypeError: 'NoneType' object is not iterable'; overrides as
+    vacts point's --set text ('PATH=VALUE') in 'AttributeError: 'str' object has no attribute
+    'items'' or a ValueError of dict()."""
+    with pytest.raises(ConfigError) as err:
+        evaluate_batch(VACTS, size=1, metrics=None)
+    assert str(err.value) == "evaluate_batch(): metrics: expected a list of metric names, got None"
+    with pytest.raises(ConfigError) as err:
+        evaluate_point(VACTS, "cables[*].inclination=40")
+    assert str(err.value) == (
+        "evaluate_point(): overrides: expected a mapping of key path to value ({path: value}), "
+        "got 'cables[*].inclination=40'"
+    )
+    with pytest.raises(ConfigError, match=r"^build_system\(\): overrides: expected a mapping "):
+        evaluate_batch(VACTS, "cables[*].inclination=40")
+    pairs = [("cables[*].inclination", [40.0, 50.0])]  # pairs still work, as dict() takes them
+    assert evaluate_batch(VACTS, pairs).size == 2

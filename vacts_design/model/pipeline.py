@@ -942,6 +942,8 @@ def _metric_names(metrics: Iterable[str], source: str) -> tuple[str, ...]:
         raise ConfigError(
             source, "metrics", f"a list of metric names (metrics=[{metrics!r}])", metrics
         )
+    if not isinstance(metrics, Iterable):
+        raise ConfigError(source, "metrics", "a list of metric names", metrics)
     names = tuple(metrics)
     for i, name in enumerate(names):
         if name not in METRICS:
@@ -1253,6 +1255,11 @@ def evaluate_point(
     ``overrides`` here map key paths to single values (``{'cables[*].inclination': 45}``,
     a vector leaf to one vector).
     """
+    if overrides is not None and not isinstance(overrides, Mapping):
+        raise ConfigError(
+            "evaluate_point()", "overrides", "a mapping of key path to value ({path: value})",
+            overrides,
+        )  # fmt: skip
     ov = {k: _one_value(v) for k, v in (overrides or {}).items()}
     return evaluate_batch(
         system, ov, size=1, architecture=architecture, metrics=METRICS, source=source

@@ -560,6 +560,11 @@ def build_system(
     same config: the arrays of a batch are read-only by contract (most are read-only views).
     """
     check_size(size, "build_system()")
+    if isinstance(overrides, str) or not isinstance(overrides, Mapping | list | tuple | None):
+        raise ConfigError(
+            "build_system()", "overrides", "a mapping of key path to values ({path: array})",
+            overrides,
+        )  # fmt: skip
     data, key = _normalized(system, source)
     overrides = dict(overrides or {})
     if architecture is not None:

@@ -105,8 +105,11 @@ def test_report_names_the_study_and_system(html_text):
 def test_best_designs_table(html_text, run_dir):
     data = read_results(run_dir / "results.parquet")
     section = html_text.split('<section id="best">')[1].split("</section>")[0]
-    assert "ACTS — top 10 of 136 designs by γ" in section
-    assert "VACTS — top 10 of 136 designs by γ" in section
+    assert "<h3>ACTS — top 10 of 136 designs by γ</h3>" in section
+    # 51 VACTS designs cannot hover (no γ): the table ranks the other 85
+    assert "<h3>VACTS — top 10 of the 85 designs with a computed γ (136 designs in all)</h3>" in (
+        section
+    )
     tables = re.findall(r"<table class=\"best\">(.*?)</table>", section, re.S)
     assert len(tables) == 2
     for t in tables:
@@ -514,6 +517,29 @@ def test_excluded_designs_are_counted_never_picked(tmp_path):
     assert "What limits the designs that are not ok" in limits
     assert f"(designs that are {what}; counted per design" in limits
     assert "are not feasible" not in text and "What limits the infeasible designs" not in text
+
+
+def test_best_designs_headings_count_the_designs_they_rank(tmp_path):
+    """The heading of a table of the best designs said "top 10 of 136 designs by γ" with
+    8 of those 136 excluded (never ranked) and, for the VACTS, 51 more without a γ: it
+    counted every design, not the ones it ranks."""
+
+    def exclude(th, r, off, arch):
+        return th == 50 or (arch == "vacts" and th >= 15)
+
+    run = fab.make_run_dir(tmp_path / "excl", plots=[], exclude=exclude)
+    best = _section(build_report(run, explorer=False).read_text(), "best")
+    headings = re.findall(r"<h3>(.*?)</h3>", best)
+    assert headings == [
+        "ACTS — top 10 of the 128 admissible designs by γ (136 designs in all)",
+        # the 2 × 8 VACTS designs at 5° and 10° are admissible; 6 of them cannot hover
+        "VACTS — all 10 admissible designs with a computed γ (136 designs in all)",
+    ]
+    assert len(re.findall(r"<tr>", best.split("<h3>VACTS")[1].split("<tbody>")[1])) == 10
+    # every design of an architecture excluded: the empty table says so
+    run = fab.make_run_dir(tmp_path / "all", plots=[], exclude=lambda th, r, off, a: a == "acts")
+    best = _section(build_report(run, explorer=False).read_text(), "best")
+    assert "<h3>ACTS</h3><p>No admissible design: all 136 designs are excluded.</p>" in best
 
 
 def test_rebuilding_gives_the_same_bytes(light_run, tmp_path):

@@ -633,10 +633,12 @@ def _best_tables(cols: Columns, study: dict) -> dict[str, Any]:
         head += ["status", *(plots.metric_label(c) for c in extra)]
         if limcols:
             head.append("limit setting t̄ (per cable)")
-        idx = np.flatnonzero((arch == ai) & np.isfinite(g) & admissible)
-        total = int(np.count_nonzero(arch == ai))
+        mine = arch == ai
+        idx = np.flatnonzero(mine & np.isfinite(g) & admissible)
+        total = int(np.count_nonzero(mine))
+        n_adm = int(np.count_nonzero(mine & admissible))
         if idx.size == 0:
-            tables.append({"arch": a.upper(), "empty": True})
+            tables.append({"arch": a.upper(), "empty": True, "text": _no_ranking(n_adm, total)})
             continue
         k = min(TOP_N, idx.size)
         order = _top(g, idx, k)  # by γ, ties by row
@@ -659,12 +661,46 @@ def _best_tables(cols: Columns, study: dict) -> dict[str, Any]:
             {
                 "arch": a.upper(),
                 "empty": False,
-                "heading": f"{a.upper()} — top {len(order)} of {count(total)} designs by γ",
+                "heading": f"{a.upper()} — {_ranked(len(order), idx.size, n_adm, total)}",
                 "headers": head,
                 "rows": rows,
             }
         )
     return {"missing": False, "tables": tables, "excluded": n_excluded}
+
+
+def _ranked(k: int, ranked: int, admissible: int, total: int) -> str:
+    """What a table of the best designs ranks: ``k`` of the ``ranked`` rows (admissible,
+    with a computed γ) of an architecture's ``total``, ``admissible`` of them not excluded:
+    "top 10 of 54 designs by γ" when every design is ranked, else "top 10 of the 18
+    admissible designs by γ (54 designs in all)" or "... of the 40 designs with a computed γ
+    (54 designs in all)"."""
+    if ranked == total:
+        what = "design"
+    elif ranked == admissible:
+        what = "admissible design"
+    elif admissible == total:
+        what = "design with a computed γ"
+    else:
+        what = "admissible design with a computed γ"
+    noun = what.replace("design", "designs", 1) if ranked != 1 else what
+    if k < ranked:
+        lead = f"top {k} of {'' if ranked == total else 'the '}{count(ranked)} {noun}"
+    else:
+        lead = f"{'all ' if ranked > 1 else ''}{count(ranked)} {noun}"
+    by = "" if what.endswith("γ") else " by γ"  # (the ranking is by the γ it names)
+    return lead + by + ("" if ranked == total else f" ({count(total)} designs in all)")
+
+
+def _no_ranking(admissible: int, total: int) -> str:
+    """Why an architecture's table of the best designs is empty."""
+    if admissible == 0:
+        return "No admissible design: " + (
+            f"all {count(total)} designs are excluded." if total > 1 else "the design is excluded."
+        )
+    if admissible < total:
+        return f"No admissible design with a computed γ ({count(total)} designs in all)."
+    return "No design with a computed γ."
 
 
 def _limits_section(cols: Columns, study_name: str, figs: _Figures) -> dict[str, Any]:

@@ -13,6 +13,7 @@ import numpy as np
 import pytest
 from matplotlib import colors as mcolors
 from matplotlib.figure import Figure
+from matplotlib.patches import Rectangle
 from matplotlib.text import Annotation
 from mpl_toolkits.mplot3d import Axes3D
 from mpl_toolkits.mplot3d.art3d import Poly3DCollection
@@ -623,3 +624,76 @@ def test_displayed_units_are_the_stored_units_converted():
             assert (shown, stored) == ("mm", "m"), leaf
         else:
             assert scale == 1.0 and notation.get(shown, shown) == stored, leaf
+
+
+def _contrast(a, b) -> float:
+    """WCAG 2 contrast ratio of two colours (1: the same luminance … 21: black on white)."""
+
+    def lum(c):
+        rgb = np.asarray(mcolors.to_rgba(c), float)[:3]
+        lin = np.where(rgb <= 0.04045, rgb / 12.92, ((rgb + 0.055) / 1.055) ** 2.4)
+        return float(lin @ [0.2126, 0.7152, 0.0722])
+
+    hi, lo = sorted((lum(a), lum(b)), reverse=True)
+    return (hi + 0.05) / (lo + 0.05)
+
+
+def _hatch_colours_at(ax, x: float, y: float) -> list:
+    """The hatch colours drawn at the data point (x, y): a hatched contour region that holds
+    it (inside its clip path, if any), a hatched patch that holds it."""
+    ax.figure.canvas.draw()  # the layout sets the transforms
+    point = ax.transData.transform((x, y))
+    out = []
+    for c in [*ax.collections, *ax.patches]:
+        hatches = getattr(c, "hatches", None) or [c.get_hatch()]
+        if not any(hatches):
+            continue
+        inside = any(
+            p.contains_point(point, transform=c.get_transform()) for p in c.get_paths()
+        ) if hasattr(c, "get_paths") else c.contains_point(point)  # fmt: skip
+        clip = c.get_clip_path()
+        if clip is not None:
+            inside &= clip.get_fully_transformed_path().contains_point(point)
+        if inside:
+            out.append(mcolors.to_rgba(np.asarray(c.get_hatchcolor()).reshape(-1, 4)[0]))
+    return out
+
+
+def test_the_infeasible_hatch_contrasts_with_every_cell():
+    """The hatch of γ < 0 was dark red on every cell: it vanished on the darkest reds of the
+    colour map.  Each infeasible cell (the contour-hatched region, the cells hatched one by
+    one beside a cell without a number, a one-row grid) is hatched in a colour that
+    contrasts with its own, and the legend key shows the swatches drawn."""
+    xs, ys = [1.0, 2.0, 3.0, 4.0], [10.0, 20.0, 30.0]
+    g = np.array([[2.0, 1.0, -0.2, -0.4], [1.5, -0.3, -4.0, -8.0], [np.nan, -7.5, -0.25, -6.0]])
+    for rows in (slice(None), slice(1, 2)):  # the 3 x 4 grid, its middle row alone
+        gg = g[rows]
+        x, y = np.meshgrid(xs, np.asarray(ys)[rows])
+        data = {
+            fab.RADIUS: x.ravel() / 1e3,
+            fab.INCL: y.ravel(),
+            "capacity_margin_N": gg.ravel(),
+            "status": np.where(gg < 0, "infeasible", "ok").astype(object).ravel(),
+        }
+        fig = plots.heatmap_plot(data, x=fab.RADIUS, y=fab.INCL, z="capacity_margin")
+        (ax,) = _data_axes(fig)
+        mesh = ax.collections[0]
+        faces = mesh.to_rgba(mesh.get_array()).reshape(*gg.shape, 4)
+        used = set()
+        for iy, ix in zip(*np.nonzero(gg < 0), strict=True):
+            drawn = _hatch_colours_at(ax, xs[ix], y[iy, ix])
+            assert drawn, f"cell γ = {gg[iy, ix]} not hatched"
+            for h in drawn:
+                assert _contrast(h, faces[iy, ix]) >= 3, (
+                    f"hatch {h} on the cell γ = {gg[iy, ix]} ({faces[iy, ix]}) does not show"
+                )
+                used.add(h)
+        # both a light and a dark infeasible cell: both hatch colours
+        assert used == {mcolors.to_rgba("black"), mcolors.to_rgba("white")}
+        # the key: a swatch per hatch colour, each as visible on its face as on the map
+        leg = ax.get_legend()
+        assert "infeasible (γ < 0)" in [t.get_text() for t in leg.get_texts()]
+        keys = [p for p in leg.findobj(Rectangle) if p.get_hatch() == "///"]
+        assert {mcolors.to_rgba(p.get_hatchcolor()) for p in keys} == used
+        for p in keys:
+            assert _contrast(p.get_hatchcolor(), p.get_facecolor()) >= 3

@@ -33,8 +33,9 @@ from matplotlib.artist import Artist
 from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 from matplotlib.layout_engine import ConstrainedLayoutEngine
+from matplotlib.legend_handler import HandlerTuple
 from matplotlib.lines import Line2D
-from matplotlib.patches import Patch, Rectangle
+from matplotlib.patches import Patch, PathPatch, Rectangle
 from matplotlib.path import Path as MplPath
 from matplotlib.text import Text
 from matplotlib.ticker import MaxNLocator, StrMethodFormatter
@@ -436,14 +437,28 @@ def _draw_heatmap(p: dict[str, Any]) -> _NotedFigure:
         void = np.asarray(panel.get("void", np.zeros(Z.shape, bool)), dtype=bool)
         ax.grid(False)
         mesh = ax.pcolormesh(xs, ys, Z, cmap=cmap, norm=norm, shading="nearest")
-        handles: list[Artist] = []
+        labels: list[str] = []
+        handles: list[Artist | tuple[Artist, ...]] = []
+        # the hatch of a cell in the colour that contrasts with the cell's own (white on the
+        # darkest reds, where a dark hatch vanished; black elsewhere)
+        faces = cmap(norm(np.ma.masked_invalid(Z)))
+        light = _luminance(faces) >= _HATCH_SWITCH
         if bad.any():
             if Z.shape[0] >= 2 and Z.shape[1] >= 2:
                 # pad with the cell edges so the hatching covers the border cells fully
                 ex, ey = _padded(xs), _padded(ys)
                 Zm = np.ma.masked_invalid(np.pad(Z, 1, mode="edge"))
                 floor = float(np.nanmin(Z)) - 1.0
-                ax.contourf(ex, ey, Zm, levels=[floor, 0.0], colors="none", hatches=["///"])
+                # the region once per hatch colour, clipped to the cells of that colour
+                for tone, colour in ((True, _HATCH_ON_LIGHT), (False, _HATCH_ON_DARK)):
+                    cells = light == tone
+                    if not cells.any():
+                        continue
+                    cs = ax.contourf(
+                        ex, ey, Zm, levels=[floor, 0.0], colors="none", hatches=["///"]
+                    )
+                    cs.set_hatchcolor(colour)
+                    cs.set_clip_path(PathPatch(_cells_path(xs, ys, cells), transform=ax.transData))
                 if np.nanmax(Z) > 0:
                     ax.contour(ex, ey, Zm, levels=[0.0], colors="k", linewidths=1.2)
                 # the contour runs through cell centres and leaves out the quads touching a
@@ -453,24 +468,39 @@ def _draw_heatmap(p: dict[str, Any]) -> _NotedFigure:
                 for dy in (0, 1, 2):
                     for dx in (0, 1, 2):
                         beside |= near[dy : dy + Z.shape[0], dx : dx + Z.shape[1]]
-                if (bad & beside).any():
-                    _hatch_cells(ax, xs, ys, bad & beside)
+                _hatch_infeasible(ax, xs, ys, bad & beside, light)
             else:
-                _hatch_cells(ax, xs, ys, bad)
-            handles.append(
-                Patch(
-                    facecolor="none", edgecolor="#7f0000", hatch="///", label="infeasible (γ < 0)"
-                )
-            )
-            handles.append(Line2D([], [], color="k", lw=1.2, label="γ = 0"))
+                _hatch_infeasible(ax, xs, ys, bad, light)
+            # the key: a swatch of the infeasible cells of each hatch colour drawn
+            keys = []
+            for tone in (True, False):
+                cells = bad & (light == tone)
+                if cells.any():
+                    k = np.flatnonzero(cells.ravel())
+                    mid = k[np.argsort(Z.ravel()[k], kind="stable")[k.size // 2]]
+                    keys.append(
+                        Patch(
+                            facecolor=faces.reshape(-1, 4)[mid],
+                            edgecolor="0.4",
+                            lw=0.6,
+                            hatch="///",
+                            hatchcolor=_HATCH_ON_LIGHT if tone else _HATCH_ON_DARK,
+                        )
+                    )
+            handles.append(tuple(keys))
+            labels.append("infeasible (γ < 0)")
+            handles.append(Line2D([], [], color="k", lw=1.2))
+            labels.append("γ = 0")
         if void.any():  # every design of the cell excluded: nothing to show, not a failure
             grey: dict[str, Any] = {
                 "facecolor": "white", "edgecolor": "0.55", "hatch": "..", "hatchcolor": "0.45"
             }  # fmt: skip
             _hatch_cells(ax, xs, ys, void, **grey)
-            handles.append(Patch(**grey, label="no admissible design"))
+            handles.append(Patch(**grey))
+            labels.append("no admissible design")
         if (np.isnan(Z) & ~void).any():
-            handles.append(Patch(facecolor="#c8c8c8", label="not computable"))
+            handles.append(Patch(facecolor="#c8c8c8"))
+            labels.append("not computable")
         best = panel["best"]
         if best is not None:
             ax.plot(
@@ -484,6 +514,7 @@ def _draw_heatmap(p: dict[str, Any]) -> _NotedFigure:
                 label=best["label"],
             )
             handles.append(ax.lines[-1])
+            labels.append(best["label"])
         if xcats:
             ax.set_xticks(range(len(xcats)), xcats)
         if ycats:
@@ -496,6 +527,8 @@ def _draw_heatmap(p: dict[str, Any]) -> _NotedFigure:
         ax.set_ylabel(p["ylabel"])
         ax.legend(
             handles=handles,
+            labels=labels,
+            handler_map={tuple: HandlerTuple(ndivide=None, pad=0.0)},
             loc="upper center",
             bbox_to_anchor=(0.5, -0.13),
             ncols=min(len(handles), 4),
@@ -531,10 +564,50 @@ def _padded(v: np.ndarray) -> np.ndarray:
     return np.concatenate([[e[0]], v, [e[-1]]])
 
 
+#: Hatch colours of the infeasible cells: on a light cell, on a dark one.
+_HATCH_ON_LIGHT, _HATCH_ON_DARK = "black", "white"
+#: The relative luminance below which white contrasts more than black (WCAG 2 contrast
+#: ratios, (L1 + 0.05) / (L2 + 0.05), equal: sqrt(1.05 * 0.05) - 0.05).
+_HATCH_SWITCH = float(np.sqrt(1.05 * 0.05) - 0.05)
+
+
+def _luminance(rgba: np.ndarray) -> np.ndarray:
+    """Relative luminance (WCAG 2, sRGB) of colours ``[..., 4]``."""
+    c = np.asarray(rgba, dtype=np.float64)[..., :3]
+    lin = np.where(c <= 0.04045, c / 12.92, ((c + 0.055) / 1.055) ** 2.4)
+    return lin @ np.array([0.2126, 0.7152, 0.0722])
+
+
+def _cells_path(xs, ys, cells) -> MplPath:
+    """One compound path of the ``cells`` (a boolean grid) of a heatmap: a rectangle per run
+    of cells along a row (a few per row, not one per cell: the SVG stays small)."""
+    ex, ey = _edges(xs), _edges(ys)
+    step = np.diff(np.pad(np.asarray(cells, bool), ((0, 0), (1, 1))).astype(np.int8), axis=1)
+    iy, start = np.nonzero(step == 1)
+    _, stop = np.nonzero(step == -1)  # (row-major: the k-th stop ends the k-th start's run)
+    x0, x1, y0, y1 = ex[start], ex[stop], ey[iy], ey[iy + 1]
+    verts = np.stack(
+        [np.stack(v, axis=-1) for v in ((x0, y0), (x1, y0), (x1, y1), (x0, y1), (x0, y0))],
+        axis=1,
+    ).reshape(-1, 2)
+    codes = np.tile(
+        [MplPath.MOVETO, MplPath.LINETO, MplPath.LINETO, MplPath.LINETO, MplPath.CLOSEPOLY],
+        len(iy),
+    )
+    return MplPath(verts, codes)
+
+
+def _hatch_infeasible(ax, xs, ys, cells, light) -> None:
+    """Hatch the infeasible ``cells`` one rectangle each, black on the ``light`` cells,
+    white on the others."""
+    for tone, colour in ((True, _HATCH_ON_LIGHT), (False, _HATCH_ON_DARK)):
+        _hatch_cells(ax, xs, ys, cells & (light == tone), hatchcolor=colour)
+
+
 def _hatch_cells(ax, xs, ys, cells, **style: Any) -> None:
     """Hatch the ``cells`` (a boolean grid) of a heatmap one rectangle each (``style``:
-    the rectangles' colours and hatch; default the infeasible region's)."""
-    style = {"facecolor": "none", "edgecolor": "#7f0000", "hatch": "///", **style}
+    the rectangles' colours and hatch; default the infeasible region's, without outline)."""
+    style = {"facecolor": "none", "edgecolor": "none", "hatch": "///", **style}
     ex, ey = _edges(xs), _edges(ys)
     for iy, ix in zip(*np.nonzero(cells), strict=True):
         ax.add_patch(

@@ -469,6 +469,7 @@ def test_limits_plot_counts_reasons_and_binding_limits(stored):
     for ax in (a, b):
         _labelled(ax)
         assert set(_legend_texts(ax)) == {"ACTS", "VACTS"}
+    assert a.get_title().startswith("(a) why ") and b.get_title().startswith("(b) binding")
     assert "fixture-study" in _suptitle(fig)
     # counts read as counts: 100,000 on the ticks, not 100000 (each axis its own formatter)
     fa, fb = a.xaxis.get_major_formatter(), b.yaxis.get_major_formatter()
@@ -477,16 +478,19 @@ def test_limits_plot_counts_reasons_and_binding_limits(stored):
 
 
 def test_limits_plot_without_recorded_limits_shows_no_empty_frame(stored):
+    """Without the binding limits (metric 'limits' not recorded) panel (b) was an empty
+    frame holding a message, beside a caption describing its chart: only panel (a) is
+    drawn, unlabelled."""
     data, _ = stored
     no_limits = {k: v for k, v in data.items() if not k.startswith("limit_")}
     cnt = plots.limit_counts(no_limits)
     assert cnt["not_ok"] > 0 and cnt["limits"] == {}
     fig = plots.limits_plot(no_limits)
     axes = [ax for ax in fig.axes if ax.get_label() != "<colorbar>"]
-    assert len(axes) == 2
-    assert axes[0].axison and not axes[1].axison
-    assert "add metric 'limits'" in " ".join(t.get_text() for t in axes[1].texts)
-    assert f"{cnt['not_ok']:,} of {cnt['rows']:,} rows" in axes[0].get_title()
+    assert len(axes) == 1 and axes[0].axison
+    _labelled(axes[0])
+    assert axes[0].get_title() == f"why {cnt['not_ok']:,} of {cnt['rows']:,} rows are infeasible"
+    assert not any("(b)" in t for t in drawn_texts(fig))
 
     # one reason: its bars in a wider slot, not a block filling the panel
     reason = np.asarray(no_limits["reason"]).astype(str)

@@ -542,6 +542,32 @@ def test_best_designs_headings_count_the_designs_they_rank(tmp_path):
     assert "<h3>ACTS</h3><p>No admissible design: all 136 designs are excluded.</p>" in best
 
 
+def test_the_limits_caption_describes_the_panels_drawn(tmp_path):
+    """A study whose metrics leave out limits: the limits figure has no panel (b), and its
+    caption described one ("(b) The limit that sets each cable's upper tension bound")."""
+    import pyarrow.parquet as pq
+
+    run = fab.make_run_dir(tmp_path / "nolim", plots=[])
+    table = pq.read_table(run / "results.parquet")
+    keep = [c for c in table.column_names if not c.startswith("limit_")]
+    pq.write_table(table.select(keep), run / "results.parquet")
+    study = yaml.safe_load((run / "study.yaml").read_text())
+    study["metrics"] = [m for m in study["metrics"] if m != "limits"]
+    (run / "study.yaml").write_text(yaml.safe_dump(study, allow_unicode=True))
+    fig = _figure(build_report(run, explorer=False).read_text(), "limits")
+    caption = re.sub(r"\s+", " ", fig.split("<figcaption>")[1].split("<a href")[0]).strip()
+    assert caption == (  # (plots: [] — the default γ line is figure 1)
+        "<strong>Figure 2.</strong> What limits the designs. Number of infeasible designs per "
+        "reason, per architecture. Not shown: the limit that sets each cable&#39;s upper "
+        "tension bound t̄ (the study&#39;s metrics do not include limits)."
+    )
+    # with the limits: both panels, both described
+    run = fab.make_run_dir(tmp_path / "lim", plots=[])
+    fig = _figure(build_report(run, explorer=False).read_text(), "limits")
+    assert "(a) Number of infeasible designs per reason" in fig
+    assert "(b) The limit that sets each cable&#39;s upper tension bound" in fig
+
+
 def test_rebuilding_gives_the_same_bytes(light_run, tmp_path):
     run = tmp_path / "copy"
     shutil.copytree(light_run, run)

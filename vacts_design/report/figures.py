@@ -986,7 +986,8 @@ def limits_plot(
     data: Mapping[str, Any], *, study: str | None = None, counts: dict[str, Any] | None = None
 ) -> Figure:
     """What limits the designs: (a) reasons of the infeasible designs, (b) the binding
-    upper-tension limit of each cable (infeasible designs; all designs if none is).
+    upper-tension limit of each cable (infeasible designs; all designs if none is), when the
+    data records it (metric ``limits``; else panel (a) alone, unlabelled).
     ``counts``: :func:`limit_counts` of ``data`` when already computed."""
     return draw(limits_data(data, study=study, counts=counts))
 
@@ -1012,9 +1013,12 @@ def _category_limits(n: int) -> tuple[float, float] | None:
 def _draw_limits(p: dict[str, Any]) -> _NotedFigure:
     cnt, study = p["counts"], p["study"]
     archs = cnt["architectures"]
-    fig = _new_figure((11.0, 4.2))
-    axa = fig.add_subplot(1, 2, 1)
-    axb = fig.add_subplot(1, 2, 2)
+    limits = cnt["limits"]
+    # (b) only when the run recorded the binding limits (metric 'limits'): no panel that
+    # would only say so
+    fig = _new_figure((11.0, 4.2) if limits else (6.4, 4.2))
+    axa = fig.add_subplot(1, 2 if limits else 1, 1)
+    axb = fig.add_subplot(1, 2, 2) if limits else None
     width = 0.8 / max(len(archs), 1)
 
     def colour(a, i):
@@ -1045,9 +1049,12 @@ def _draw_limits(p: dict[str, Any]) -> _NotedFigure:
     axa.set_xlabel("number of designs [-]")
     axa.xaxis.set_major_formatter(StrMethodFormatter(_THOUSANDS))
     axa.set_ylabel("reason [-]")
-    axa.set_title(f"(a) why designs are infeasible ({cnt['not_ok']:,} of {cnt['rows']:,} rows)")
-    limits = cnt["limits"]
-    if limits:
+    what = cnt.get("not_ok_text", "infeasible")
+    axa.set_title(
+        f"{'(a) ' if axb is not None else ''}why {cnt['not_ok']:,} of {cnt['rows']:,} rows"
+        f" are {what}"
+    )
+    if axb is not None:
         pos = np.arange(len(limits))
         for i, a in enumerate(archs):
             vals = [limits[k].get(a, 0) for k in limits]
@@ -1064,21 +1071,10 @@ def _draw_limits(p: dict[str, Any]) -> _NotedFigure:
         axb.yaxis.set_major_formatter(StrMethodFormatter(_THOUSANDS))
         axb.set_xlabel("limit setting the upper tension bound t̄ [-]")
         axb.set_ylabel("number of cables [designs × cables]")
-    else:  # a message, not an empty frame with 0 … 1 axes
-        axb.text(
-            0.5,
-            0.5,
-            "binding limits not recorded\n(add metric 'limits' to the study)",
-            ha="center",
-            va="center",
-            transform=axb.transAxes,
-        )
-        axb.set_axis_off()
-    what = cnt.get("not_ok_text", "infeasible")
-    which = "infeasible designs" if what == "infeasible" else "designs " + what
-    scope = which if cnt["limits_scope"] == "infeasible" else "all designs"
-    axb.set_title(f"(b) binding upper-tension limit, {scope}")
-    for ax in (axa, axb):
+        which = "infeasible designs" if what == "infeasible" else "designs " + what
+        scope = which if cnt["limits_scope"] == "infeasible" else "all designs"
+        axb.set_title(f"(b) binding upper-tension limit, {scope}")
+    for ax in (axa, *([axb] if axb is not None else [])):
         if len(archs) > 1 and ax.get_legend_handles_labels()[0]:
             ax.legend()
     if study:

@@ -730,16 +730,19 @@ def _limits_section(cols: Columns, study_name: str, figs: _Figures) -> dict[str,
     }
     if cnt["not_ok"] or cnt["limits"]:
         data = plots.limits_data(cols, study=study_name, counts=cnt)
-        out["fig"] = figs.add(
-            _Fig(
-                "limits",
-                "What limits the designs",
+        if cnt["limits"]:  # both panels
+            cap = (
                 f"(a) Number of {which} per reason, per architecture. (b) The limit that "
                 "sets each cable's upper tension bound t̄ (propeller saturation, winch torque, "
-                f"…), counted over the {out['scope']}.",
-            ),
-            data,
-        )
+                f"…), counted over the {out['scope']}."
+            )
+        else:  # the run did not record the binding limits: panel (a) alone
+            cap = (
+                f"Number of {which} per reason, per architecture. Not shown: the limit that "
+                "sets each cable's upper tension bound t̄ (the study's metrics do not include "
+                "limits)."
+            )
+        out["fig"] = figs.add(_Fig("limits", "What limits the designs", cap), data)
     return out
 
 

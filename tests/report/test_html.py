@@ -5,6 +5,7 @@ from __future__ import annotations
 import base64
 import html
 import importlib.util
+import json
 import re
 import shutil
 import subprocess
@@ -566,6 +567,65 @@ def test_the_limits_caption_describes_the_panels_drawn(tmp_path):
     fig = _figure(build_report(run, explorer=False).read_text(), "limits")
     assert "(a) Number of infeasible designs per reason" in fig
     assert "(b) The limit that sets each cable&#39;s upper tension bound" in fig
+
+
+def _design_cells(text: str) -> dict[str, list[str]]:
+    """The sweep values of each exported design (label-ARCH → one text a line)."""
+    rows = re.findall(r"<tr><td>(.*?)</td></tr>", _section(text, "designs"), re.S)
+    out = {}
+    for row in rows:
+        cells = row.split("</td><td>")
+        out[f"{cells[0]}-{cells[1].lower()}"] = re.findall(r"<span[^>]*>(.*?)</span>", cells[2])
+    return out
+
+
+def test_exported_designs_say_when_at_took_the_nearest_grid_value(light_run, tmp_path):
+    """A design exported with at: off the grid is the nearest grid point; the table gave
+    the grid values only, as if they were the ones asked for."""
+    run = tmp_path / "copy"
+    shutil.copytree(light_run, run)
+    for arch in ("acts", "vacts"):
+        path = run / "designs" / f"nominal-{arch}.json"
+        d = json.loads(path.read_text())
+        assert d["sweep"] == {fab.INCL: 50, fab.RADIUS: 0.02, fab.OFFSET: [0, 0, 0]}
+        # as the runner stores it: at as the study spells it (a key may be spelled otherwise)
+        at = {"cables[ * ].inclination": 52, fab.RADIUS: 0.02, fab.OFFSET: [0.004, 0, 0]}
+        d.update(selection="at", at=at)
+        path.write_text(json.dumps(d))
+    cells = _design_cells(build_report(run, explorer=False).read_text())
+    assert cells == {
+        f"nominal-{arch}": [
+            "inclination θ = 50° (nearest grid value to 52°)",
+            "drum radius = 20 mm",  # the value asked: nothing to say
+            "offset = [0, 0, 0] m (nearest grid value to [0.004, 0, 0] m)",
+        ]
+        for arch in ("acts", "vacts")
+    }
+
+
+def test_exported_designs_of_a_real_run_name_the_values_asked(tmp_path):
+    runner = pytest.importorskip("vacts_design.study.runner")
+    study = {
+        "name": "nearest",
+        "system": str(STUDIES.parent / "configs" / "vacts_table2.yaml"),
+        "sweep": {fab.RADIUS: [0.01, 0.02], fab.INCL: [40, 50]},
+        "compare": ["vacts"],
+        "metrics": ["capacity_margin", "tension_bounds"],
+        "designs": [
+            {"label": "off", "at": {fab.RADIUS: 0.013, fab.INCL: 50}},
+            {"label": "best", "select": "best"},
+        ],
+        "plots": [],
+    }
+    path = tmp_path / "nearest.yaml"
+    path.write_text(yaml.safe_dump(study, sort_keys=False, allow_unicode=True))
+    run = runner.run_study(path, out=tmp_path / "run", report=False)
+    cells = _design_cells(build_report(run, explorer=False).read_text())
+    assert cells["off-vacts"] == [
+        "drum radius = 10 mm (nearest grid value to 13 mm)",
+        "inclination θ = 50°",
+    ]
+    assert not any("nearest" in c for c in cells["best-vacts"])
 
 
 def test_rebuilding_gives_the_same_bytes(light_run, tmp_path):

@@ -36,6 +36,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from ..base.errors import ConfigError, RunError
+from ..config.paths import format_path, parse_path
 from . import plotdata as plots
 from .drawing import PRELOAD, PRELOAD_3D, Drawer, FigureCache, Forked
 from .page import Markup, column_notation, count, fmt, fmt_column, fmt_table, render, write_page
@@ -762,8 +763,14 @@ def _designs_section(run: Path, designs: dict) -> dict[str, Any]:
         d = designs[key]
         label, _, arch = key.rpartition("-")
         where = d.get("sweep") or d.get("values") or d.get("sweep_values") or {}
+        asked = _asked(d.get("at"), where)  # (at: the grid point nearest the values asked)
         at = Markup("<br>").join(
-            _span(plots.format_value(k, _tuple(v)), title=k) for k, v in where.items()
+            _span(
+                plots.format_value(k, _tuple(v))
+                + (plots.nearest_note(k, v, asked[k]) if k in asked else ""),
+                title=k,
+            )
+            for k, v in where.items()
         )
         links = [Markup('<a href="designs/{}.json">json</a>').format(key)]
         for ext in ("ply", "glb"):
@@ -800,6 +807,28 @@ def _designs_section(run: Path, designs: dict) -> dict[str, Any]:
 
 def _tuple(v: Any) -> Any:
     return tuple(v) if isinstance(v, list) else v
+
+
+def _asked(at: Any, where: Mapping[str, Any]) -> dict[str, Any]:
+    """The values an exported design's ``at`` asked for, keyed by the sweep keys of
+    ``where`` (its grid values: ``at`` may spell a key otherwise, ``cables[ * ].x``)."""
+    if not isinstance(at, Mapping):
+        return {}
+    keys = {_path_text(k): k for k in where}
+    out = {}
+    for k, v in at.items():
+        key = k if k in where else keys.get(_path_text(k))
+        if key is not None:
+            out[key] = v
+    return out
+
+
+def _path_text(key: Any) -> str:
+    """The canonical text of a key path (itself when it is none)."""
+    try:
+        return format_path(parse_path(key))
+    except (ConfigError, TypeError):
+        return str(key)
 
 
 def _flatten(d: Any, prefix: str = "") -> list[tuple[str, Any]]:

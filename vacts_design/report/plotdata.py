@@ -51,6 +51,7 @@ __all__ = [
     "limits_data",
     "line_data",
     "metric_label",
+    "nearest_note",
     "resolve_column",
     "spaces_data",
     "status_counts",
@@ -423,13 +424,18 @@ def _slice_rows(
         g = _axis_grid(cols, key)
         j = _nearest(g, key, value)
         rows &= g.codes == j
-        got = g.values[j]
-        text = format_value(key, got)
-        asked = _tuple(value)
-        if not _same(got, asked):
-            text += f" (nearest grid value to {format_value(key, asked).split(' = ', 1)[-1]})"
-        parts.append(text)
+        parts.append(format_value(key, g.values[j]) + nearest_note(key, g.values[j], value))
     return rows, ", ".join(parts)
+
+
+def nearest_note(key: str, got: Any, asked: Any) -> str:
+    """What follows ``format_value(key, got)`` when a grid value ``got`` of sweep axis
+    ``key`` was taken for the value ``asked`` (``at``): ``" (nearest grid value to 21 mm)"``
+    when they differ, else ``""``."""
+    got, asked = _tuple(got), _tuple(asked)
+    if _same(got, asked):
+        return ""
+    return f" (nearest grid value to {format_value(key, asked).split(' = ', 1)[-1]})"
 
 
 def _tuple(v: Any) -> Any:

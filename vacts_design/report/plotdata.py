@@ -71,7 +71,6 @@ STYLE: dict[RcKeyType, Any] = {
     "axes.spines.top": False,
     "axes.spines.right": False,
     "lines.linewidth": 1.6,
-    "hatch.color": "#7f0000",
     "hatch.linewidth": 0.6,
     "savefig.dpi": 150,
     "svg.hashsalt": "vacts_design",

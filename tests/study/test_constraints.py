@@ -129,3 +129,33 @@ def test_vacts_run_refuses_an_optimisation_study(tmp_path):
     p = write_study(tmp_path, {"optimize": {"variables": {}}})
     with pytest.raises(StudyError, match=r"optimize: expected a grid study for vacts run"):
         run_study(p, out=tmp_path / "run", report=False)
+
+
+def test_an_exported_design_has_the_status_and_reason_of_its_results_row(tmp_path):
+    """A design exported ``at`` a point that breaks a constraint was 'infeasible' (or 'ok')
+    in designs/*.json while its row said 'excluded': the export now applies the study's
+    constraints too."""
+    import json
+
+    p = write_study(
+        tmp_path,
+        {
+            "sweep": {I: {"linspace": [10, 70, 7]}},
+            "compare": ["acts", "vacts"],
+            "metrics": ["capacity_margin"],
+            "constraints": [{"metric": "capacity_margin", "ge": 2.0}],
+            "designs": [{"label": "low", "at": {I: 10}}, {"label": "mid", "at": {I: 50}}],
+        },
+    )
+    run = run_study(p, out=tmp_path / "run", report=False)
+    df = pd.read_parquet(run / "results.parquet")
+    seen = set()
+    for label in ("low", "mid"):
+        for arch in ("acts", "vacts"):
+            d = json.loads((run / "designs" / f"{label}-{arch}.json").read_text())
+            row = df[(df["point"] == d["point"]) & (df["architecture"].astype(str) == arch)]
+            assert len(row) == 1
+            assert d["status"] == str(row["status"].iloc[0]), (label, arch)
+            assert d["reason"] == str(row["reason"].iloc[0]), (label, arch)
+            seen.add(d["status"])
+    assert "excluded" in seen  # the case that was wrong

@@ -633,6 +633,7 @@ def _n_propellers(q: dict) -> int:
 def _export_design(study: Study, run: RunDirectory, design: dict, arch: str, point: int) -> dict:
     from ..base.errors import ComputationError
     from ..config.overrides import override_system
+    from ..model.constraints import apply_constraints
     from ..model.pipeline import METRICS, evaluate_batch
     from ..model.wrench import wrench_set_mesh
 
@@ -644,6 +645,8 @@ def _export_design(study: Study, run: RunDirectory, design: dict, arch: str, poi
         metrics=METRICS,
         source=study.source,
     )
+    if study.constraints:  # the status and reason of its results row (excluded, and why)
+        res = apply_constraints(res, study.constraints)
     values = study.point_values(point)
     system = override_system(study.system, values, source=study.source, label="sweep")
     quads = system["quadrotors"]

@@ -613,6 +613,7 @@ def test_exported_designs_of_a_real_run_name_the_values_asked(tmp_path):
         "metrics": ["capacity_margin", "tension_bounds"],
         "designs": [
             {"label": "off", "at": {fab.RADIUS: 0.013, fab.INCL: 50}},
+            {"label": "part", "at": {fab.INCL: 40}},  # the drum radius left to its first value
             {"label": "best", "select": "best"},
         ],
         "plots": [],
@@ -625,7 +626,11 @@ def test_exported_designs_of_a_real_run_name_the_values_asked(tmp_path):
         "drum radius = 10 mm (nearest grid value to 13 mm)",
         "inclination θ = 50°",
     ]
-    assert not any("nearest" in c for c in cells["best-vacts"])
+    assert cells["part-vacts"] == [
+        "drum radius = 10 mm (not in at: the first grid value)",
+        "inclination θ = 40°",
+    ]
+    assert not any("nearest" in c or "not in at" in c for c in cells["best-vacts"])
 
 
 def test_rebuilding_gives_the_same_bytes(light_run, tmp_path):

@@ -448,3 +448,28 @@ def test_reversed_walls_are_refused_before_anything_runs(tmp_path, sweep, zipped
     if zipped:
         ok["zip"] = doc["zip"]
     assert load_study(write_study(tmp_path, ok, "ok.yaml")).size in (2, 4)
+
+
+def test_the_axes_an_at_leaves_at_their_first_value():
+    """``nearest_point`` puts the dimensions ``at`` does not name at their first value; an
+    axis zipped with a named one moves with it (the list the exported designs record)."""
+    from vacts_design.study.runner import _unnamed_axes
+
+    s = load_study(DATA / "grid.yaml")  # (inclination zip azimuth) x radius x offset
+    at = {"cables[0].azimuth": 10.0}  # the azimuth of the second inclination
+    point = s.nearest_point(at)
+    values = s.point_values(point)
+    assert values["cables[*].inclination"] == 50.0  # zipped: moved with the azimuth
+    assert _unnamed_axes(s, at) == [
+        "quadrotors[1].winches[0].drum_radius",
+        "quadrotors[*].winches[0].offset",
+    ]
+    first = s.point_values(0)
+    for key in _unnamed_axes(s, at):
+        assert values[key] == first[key], key
+    every = {
+        "cables[ * ].inclination": 40,
+        "quadrotors[1].winches[0].drum_radius": 0.02,
+        "quadrotors[*].winches[0].offset": [0, 0, 0],
+    }
+    assert _unnamed_axes(s, every) == []

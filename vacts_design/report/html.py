@@ -764,10 +764,12 @@ def _designs_section(run: Path, designs: dict) -> dict[str, Any]:
         label, _, arch = key.rpartition("-")
         where = d.get("sweep") or d.get("values") or d.get("sweep_values") or {}
         asked = _asked(d.get("at"), where)  # (at: the grid point nearest the values asked)
+        first = set(d.get("at_first_value") or ())  # axes at left at their first value
         at = Markup("<br>").join(
             _span(
                 plots.format_value(k, _tuple(v))
-                + (plots.nearest_note(k, v, asked[k]) if k in asked else ""),
+                + (plots.nearest_note(k, v, asked[k]) if k in asked else "")
+                + (" (not in at: the first grid value)" if k in first else ""),
                 title=k,
             )
             for k, v in where.items()

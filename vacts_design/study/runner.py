@@ -28,7 +28,7 @@ import math
 import os
 import sys
 import time
-from collections.abc import Iterator
+from collections.abc import Iterator, Mapping
 from dataclasses import dataclass
 from functools import partial
 from pathlib import Path
@@ -661,6 +661,8 @@ def _export_design(study: Study, run: RunDirectory, design: dict, arch: str, poi
             "study": study.name,
             "selection": "best" if design.get("select") == "best" else "at",
             "at": design.get("at"),
+            # the axes at takes at their first grid value (it names none of their dimension)
+            "at_first_value": _unnamed_axes(study, design["at"]) if "at" in design else [],
             "point": int(point),
             "sweep": values,
             "dim": int(W.shape[0]),
@@ -700,6 +702,13 @@ def _export_design(study: Study, run: RunDirectory, design: dict, arch: str, poi
         info["mesh_note"] = "no mesh: the tension set of this design is empty"
     write_json_atomic(run.designs / f"{label}.json", info)
     return {"label": design["label"], "architecture": arch, "point": int(point)}
+
+
+def _unnamed_axes(study: Study, at: Mapping[str, Any]) -> list[str]:
+    """The sweep axes of no dimension that ``at`` names (:meth:`Study.nearest_point` puts
+    them at their first value; an axis zipped with a named one moves with it)."""
+    named = {study.axis(k).dim for k in at}
+    return [a.key for a in study.axes if a.dim not in named]
 
 
 def _export_designs(study: Study, run: RunDirectory, manifests: list[dict]) -> list[dict]:

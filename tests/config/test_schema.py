@@ -994,3 +994,56 @@ def test_validated_configs_are_remembered_as_independent_copies():
     as_int = copy.deepcopy(raw)
     as_int["gravity"] = 10  # another type: another entry, normalized to a float
     assert isinstance(validate_system(as_int)["gravity"], float)
+
+
+#: Printable text of the Basic Multilingual Plane (names, descriptions, labels): libyaml
+#: escapes characters beyond it ("\U00010000") and quotes some control characters otherwise
+#: than PyYAML's emitter (both load back the same: the round trip of any text is checked
+#: below).
+_BMP = st.characters(min_codepoint=0x20, max_codepoint=0xFFFF, exclude_categories=("Cs", "Cc"))
+_PLAIN = st.recursive(
+    st.none()
+    | st.booleans()
+    | st.integers(-(2**40), 2**40)
+    | st.floats(allow_nan=False, allow_infinity=False)
+    | st.text(_BMP, max_size=12),
+    lambda inner: (
+        st.lists(inner, max_size=4)
+        | st.dictionaries(st.text(_BMP, min_size=1, max_size=8), inner, max_size=4)
+    ),
+    max_leaves=20,
+)
+
+
+@settings(max_examples=200, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(st.dictionaries(st.text(_BMP, min_size=1, max_size=8), _PLAIN, max_size=5))
+def test_dump_yaml_writes_what_the_pure_python_emitter_writes(data):
+    """dump_yaml uses libyaml's emitter where PyYAML has it: the same text as PyYAML's own
+    (any mapping of plain data: what it writes are configs and studies), and it loads back
+    to the same data."""
+    import yaml
+
+    ref = yaml.safe_dump(data, sort_keys=False, default_flow_style=None, allow_unicode=True)
+    got = dump_yaml(data)
+    assert yaml.safe_load(got) == data
+    assert got == ref
+
+
+@settings(max_examples=200, deadline=None)
+@given(st.dictionaries(st.text(min_size=1, max_size=8), st.text(max_size=12), max_size=4))
+def test_dump_yaml_round_trips_any_text(data):
+    """Any text, control characters, astral characters and lone surrogates included (the
+    C emitter refuses those; the pure-Python one writes them)."""
+    import yaml
+
+    assert yaml.safe_load(dump_yaml(data)) == data
+    assert yaml.safe_load(dump_yaml({"a": "\ud800"})) == {"a": "\ud800"}
+
+
+@pytest.mark.parametrize("path", CONFIGS, ids=lambda p: p.name)
+def test_dump_yaml_of_the_shipped_configs_is_the_pure_python_text(path):
+    import yaml
+
+    system = load_system(path)
+    ref = yaml.safe_dump(system, sort_keys=False, default_flow_style=None, allow_unicode=True)
+    assert dump_yaml(system) == ref

@@ -344,3 +344,29 @@ def test_the_report_carries_the_run_end_time_and_rebuilds_to_the_same_bytes(sing
     code, _, err = cli("report", str(run))
     assert code == 0, err
     assert (run / "report.html").read_bytes() == first
+
+
+@pytest.mark.parametrize(("seconds", "every"), [(0.0, True), (1e9, False)])
+def test_checkpoints_after_the_first_generation_then_by_time_and_after_the_last(
+    tmp_path, monkeypatch, seconds, every
+):
+    import vacts_design.optimize.run as R
+
+    written: list[int] = []
+    real = R._write_checkpoint
+
+    def spy(path, fp, engines, done=None):
+        written.append(max(e.generation for e in engines.values()))
+        real(path, fp, engines, done)
+
+    monkeypatch.setattr(R, "CHECKPOINT_SECONDS", seconds)
+    monkeypatch.setattr(R, "_write_checkpoint", spy)
+    p = _sweep_study(tmp_path, budget=300)
+    run_optimization(p, out=tmp_path / "run", report=False, jobs=1)
+    hist = pd.read_parquet(tmp_path / "run" / "history.parquet")
+    last = int(hist["generation"].max())
+    assert written[0] == 1 and written[-1] == last and last > 3
+    if every:  # no interval: after every generation
+        assert written == list(range(1, last + 1))
+    else:  # a long interval: the first and the last only
+        assert written == [1, last]

@@ -521,6 +521,18 @@ def load_yaml(path: str | os.PathLike) -> Any:
     return loads_yaml(text, source)
 
 
+#: PyYAML's emitter in C (libyaml) where PyYAML was built with it, 3-4x faster (an
+#: optimisation writes a config per optimum: 2.3 instead of 7.9 ms each here).  For
+#: printable text it writes what the pure-Python emitter writes (a test compares them);
+#: it escapes characters beyond the Basic Multilingual Plane and refuses lone surrogates,
+#: which the pure-Python one then writes.
+_DUMPER: Any = getattr(yaml, "CSafeDumper", yaml.SafeDumper)
+_OPTIONS: dict[str, Any] = {"sort_keys": False, "default_flow_style": None, "allow_unicode": True}
+
+
 def dump_yaml(data: Any) -> str:
     """Plain data as block YAML (keys in order, flow style for lists of scalars)."""
-    return yaml.safe_dump(data, sort_keys=False, default_flow_style=None, allow_unicode=True)
+    try:
+        return yaml.dump(data, Dumper=_DUMPER, **_OPTIONS)
+    except UnicodeEncodeError:  # a lone surrogate: libyaml writes UTF-8 only
+        return yaml.dump(data, Dumper=yaml.SafeDumper, **_OPTIONS)

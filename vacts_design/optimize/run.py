@@ -121,6 +121,14 @@ def fingerprint(opt: OptimizationStudy) -> str:
     return hashlib.sha256(json.dumps(doc, sort_keys=True, default=str).encode()).hexdigest()
 
 
+#: Seconds between two checkpoints of a process's engines (after its first generation,
+#: then after the first generation that ends this long after the last checkpoint, and
+#: after its last).  Pickling every engine after every generation was a fifth of the
+#: optimisation loop (constrained_width_small: 1.1 of 5.7 s); a kill now loses at most
+#: this much work, and --resume still ends with the numbers of an uninterrupted run.
+CHECKPOINT_SECONDS = 2.0
+
+
 def _checkpoint_dir(run: Path) -> Path:
     return run / "checkpoints"
 
@@ -186,9 +194,14 @@ def _drive(
     t0 = time.perf_counter()
     start_evals = sum(e.evaluations for e in mine.values())
     finished: dict[str, bytes] = {}
+    saved = -math.inf  # when the last checkpoint was written
     while not all(e.done for e in mine.values()):
         rows = advance(mine, problems, evaluate)
-        _write_checkpoint(checkpoint, fp, mine, finished)
+        now = time.perf_counter()
+        last = all(e.done for e in mine.values())
+        if now - saved >= CHECKPOINT_SECONDS or last:
+            _write_checkpoint(checkpoint, fp, mine, finished)
+            saved = now
         if bar is not None:
             bar.update(rows)
             done = sum(e.done for e in mine.values())

@@ -370,3 +370,54 @@ def test_checkpoints_after_the_first_generation_then_by_time_and_after_the_last(
         assert written == list(range(1, last + 1))
     else:  # a long interval: the first and the last only
         assert written == [1, last]
+
+
+def test_overrides_of_a_generation_are_each_rows_variables_and_its_problems_sweep_values(
+    tmp_path,
+):
+    """The batched construction against the row-by-row one, with a vector sweep value and
+    rows split across a batch boundary (evaluate_rows)."""
+    from vacts_design.optimize.evaluate import evaluate_rows, overrides_of
+    from vacts_design.optimize.spec import load_optimization
+
+    p = write(
+        tmp_path,
+        name="ov",
+        set={"environment.bounds.y": [-1.0, 1.0]},
+        sweep={"environment.bounds.y[1]": [0.55, 0.7, 0.9],
+               "quadrotors[0].winches[0].offset": [[0, 0, 0], [0.01, 0, -0.02]]},
+        compare=["vacts"],
+        optimize={"variables": VARIABLES,
+                  "objectives": [{"metric": "capacity_margin", "sense": "max"}], "budget": 60},
+    )  # fmt: skip
+    opt = load_optimization(p)
+    probs = [q for q in opt.problems if q.group == opt.problems[0].group]
+    assert len(probs) == 6
+    rng = np.random.default_rng(0)
+    X = [rng.uniform(10, 60, (int(n), len(VARIABLES))) for n in rng.integers(0, 5, len(probs))]
+    kept = [(q, x) for q, x in zip(probs, X, strict=True) if len(x)]
+    ov = overrides_of([q for q, _ in kept], [x for _, x in kept])
+    r = 0
+    for q, x in kept:
+        for row in x:
+            for j, v in enumerate(q.variables):
+                assert ov[v.key][r] == row[j]
+            for key, value in q.point_values.items():
+                np.testing.assert_array_equal(ov[key][r], value)
+            r += 1
+    assert all(len(a) == r for a in ov.values())
+    # and evaluate_rows cut into batches of 3 rows gives each problem its own numbers
+    import vacts_design.optimize.evaluate as E
+
+    whole = evaluate_rows(probs, X)
+    E_MAX, E.MAX_ROWS = E.MAX_ROWS, 3
+    try:
+        cut = evaluate_rows(probs, X)
+    finally:
+        E.MAX_ROWS = E_MAX
+    for a, b in zip(whole, cut, strict=True):
+        np.testing.assert_array_equal(a.F, b.F)
+        np.testing.assert_array_equal(a.G, b.G)
+    one = [evaluate_rows([q], [x])[0] for q, x in zip(probs, X, strict=True)]
+    for a, b in zip(whole, one, strict=True):
+        np.testing.assert_array_equal(a.F, b.F)

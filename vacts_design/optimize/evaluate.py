@@ -72,23 +72,29 @@ def metrics_of(problem: Problem) -> list[str]:
 def overrides_of(problems: Sequence[Problem], X: Sequence[NDArray]) -> dict[str, NDArray]:
     """Per-row overrides of rows ``X[k]`` (shape (n_k, n_var)) of ``problems[k]``: the
     variables and the numeric sweep values of each problem's grid point."""
+    rows = [
+        np.asarray(x, dtype=np.float64).reshape(len(x), p.n_var)
+        for p, x in zip(problems, X, strict=True)
+    ]
+    return _overrides(problems, np.concatenate(rows), np.array([len(x) for x in rows]))
+
+
+def _overrides(problems: Sequence[Problem], allx: NDArray, counts: NDArray) -> dict[str, NDArray]:
+    """:func:`overrides_of` of rows ``allx`` (rows, n_var), the first ``counts[0]`` of them
+    of ``problems[0]``, the next ``counts[1]`` of ``problems[1]``, ...: one column per
+    variable, each sweep value repeated per problem (no Python loop over rows)."""
     p0 = problems[0]
     out: dict[str, NDArray] = {}
     for k, v in enumerate(p0.variables):
-        out[v.key] = np.concatenate([np.asarray(x, dtype=np.float64)[:, k] for x in X])
+        out[v.key] = np.ascontiguousarray(allx[:, k])
     for key, value in p0.point_values.items():
         if isinstance(value, str):
             arr = np.empty(1, dtype=object)
             arr[0] = value
             out[key] = arr  # a text value: the same for the whole group
             continue
-        parts = [
-            np.broadcast_to(
-                np.asarray(p.point_values[key], dtype=np.float64), (len(x),) + np.shape(value)
-            )
-            for p, x in zip(problems, X, strict=True)
-        ]
-        out[key] = np.concatenate(parts)
+        per = np.array([p.point_values[key] for p in problems], dtype=np.float64)
+        out[key] = np.repeat(per.reshape(len(problems), *np.shape(value)), counts, axis=0)
     return out
 
 
@@ -133,16 +139,18 @@ def evaluate_rows(
     parts: list[Evaluation] = []
     # cut the rows into batches of at most MAX_ROWS (a problem may span two)
     flat_p = np.repeat(np.arange(len(problems)), sizes)
-    flat_x = [np.asarray(x, dtype=np.float64).reshape(len(x), -1) for x in X]
+    flat_x = [
+        np.asarray(x, dtype=np.float64).reshape(len(x), p.n_var)
+        for p, x in zip(problems, X, strict=True)
+    ]
     allx = np.concatenate(flat_x) if flat_x else np.zeros((0, problems[0].n_var))
     for start in range(0, total, MAX_ROWS):
         stop = min(start + MAX_ROWS, total)
-        idx = flat_p[start:stop]
-        sub_p, sub_x = [], []
-        for i in dict.fromkeys(idx.tolist()):
-            sub_p.append(problems[i])
-            sub_x.append(allx[np.flatnonzero(idx == i) + start])
-        res = _evaluate(sub_p[0], overrides_of(sub_p, sub_x), stop - start, source)
+        # the problems of these rows, in order (flat_p ascends), and how many rows each has
+        present, counts = np.unique(flat_p[start:stop], return_counts=True)
+        sub_p = [problems[i] for i in present]
+        ov = _overrides(sub_p, allx[start:stop], counts)
+        res = _evaluate(sub_p[0], ov, stop - start, source)
         parts.append(evaluation_of(sub_p[0], res))
     F = np.concatenate([e.F for e in parts])
     G = np.concatenate([e.G for e in parts])

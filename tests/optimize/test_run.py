@@ -344,6 +344,17 @@ def test_the_report_carries_the_run_end_time_and_rebuilds_to_the_same_bytes(sing
     code, _, err = cli("report", str(run))
     assert code == 0, err
     assert (run / "report.html").read_bytes() == first
+    # the figures drawn in this process or in three forked ones: the same files, in order
+    from vacts_design.optimize.report import build_optimization_report
+
+    def snapshot():
+        return {p.name: p.read_bytes() for p in sorted((run / "figures").iterdir())}
+
+    build_optimization_report(run, jobs=1)
+    alone = snapshot()
+    assert len(alone) >= 4 and (run / "report.html").read_bytes() == first
+    build_optimization_report(run, jobs=3)
+    assert snapshot() == alone and (run / "report.html").read_bytes() == first
 
 
 @pytest.mark.parametrize(("seconds", "every"), [(0.0, True), (1e9, False)])

@@ -10,6 +10,7 @@ designs, the figures (:mod:`vacts_design.optimize.figures`), provenance and file
 from __future__ import annotations
 
 import math
+import os
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -328,17 +329,47 @@ def _figure(run: Path, name: str, heading: str, make, *args, **kw) -> _Fig:
     return _Fig(name, heading, notes, png.read_bytes(), files=files)
 
 
+#: A figure to draw: (file name, heading, function making it, its args, its keywords).
+_Job = tuple[str, str, Any, tuple, dict]
+
+
+def _job(name: str, heading: str, make, *args, **kw) -> _Job:
+    return (name, heading, make, args, kw)
+
+
+def _draw_all(run: Path, todo: Sequence[_Job], jobs: int | None) -> list[_Fig]:
+    """:func:`_figure` of every job, ``jobs`` processes at once (forked: the data is not
+    pickled, each figure's files and bytes come back), in ``todo``'s order.  A figure's
+    numbers do not depend on the process drawing it: the same files either way."""
+    from ..study.pool import map_shared
+
+    if jobs is None:
+        try:
+            jobs = min(len(os.sched_getaffinity(0)), 4)
+        except AttributeError:  # pragma: no cover - not Linux
+            jobs = 1
+
+    def draw(i: int) -> tuple[int, _Fig]:
+        name, heading, make, args, kw = todo[i]
+        return i, _figure(run, name, heading, make, *args, **kw)
+
+    done = dict(map_shared(draw, draw, range(len(todo)), max(1, min(int(jobs), len(todo)))))
+    return [done[i] for i in range(len(todo))]
+
+
 def _objectives(study: Mapping[str, Any]) -> list[tuple[str, str]]:
     opt = study.get("optimize") or {}
     return [(str(o["metric"]), str(o.get("sense", "max"))) for o in opt.get("objectives") or []]
 
 
-def _figures(run, study, optima, pareto, history, sens) -> list[_Fig]:
+def _figures(run, study, optima, pareto, history, sens, jobs: int | None = None) -> list[_Fig]:
+    """The report's figures, drawn ``jobs`` at a time in forked processes (default: the
+    CPUs this process may use, at most 4), in the order declared."""
     figdir = run / "figures"
     figdir.mkdir(exist_ok=True)
     for old in [*figdir.glob("*.png"), *figdir.glob("*.svg")]:
         old.unlink()
-    out: list[_Fig] = []
+    out: list[_Job] = []
     objectives = _objectives(study)
     first = objectives[0][0] if objectives else "capacity_margin"
     others = _others(study)
@@ -349,8 +380,7 @@ def _figures(run, study, optima, pareto, history, sens) -> list[_Fig]:
             corridor = any(math.isinf(F.space_of(r)[1]) for r in spaces)
             ceiling = math.inf if corridor else max(F.space_of(r)[1] for r in spaces)
             out.append(
-                _figure(
-                    run,
+                _job(
                     "gamma-width",
                     "γ* against the corridor width",
                     F.gamma_width_plot,
@@ -361,8 +391,7 @@ def _figures(run, study, optima, pareto, history, sens) -> list[_Fig]:
             )
             if len({F.space_of(r)[1] for r in spaces}) > 1:
                 out.append(
-                    _figure(
-                        run,
+                    _job(
                         "winner-map",
                         "Which architecture keeps the larger γ*",
                         F.winner_map,
@@ -373,8 +402,7 @@ def _figures(run, study, optima, pareto, history, sens) -> list[_Fig]:
             picks, titles = _three_spaces(spaces, others)
             if picks:
                 out.append(
-                    _figure(
-                        run,
+                    _job(
                         "formations",
                         "Optimal designs at three spaces",
                         F.formation_views,
@@ -418,8 +446,7 @@ def _figures(run, study, optima, pareto, history, sens) -> list[_Fig]:
                     title = "Pareto front"
                 title += f" ({sub})" if sub else ""
                 out.append(
-                    _figure(
-                        run,
+                    _job(
                         f"front-{label}",
                         title,
                         F.front_plot,
@@ -430,12 +457,10 @@ def _figures(run, study, optima, pareto, history, sens) -> list[_Fig]:
                     )
                 )
     if history:
-        out.append(_figure(run, "convergence", "Convergence", F.convergence_plot, history, first))
+        out.append(_job("convergence", "Convergence", F.convergence_plot, history, first))
     if sens:
-        out.append(
-            _figure(run, "sensitivity", "Sensitivity around the optimum", F.sensitivity_plot, sens)
-        )
-    return out
+        out.append(_job("sensitivity", "Sensitivity around the optimum", F.sensitivity_plot, sens))
+    return _draw_all(run, out, jobs)
 
 
 def _three_spaces(spaces, others):
@@ -581,8 +606,10 @@ def _spec(opt: Mapping[str, Any], key: str) -> Mapping[str, Any]:
     return {}
 
 
-def build_optimization_report(run_dir: str | Path) -> Path:
-    """Draw the figures and write ``report.html`` of an optimisation run directory."""
+def build_optimization_report(run_dir: str | Path, *, jobs: int | None = None) -> Path:
+    """Draw the figures and write ``report.html`` of an optimisation run directory;
+    ``jobs``: processes that draw figures at once (default: the CPUs this process may use,
+    at most 4; 1: all in this process)."""
     run = Path(run_dir)
     if not (run / "optima.parquet").is_file():
         raise RunError(f"{run}: not an optimisation run directory (no optima.parquet)")
@@ -593,7 +620,7 @@ def build_optimization_report(run_dir: str | Path) -> Path:
     pareto = read_rows(run / "pareto.parquet")
     history = read_rows(run / "history.parquet")
     sens = read_rows(run / "sensitivity.parquet")
-    figs = _figures(run, study, optima, pareto, history, sens)
+    figs = _figures(run, study, optima, pareto, history, sens, jobs)
     opt = study.get("optimize") or {}
     objectives = _objectives(study)
     constraints = [c for c in (study.get("constraints") or [])] + list(opt.get("constraints") or [])

@@ -122,6 +122,13 @@ def write(tmp_path, optimize=None, **top):
         ),
         ({"fronts": [{"budget": 10}]}, {}, "optimize.fronts[0]", "expected key 'label'"),
         (
+            {"variables_by_architecture": {"acts": {"cables[*].length": {"bounds": [0.3, 1.5]}}}},
+            {},
+            "optimize.variables_by_architecture.acts",
+            "expected an architecture the study compares (compare: vacts; add acts to compare "
+            "or remove its variables), got 'acts'",
+        ),
+        (
             {"fronts": [{"label": "Free 20mm"}]},
             {},
             "optimize.fronts[0].label",

@@ -552,6 +552,15 @@ def load_optimization(path: str | os.PathLike) -> OptimizationStudy:
     polish = bool(raw.get("polish", True))
 
     fixed = study.set
+    for arch in raw.get("variables_by_architecture") or {}:
+        if arch not in study.compare:
+            raise StudyError(
+                source,
+                format_path(("optimize", "variables_by_architecture", arch)),
+                f"an architecture the study compares (compare: {', '.join(study.compare)}; "
+                f"add {arch} to compare or remove its variables)",
+                arch,
+            )
     common: dict[str, Variable] = {}
     for key, spec in (raw.get("variables") or {}).items():
         w = format_path(("optimize", "variables", key))

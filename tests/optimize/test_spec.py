@@ -129,6 +129,17 @@ def write(tmp_path, optimize=None, **top):
             "or remove its variables), got 'acts'",
         ),
         (
+            {
+                "variables_by_architecture": {
+                    "acts": {"quadrotors[*].winches[0].drum_radius": {"bounds": [0.01, 0.03]}}
+                }
+            },
+            {"compare": ["acts", "vacts"]},
+            "optimize.variables_by_architecture.acts['quadrotors[*].winches[0].drum_radius']",
+            "expected a parameter the ACTS has (it has no winches: a winch parameter changes "
+            "only the VACTS), got quadrotors[*].winches[0].drum_radius",
+        ),
+        (
             {"fronts": [{"label": "Free 20mm"}]},
             {},
             "optimize.fronts[0].label",

@@ -571,6 +571,14 @@ def load_optimization(path: str | os.PathLike) -> OptimizationStudy:
         for key, spec in ((raw.get("variables_by_architecture") or {}).get(arch) or {}).items():
             w = format_path(("optimize", "variables_by_architecture", arch, key))
             mine[key] = _parse_variable(key, spec, system, fixed, study.axes, source, w)
+            if arch == "acts" and all(_winch_only(t) for t in mine[key].targets):
+                raise StudyError(
+                    source,
+                    w,
+                    "a parameter the ACTS has (it has no winches: a winch parameter changes "
+                    "only the VACTS)",
+                    Prose(key),
+                )
         seen: dict[str, str] = {}
         for v in mine.values():
             for t in v.targets:

@@ -21,6 +21,8 @@ BASE = {
     "budget": 200,
 }
 
+TWO = [{"metric": "capacity_margin"}, {"metric": "width_y", "sense": "min"}]
+
 
 def write(tmp_path, optimize=None, **top):
     doc = {"name": "t", "system": str(TABLE2), **top, "optimize": {**BASE, **(optimize or {})}}
@@ -121,6 +123,12 @@ def write(tmp_path, optimize=None, **top):
             "expected a mapping {key path: {bounds: [lower, upper]} or {choices: [a, b, ...]}}",
         ),
         ({"fronts": [{"budget": 10}]}, {}, "optimize.fronts[0]", "expected key 'label'"),
+        (
+            {"fronts": [{"label": "free", "objectives": TWO, "budget": 3}]},
+            {},
+            "optimize.fronts[0].budget",
+            "expected at least 10 design evaluations (10 per variable), got 3",
+        ),
         (
             {"variables_by_architecture": {"acts": {"cables[*].length": {"bounds": [0.3, 1.5]}}}},
             {},

@@ -644,13 +644,21 @@ def load_optimization(path: str | os.PathLike) -> OptimizationStudy:
             _parse_constraint_entry(c, fsys, source, f"{w}.constraints[{k}]")
             for k, c in enumerate(f.get("constraints") or [])
         )
+        fbudget = int(f.get("budget", budget))
+        if fbudget < min_budget:
+            raise StudyError(
+                source,
+                f"{w}.budget",
+                f"at least {min_budget} design evaluations (10 per variable)",
+                fbudget,
+            )
         fronts.append(
             Front(
                 label=str(f["label"]),
                 set=fset,
                 system=fsys,
                 objectives=fobj,
-                budget=int(f.get("budget", budget)),
+                budget=fbudget,
                 method=str(f.get("method", "nsga2")),
                 constraints=fcons,
             )

@@ -130,6 +130,13 @@ def write(tmp_path, optimize=None, **top):
             "expected at least 10 design evaluations (10 per variable), got 3",
         ),
         (
+            {"fronts": [{"label": "free", "objectives": TWO, "set": {"cables[0].inclination": 30}}]},
+            {},
+            "optimize.fronts[0].set['cables[0].inclination']",
+            "expected a key path that no variable sets ('cables[*].inclination' is a variable: "
+            "the front would optimise it, not keep this value), got cables[0].inclination",
+        ),
+        (
             {"variables_by_architecture": {"acts": {"cables[*].length": {"bounds": [0.3, 1.5]}}}},
             {},
             "optimize.variables_by_architecture.acts",

@@ -627,6 +627,20 @@ def load_optimization(path: str | os.PathLike) -> OptimizationStudy:
     for i, f in enumerate(raw.get("fronts") or []):
         w = f"optimize.fronts[{i}]"
         fset = dict(f.get("set") or {})
+        for fk in fset:
+            try:
+                ftargets = expand_path(system, fk, source=source)
+            except ConfigError:
+                continue  # override_system below says what is wrong with the key
+            for v in (v for vs in variables.values() for v in vs):
+                if any(paths_overlap(t, ft) for t in v.targets for ft in ftargets):
+                    raise StudyError(
+                        source,
+                        format_path(("optimize", "fronts", i, "set", fk)),
+                        f"a key path that no variable sets ({v.key!r} is a variable: "
+                        "the front would optimise it, not keep this value)",
+                        Prose(fk),
+                    )
         try:
             fsys = (
                 override_system(system, fset, source=source, label=f"{w}.set") if fset else system

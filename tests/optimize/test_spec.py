@@ -123,6 +123,39 @@ def write(tmp_path, optimize=None, **top):
             "expected a mapping {key path: {bounds: [lower, upper]} or {choices: [a, b, ...]}}",
         ),
         ({"fronts": [{"budget": 10}]}, {}, "optimize.fronts[0]", "expected key 'label'"),
+        # every node of the section says what it takes (not "expected a valid value")
+        ({"polish": "yes"}, {}, "optimize.polish", "expected true or false, got 'yes'"),
+        (
+            {"objectives": ["capacity_margin"]},
+            {},
+            "optimize.objectives[0]",
+            "expected an objective {metric: NAME, sense: max|min}, got 'capacity_margin'",
+        ),
+        (
+            {"fronts": [{"label": "free", "objectives": [{"metric": "capacity_margin"}]}]},
+            {},
+            "optimize.fronts[0].objectives",
+            "expected two or more objectives [{metric: NAME, sense: max|min}, ...] (a front)",
+        ),
+        (
+            {"fronts": ["free"]},
+            {},
+            "optimize.fronts[0]",
+            "expected a front {label: SLUG, objectives: [...], set: {...}, budget: N, ...}",
+        ),
+        (
+            {"fronts": {"label": "free"}},
+            {},
+            "optimize.fronts",
+            "expected a list of fronts [{label: SLUG, objectives: [...], ...}, ...]",
+        ),
+        (
+            {"fronts": [{"label": "free", "objectives": TWO, "set": 3}]},
+            {},
+            "optimize.fronts[0].set",
+            "expected a mapping of key paths to values, got 3",
+        ),
+        ({"method": 3}, {}, "optimize.method", "expected one of auto, de, nsga2, sobol, got 3"),
         (
             {"fronts": [{"label": "free", "objectives": TWO, "budget": 3}]},
             {},

@@ -83,6 +83,7 @@ _OBJECTIVE = {
         "metric": {"type": "string"},
         "sense": {"enum": ["max", "min"]},
     },
+    "x-expected": "an objective {metric: NAME, sense: max|min}",
 }
 _VARIABLE = {
     "type": "object",
@@ -109,17 +110,27 @@ _VARIABLES = {
     "x-expected": "a mapping {key path: {bounds: [lower, upper]} or {choices: [a, b, ...]}}",
 }
 _SLUG_TEXT = "a slug [a-z0-9][a-z0-9_.-]* (lower-case letters, digits, _ . -)"
+_CONSTRAINTS = {
+    "type": "array",
+    "x-expected": "a list of constraints [{metric: NAME, ge|le|eq: VALUE}, ...]",
+}
 _FRONT = {
     "type": "object",
+    "x-expected": "a front {label: SLUG, objectives: [...], set: {...}, budget: N, ...}",
     "additionalProperties": False,
     "required": ["label"],
     "properties": {
         "label": {"type": "string", "pattern": SLUG, "maxLength": 64, "x-expected": _SLUG_TEXT},
-        "set": {"type": "object"},
-        "objectives": {"type": "array", "minItems": 2, "items": _OBJECTIVE},
+        "set": {"type": "object", "x-expected": "a mapping of key paths to values"},
+        "objectives": {
+            "type": "array",
+            "minItems": 2,
+            "items": _OBJECTIVE,
+            "x-expected": "two or more objectives [{metric: NAME, sense: max|min}, ...] (a front)",
+        },
         "budget": {"type": "integer", "minimum": 1, "maximum": MAX_BUDGET},
         "method": {"enum": ["nsga2", "sobol"]},
-        "constraints": {"type": "array"},
+        "constraints": _CONSTRAINTS,
     },
 }
 OPTIMIZE_SCHEMA: dict = {
@@ -135,6 +146,7 @@ OPTIMIZE_SCHEMA: dict = {
             "type": "object",
             "additionalProperties": False,
             "properties": {a: _VARIABLES for a in ARCHITECTURES},
+            "x-expected": "a mapping {acts|vacts: {key path: {bounds: [lower, upper]}}}",
         },
         "objectives": {
             "type": "array",
@@ -142,16 +154,17 @@ OPTIMIZE_SCHEMA: dict = {
             "items": _OBJECTIVE,
             "x-expected": "a non-empty list of objectives [{metric: NAME, sense: max|min}]",
         },
-        "constraints": {
-            "type": "array",
-            "x-expected": "a list of constraints [{metric: NAME, ge|le|eq: VALUE}, ...]",
-        },
-        "method": {"type": "string"},
+        "constraints": _CONSTRAINTS,
+        "method": {"type": "string", "x-expected": "one of " + ", ".join(METHODS)},
         "budget": {"type": "integer", "minimum": 1, "maximum": MAX_BUDGET},
         "seed": {"type": "integer", "minimum": 0, "maximum": 2**63 - 1},
         "population": {"type": "integer", "minimum": 2, "maximum": 10_000},
-        "polish": {"type": "boolean"},
-        "fronts": {"type": "array", "items": _FRONT},
+        "polish": {"type": "boolean", "x-expected": "true or false"},
+        "fronts": {
+            "type": "array",
+            "items": _FRONT,
+            "x-expected": "a list of fronts [{label: SLUG, objectives: [...], ...}, ...]",
+        },
     },
 }
 _VALIDATOR = schema_validator(OPTIMIZE_SCHEMA)

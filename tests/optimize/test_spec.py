@@ -163,7 +163,11 @@ def write(tmp_path, optimize=None, **top):
             "expected at least 10 design evaluations (10 per variable), got 3",
         ),
         (
-            {"fronts": [{"label": "free", "objectives": TWO, "set": {"cables[0].inclination": 30}}]},
+            {
+                "fronts": [
+                    {"label": "free", "objectives": TWO, "set": {"cables[0].inclination": 30}}
+                ]
+            },
             {},
             "optimize.fronts[0].set['cables[0].inclination']",
             "expected a key path that no variable sets ('cables[*].inclination' is a variable: "
@@ -290,3 +294,21 @@ def test_a_missing_objectives_key_says_what_it_takes(tmp_path):
         f"{p}: optimize: expected key 'objectives' (a list [{{metric: capacity_margin, "
         "sense: max}, ...])"
     )
+
+
+def test_a_maneuver_study_is_pointed_to_vacts_simulate(tmp_path, capsys):
+    """vacts optimize of a maneuver study (with or without a stray optimize section): one
+    line naming its maneuver section and the command that runs it, nothing written."""
+    both = write(tmp_path, maneuver={"duration": 2.0, "segments": [{"at": 0, "hold": 1.0}]})
+    for p in (STUDIES / "resize.yaml", both):
+        expected = (
+            f"{p}: maneuver: expected an optimisation study (optimize section); this is a "
+            "maneuver study: run it with vacts simulate"
+        )
+        with pytest.raises(StudyError) as err:
+            load_optimization(p)
+        assert str(err.value) == expected
+        out = tmp_path / "out"
+        assert main(["optimize", str(p), "-q", "--out", str(out)]) == 2
+        assert capsys.readouterr().err == f"vacts: error: {expected}\n"
+        assert not out.exists()

@@ -40,10 +40,11 @@ from typing import Any
 
 import numpy as np
 
-from ..base.errors import ConfigError, Prose, StudyError
+from ..base.errors import ConfigError, Prose, StudyError, one_line
 from ..config.overrides import override_system
 from ..config.paths import expand_path, format_path, get_path, parse_path, paths_overlap
 from ..config.schema import MAX_MAGNITUDE, is_real, schema_validator
+from ..config.yamlio import load_yaml
 from ..model.constraints import BOOLEAN_METRICS, Constraint
 from ..study.spec import (
     ARCHITECTURES,
@@ -516,6 +517,26 @@ def _check_point(system: dict, values: Mapping[str, Any], source: str) -> None:
         raise refused_values(err, source, point_text(values)) from None
 
 
+def _refuse_maneuver(path: str | os.PathLike) -> None:
+    """A study with a ``maneuver`` section is a maneuver study (``vacts simulate``; vacts
+    validate reads it as one), whatever else it holds: said in one line, not as an unknown
+    key of a grid study."""
+    try:
+        data = load_yaml(path)
+    except ConfigError:
+        return  # load_study reports the file's problem
+    if isinstance(data, Mapping) and "maneuver" in data:
+        source = one_line(os.fspath(path)) if isinstance(path, str | os.PathLike) else repr(path)
+        raise StudyError(
+            source,
+            "maneuver",
+            "an optimisation study (optimize section); this is a maneuver study: run it "
+            "with vacts simulate",
+            None,
+            show_got=False,
+        )
+
+
 def load_optimization(path: str | os.PathLike) -> OptimizationStudy:
     """Load and validate an optimisation study (see the module docstring).
 
@@ -526,6 +547,7 @@ def load_optimization(path: str | os.PathLike) -> OptimizationStudy:
         the schema's range, ``choices`` on a numeric key, ``eq`` on a float metric, a
         variable that is also in ``set`` or ``sweep``, ...), before anything is computed.
     """
+    _refuse_maneuver(path)
     study = load_study(path)
     source = study.source
     raw = study.raw.get("optimize")

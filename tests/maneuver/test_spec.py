@@ -333,6 +333,24 @@ def test_vacts_run_on_a_maneuver_study_points_to_simulate(capsys):
     )
 
 
+@pytest.mark.parametrize(
+    ("study", "key", "says"),
+    [
+        ("constrained_width.yaml", "optimize", "an optimisation study: run it with vacts optimize"),
+        ("inclination.yaml", "sweep", "a grid study: run it with vacts run"),
+    ],
+)
+def test_vacts_simulate_on_another_study_points_to_its_command(tmp_path, capsys, study, key, says):
+    out = tmp_path / "o"
+    code = main(["simulate", str(STUDIES / study), "--out", str(out)])
+    err = capsys.readouterr().err
+    assert code == 2 and not out.exists()
+    assert err.strip() == (
+        f"vacts: error: {STUDIES / study}: {key}: expected a maneuver study (maneuver section); "
+        f"this is {says}"
+    )
+
+
 def test_validate_prints_what_it_validated(capsys):
     assert main(["validate", str(STUDIES / "resize.yaml")]) == 0
     assert capsys.readouterr().out.strip() == (

@@ -862,6 +862,19 @@ def load_maneuver(path: str | os.PathLike) -> ManeuverStudy:
         ) from None
     if not isinstance(raw, Mapping):
         raise StudyError(source, "<root>", "a mapping (a study document)", raw)
+    if "maneuver" not in raw:  # another kind of study: say which command runs it
+        for key, kind, command in (
+            ("optimize", "an optimisation study", "vacts optimize"),
+            ("sweep", "a grid study", "vacts run"),
+        ):
+            if key in raw:
+                raise StudyError(
+                    source,
+                    key,
+                    f"a maneuver study (maneuver section); this is {kind}: run it with {command}",
+                    None,
+                    show_got=False,
+                )
     _check_plain(raw, source)
     problem = _schema_error(raw, source)
     if problem is not None:

@@ -141,6 +141,14 @@ BAD = [
         "expected cable directions where every cable pulls at 3 s (eq. 14), got cable",
     ),
     (
+        "targets reached through cables that cannot hold the payload",
+        # cables 1 and 2 swing from ±120° to ∓100°: on the way all three point one side
+        edit(maneuver__segments__1__to={"cables[1].azimuth": -100, "cables[2].azimuth": 100}),
+        "maneuver.segments[1].to",
+        "expected cable directions where every cable pulls at 1.5625 s, on the way to its "
+        "targets (eq. 14), got cable 1 would push with",
+    ),
+    (
         "a sweep in a maneuver study",
         edit(sweep={"cables[*].inclination": [40, 50]}),
         "sweep",

@@ -37,6 +37,7 @@ from ..config.schema import (
 )
 from ..config.yamlio import load_yaml
 from ..study.spec import load_system_and_set, schema_error
+from .trajectory import quintic
 
 __all__ = [
     "MANEUVER_SCHEMA",
@@ -53,6 +54,9 @@ _SLUG_TEXT = "a slug [a-z0-9][a-z0-9_.-]* (lower-case letters, digits, _ . -)"
 MAX_DURATION = 10_000.0
 #: Largest number of controller ticks of a maneuver.
 MAX_TICKS = 2_000_000
+#: Intervals along each quintic segment: its end and the 31 configurations between must
+#: hold the payload with pulling cables.
+_PATH_SAMPLES = 32
 
 
 def _pos(what: str, **kw: Any) -> dict:
@@ -925,10 +929,16 @@ def load_maneuver(path: str | os.PathLike) -> ManeuverStudy:
     segments = _segments(raw, system, duration, source)
     x = x0.copy()
     for seg in segments:
+        q0 = x.copy()
         for i, v in seg.targets:
             x[i] = v
         if seg.targets:
             _check_hanging(system, x, source, f"{seg.where}.to", f"at {seg.end:g} s")
+            # and on the way: the quintic moves every named coordinate along q0 → x
+            for tau in np.arange(1, _PATH_SAMPLES) / _PATH_SAMPLES:
+                s_tau = float(quintic(tau)[0])
+                when = f"at {seg.start + tau * seg.duration:g} s, on the way to its targets"
+                _check_hanging(system, q0 + s_tau * (x - q0), source, f"{seg.where}.to", when)
     return ManeuverStudy(
         name=raw["name"],
         description=raw.get("description", ""),

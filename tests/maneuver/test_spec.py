@@ -149,6 +149,13 @@ BAD = [
         "targets (eq. 14), got cable 1 would push with",
     ),
     (
+        "a quintic shorter than a controller tick",
+        edit(maneuver__segments__1__duration=0.005),
+        "maneuver.segments[1].duration",
+        "expected at least one controller tick (0.02 s at controller.rate 50 Hz: a shorter "
+        "quintic is a step the controller never samples), got 0.005",
+    ),
+    (
         "a sweep in a maneuver study",
         edit(sweep={"cables[*].inclination": [40, 50]}),
         "sweep",

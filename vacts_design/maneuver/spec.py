@@ -798,7 +798,9 @@ def _check_disturbances(d: dict, source: str) -> None:
         d["measurement_noise"] = {"position": 0.0, "velocity": 0.0, **noise}
 
 
-def _segments(raw: dict, system: dict, duration: float, source: str) -> tuple[Segment, ...]:
+def _segments(
+    raw: dict, system: dict, duration: float, rate: int, source: str
+) -> tuple[Segment, ...]:
     segs: list[Segment] = []
     prev_end, prev_where = 0.0, ""
     for k, s in enumerate(raw["maneuver"]["segments"]):
@@ -822,6 +824,14 @@ def _segments(raw: dict, system: dict, duration: float, source: str) -> tuple[Se
             )
         start = float(s["at"])
         length = float(s["hold"] if has_hold else s["duration"])
+        if has_to and length * rate < 1 - 1e-9:
+            raise StudyError(
+                source,
+                f"{where}.duration",
+                f"at least one controller tick ({1 / rate:g} s at controller.rate {rate} Hz: "
+                "a shorter quintic is a step the controller never samples)",
+                s["duration"],
+            )
         if start < prev_end - 1e-12:
             raise StudyError(
                 source,
@@ -926,7 +936,7 @@ def load_maneuver(path: str | os.PathLike) -> ManeuverStudy:
     origin = f"{sys_file} after set" if fixed else str(sys_file)
     _check_start_lengths(system, x0, source, origin, {i for i, _, _ in start_list})
     _check_hanging(system, x0, source, "maneuver.start" if start_list else "system", "at t = 0")
-    segments = _segments(raw, system, duration, source)
+    segments = _segments(raw, system, duration, controller["rate"], source)
     x = x0.copy()
     for seg in segments:
         q0 = x.copy()

@@ -3,6 +3,7 @@
 import hashlib
 import json
 import os
+import re
 import shutil
 import signal
 import socket
@@ -515,3 +516,35 @@ def test_provenance_records_the_command_as_it_was_typed(tmp_path):
     subprocess.run([*argv, "--no-report"], check=True, cwd=ROOT, capture_output=True)
     command = json.loads((out / "provenance.json").read_text())["command"]
     assert command[1:] == [*argv[1:], "--no-report"]
+
+
+def test_a_run_directory_is_replaced_only_by_a_run_of_the_same_study(small_run, tmp_path):
+    """--out pointing at another study's run (or --resume of another study there) was
+    overwritten, losing it; every command refuses it now, before computing anything."""
+    from vacts_design.cli import main
+
+    out = tmp_path / "run"
+    shutil.copytree(small_run, out)
+    before = sha(out / "results.parquet")
+    other = yaml.safe_load(SMALL.read_text())
+    other["system"] = str(ROOT / "configs" / "vacts_table2.yaml")
+    other["name"] = "another"
+    p = tmp_path / "another.yaml"
+    p.write_text(yaml.safe_dump(other))
+    name = load_study(SMALL).name
+    msg = f"{out}: holds the run of study {name!r}, not of 'another' (refusing to replace it"
+    with pytest.raises(RunError, match=re.escape(msg)):
+        run_study(p, out=out, report=False)
+    with pytest.raises(RunError, match=re.escape(msg)):
+        run_study(p, out=out, report=False, resume=True)
+    opt = tmp_path / "opt.yaml"
+    opt.write_text(yaml.safe_dump({
+        "name": "opt", "system": str(ROOT / "configs" / "vacts_table2.yaml"),
+        "optimize": {"variables": {I: {"bounds": [10, 80]}},
+                     "objectives": [{"metric": "capacity_margin"}], "budget": 20},
+    }))  # fmt: skip
+    maneuver = ROOT / "tests" / "data" / "maneuvers" / "short.yaml"
+    for argv in (["simulate", str(maneuver)], ["optimize", str(opt)]):
+        assert main([*argv, "--out", str(out), "-q"]) == 1, argv
+    assert sha(out / "results.parquet") == before
+    run_study(SMALL, out=out, report=False)  # the same study: a rerun replaces it

@@ -62,8 +62,8 @@ def _check_args(runs: Any, jobs: Any) -> tuple[int, int]:
     return int(runs), int(jobs)
 
 
-def _prepare(run: RunDirectory) -> None:
-    run.create()
+def _prepare(run: RunDirectory, study: str) -> None:
+    run.create(study)
     fig = run.root / "figures"
     if fig.is_symlink():
         raise RunError(f"{fig}: is a symbolic link (refusing to write outside {run.root})")
@@ -150,7 +150,7 @@ def simulate_study(
     run = RunDirectory(resolve_run_dir(out, study.name))
     t_wall = time.time()
     t0 = time.perf_counter()
-    _prepare(run)
+    _prepare(run, study.name)
     with RunLock(run.lock_path):
         write_atomic(run.root / "study.yaml", dump_yaml(study.resolved()).encode("utf-8"))
         write_atomic(run.root / "system.yaml", dump_yaml(study.system).encode("utf-8"))

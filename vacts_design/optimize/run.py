@@ -614,7 +614,7 @@ def run_optimization(
     opt = load_optimization(study_path)
     run = resolve_run_dir(out, opt.name)
     rd = RunDirectory(run)
-    rd.create()
+    rd.create(opt.name)
     with RunLock(rd.lock_path, takeover=resume) as lock:
         ck = _checkpoint_dir(run)
         ck.mkdir(exist_ok=True)

@@ -891,7 +891,7 @@ def run_study(
             Prose("an optimize section"),
         )
     run = RunDirectory(resolve_run_dir(out, study.name))
-    run.create()
+    run.create(study.name)
     with arrow_system_allocator(), RunLock(run.lock_path, takeover=resume) as lock:
         run.make_subdirs()
         run.clean(keep_chunks=resume)

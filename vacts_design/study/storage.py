@@ -233,9 +233,11 @@ class RunDirectory:
     def is_run_directory(self) -> bool:
         return any((self.root / m).exists() for m in _RUN_MARKERS)
 
-    def create(self) -> None:
-        """Create the directory (and parents); refuse a file, or a non-empty directory that
-        is not a vacts run directory (so ``--out ~`` cannot litter a home directory)."""
+    def create(self, study: str | None = None) -> None:
+        """Create the directory (and parents); refuse a file, a non-empty directory that is
+        not a vacts run directory (so ``--out ~`` cannot litter a home directory), and a run
+        directory of another study than ``study`` (its ``study.yaml`` names another: a run
+        is replaced only by a run of the same study)."""
         root = self.root
         if root.exists() and not root.is_dir():
             raise RunError(f"{root}: exists and is not a directory")
@@ -249,10 +251,26 @@ class RunDirectory:
                     f"{root}: exists, is not empty and is not a vacts run directory "
                     "(refusing to write into it; choose another --out)"
                 )
+            other = self.study_name() if nonempty and study is not None else None
+            if other is not None and other != study:
+                raise RunError(
+                    f"{root}: holds the run of study {other!r}, not of {study!r} (refusing "
+                    "to replace it; choose another --out, or delete the directory)"
+                )
         try:
             root.mkdir(parents=True, exist_ok=True)
         except OSError as exc:
             raise RunError(f"{root}: cannot create the run directory ({exc.strerror})") from None
+
+    def study_name(self) -> str | None:
+        """The ``name`` of the study whose run this directory holds (its ``study.yaml``), or
+        None when there is none or it cannot be read."""
+        try:
+            text = (self.root / "study.yaml").read_text(encoding="utf-8")
+        except (OSError, UnicodeDecodeError):
+            return None
+        m = re.search(r"^name:[ \t]*(\S+)[ \t]*$", text, re.MULTILINE)
+        return m.group(1).strip("'\"") if m else None
 
     def make_subdirs(self) -> None:
         """Create ``chunks/``, ``designs/``, ``meshes/``, ``figures/``; refuse symlinks."""

@@ -162,6 +162,32 @@ def main(argv: list[str] | None = None) -> int:
     return 0
 
 
+def _study_end_to_end(repeat: int) -> dict[str, Any]:
+    """``vacts optimize studies/constrained_width_small.yaml --jobs 2`` as a user runs it
+    (checkpoints, best-design configs, the report included), the fastest of ``repeat``
+    runs; then ``vacts report`` of that run alone."""
+    study = BENCH.parent / "studies" / "constrained_width_small.yaml"
+    run = OUT / "runs" / "optimize-study"
+    best: dict[str, Any] | None = None
+    for _ in range(max(1, repeat)):
+        import shutil
+
+        shutil.rmtree(run, ignore_errors=True)
+        m = measured([PY, "-m", "vacts_design.cli", "optimize", str(study), "--jobs", "2",
+                      "--out", str(run), "-q"]).check()  # fmt: skip
+        prov = json.loads((run / "provenance.json").read_text())
+        r = {"wall_s": m.wall_s, "evaluations": int(prov["evaluations"]),
+             "optimizer_wall_s": float(prov["optimizer_wall_s"]),
+             "problems": len(prov["evaluations_per_problem"])}  # fmt: skip
+        if best is None or r["wall_s"] < best["wall_s"]:
+            best = r
+    assert best is not None
+    rep = [measured([PY, "-m", "vacts_design.cli", "report", str(run)]).check().wall_s
+           for _ in range(max(1, repeat))]  # fmt: skip
+    best["report_s"] = min(rep)
+    return best
+
+
 def measure_rows(mode: str, row: Any, repeat: int = 3) -> tuple[list[Any], dict[str, Any]]:
     """Run this benchmark in a child process; the rows of benchmarks/run.py's table."""
     de, nsga, big = SIZES.get(mode, SIZES["default"])
@@ -183,6 +209,23 @@ def measure_rows(mode: str, row: Any, repeat: int = 3) -> tuple[list[Any], dict[
                 "",
                 f"ratio >= {TARGET_RATIO}",
                 r["ratio"] >= TARGET_RATIO,
+                r,
+            )
+        )
+    if mode in ("default", "full"):
+        data["study"] = _study_end_to_end(repeat)
+        r = data["study"]
+        rows.append(
+            row(
+                "vacts optimize constrained_width_small --jobs 2 (report incl.)",
+                r["evaluations"],
+                r["wall_s"],
+                r["evaluations"] / r["wall_s"],
+                f"optimiser {r['optimizer_wall_s']:.2f} s, report {r['report_s']:.2f} s "
+                f"({r['problems']} optimisations)",
+                "",
+                "(context)",
+                None,
                 r,
             )
         )

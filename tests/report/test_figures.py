@@ -504,6 +504,26 @@ def test_limits_plot_without_recorded_limits_shows_no_empty_frame(stored):
     assert 0 < thick / (hi - lo) < 0.5
 
 
+def test_limits_plot_of_few_designs_ticks_whole_counts(stored):
+    """One infeasible design: the count axes were ticked at 0, 0.2, 0.4, … and, formatted
+    as whole numbers, read "0 0 0 1 1 1"; each count is ticked once, at whole numbers."""
+    data, _ = stored
+    status = np.asarray(data["status"]).astype(str)
+    first = int(np.flatnonzero(status == "infeasible")[0])
+    keep = (status == "ok") | (np.arange(status.size) == first)
+    few = {k: np.asarray(v)[keep] for k, v in data.items()}
+    assert plots.limit_counts(few)["not_ok"] == 1
+    fig = plots.limits_plot(few)
+    fig.canvas.draw()
+    a, b = _data_axes(fig)
+    for axis in (a.xaxis, b.yaxis):
+        lo, hi = sorted(axis.get_view_interval())
+        ticks = [t for t in axis.get_majorticklocs() if lo <= t <= hi]
+        assert ticks and all(float(t).is_integer() for t in ticks), ticks
+        shown = [t.get_text() for t in axis.get_ticklabels() if t.get_text()]
+        assert len(shown) == len(set(shown)), shown
+
+
 def test_limits_plot_all_feasible(stored):
     data, _ = stored
     ok = np.asarray(data["status"]).astype(str) == "ok"

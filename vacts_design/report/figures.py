@@ -1047,6 +1047,8 @@ def _draw_limits(p: dict[str, Any]) -> _NotedFigure:
         )
         axa.set_yticks([])
     axa.set_xlabel("number of designs [-]")
+    # counts: whole-number ticks (a count of 1 ticked at 0.2, 0.4, … read "0 0 0 1 1 1")
+    axa.xaxis.set_major_locator(MaxNLocator(integer=True))
     axa.xaxis.set_major_formatter(StrMethodFormatter(_THOUSANDS))
     axa.set_ylabel("reason [-]")
     what = cnt.get("not_ok_text", "infeasible")
@@ -1068,6 +1070,7 @@ def _draw_limits(p: dict[str, Any]) -> _NotedFigure:
         axb.set_xticks(pos, [k.replace("_", "\n") for k in limits], fontsize=7.5)
         if lim := _category_limits(len(pos)):
             axb.set_xlim(*lim)
+        axb.yaxis.set_major_locator(MaxNLocator(integer=True))
         axb.yaxis.set_major_formatter(StrMethodFormatter(_THOUSANDS))
         axb.set_xlabel("limit setting the upper tension bound t̄ [-]")
         axb.set_ylabel("number of cables [designs × cables]")

@@ -452,6 +452,17 @@ def test_spaces_plot_infeasible_design_and_rigid_body(stored):
         _labelled(ax)
 
 
+def test_spaces_plot_tick_labels_do_not_run_into_one_another(stored):
+    """W_a of the VACTS is narrow in f_x, f_y: its short axes carried as many ticks as the
+    long one and read "−3.0−1.5 0.0 1.5 3.0"; a short axis now carries fewer."""
+    _, designs = stored
+    number = re.compile(r"^[−-]?[0-9.,]+$")
+    for key in ("nominal-acts", "nominal-vacts"):
+        pairs = overlapping_texts(drawn_texts(plots.spaces_plot(designs[key])))
+        ticks = [(a, b) for a, b in pairs if number.match(a) and number.match(b)]
+        assert not ticks, f"{key}: tick labels overlap: {ticks}"
+
+
 # --------------------------------------------------------------------------------------
 # limits
 # --------------------------------------------------------------------------------------

@@ -642,8 +642,11 @@ def _equal_aspect(ax, lo: np.ndarray, hi: np.ndarray, pad: float = 0.08) -> None
     ax.set_ylim(lo[1], hi[1])
     ax.set_zlim(lo[2], hi[2])
     ax.set_box_aspect(hi - lo, zoom=0.85)
-    for axis in (ax.xaxis, ax.yaxis, ax.zaxis):
-        axis.set_major_locator(MaxNLocator(5))
+    # ticks in proportion to the axis's drawn length: five on the longest, so that a short
+    # axis does not crowd its labels into one another ("−3.0−1.5 0.0 1.5 3.0")
+    share = (hi - lo) / (hi - lo).max()
+    for axis, f in zip((ax.xaxis, ax.yaxis, ax.zaxis), share, strict=True):
+        axis.set_major_locator(MaxNLocator(max(2, int(np.floor(5 * f)))))
 
 
 def _box_panel(

@@ -212,3 +212,20 @@ def test_explorer_in_headless_chromium(chromium, run, tmp_path):
     attrs, _ = open_in_chromium(chromium, control, tmp_path / "control", fragment="#selftest")
     assert int(attrs["errors"]) >= 1 and "Plotly" in attrs["error-text"]
     assert attrs.get("plots", "0") == "0" and "selected-after" not in attrs
+
+
+@pytest.mark.timeout(300)
+def test_parallel_coordinates_keep_room_for_each_axis_in_a_narrow_window(chromium, run, tmp_path):
+    """The parallel coordinates squeezed their axes to fit the window (17 axes at 800 px,
+    the fixture's 11 at 600 px: ~30 px apart): the axis names and the numbers at their ends
+    ran into one another.  Each axis keeps its room and the plot scrolls sideways in its own
+    box; the page itself does not get wider."""
+    page = run / "explore.html"
+    n_axes = len(_data(page)["columns"])
+    assert n_axes >= 10  # enough axes to crowd a narrow window
+    attrs, _ = open_in_chromium(chromium, page, tmp_path / "page", window=(600, 900))
+    assert attrs.get("explorer-ready") == "1" and attrs["errors"] == "0", attrs
+    assert int(attrs["axis-spacing"]) >= 44, attrs
+    assert attrs["overflow"] == "0" and attrs["clipped"] == "0", attrs
+    text = page.read_text(encoding="utf-8")
+    assert '<div class="scrollx"><div id="parcoords" class="plot">' in text

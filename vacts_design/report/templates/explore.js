@@ -137,6 +137,20 @@
     }
     return k;
   }
+  // room for each axis (its name, its range ends): a narrow window squeezed 17 axes into
+  // 30 px each, their labels and numbers running into one another; below this width the
+  // plot keeps it and scrolls sideways in its box (the margins and the colour bar: PC_SIDE)
+  var PC_AXIS = 46, PC_SIDE = 200;
+  pc.style.minWidth = (PC_SIDE + PC_AXIS * dims.length) + "px";
+  function axisSpacing() {  // the narrowest gap between neighbouring axes, CSS px
+    var xs = Array.prototype.map.call(pc.querySelectorAll("g.y-axis"), function (g) {
+      var m = /translate\(([-\d.e]+)/.exec(g.getAttribute("transform") || "");
+      return m ? Number(m[1]) : 0;  // (the first axis: no transform)
+    }).sort(function (a, b) { return a - b; });
+    var gap = Infinity;
+    for (var i = 1; i < xs.length; i++) { gap = Math.min(gap, xs[i] - xs[i - 1]); }
+    return gap === Infinity ? 0 : Math.round(gap);
+  }
   if (webgl && cols.length) {
     var line = { color: "#1f5f99" };
     if (colour) {
@@ -362,6 +376,7 @@
   Promise.all(pending).then(noWebglLeft).then(function () {
     body.dataset.plots = String(plots.filter(drawn).length);
     body.dataset.clipped = String(plots.filter(clipped).length);
+    body.dataset.axisSpacing = String(axisSpacing());
     var tr = sp.data && sp.data[0], scale = tr && tr.marker && tr.marker.colorscale;
     body.dataset.scatterColours = String(Array.isArray(scale) ?  // the colours of its scale
       new Set(scale.map(function (st) { return st[1]; })).size : 0);

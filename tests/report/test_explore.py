@@ -229,3 +229,19 @@ def test_parallel_coordinates_keep_room_for_each_axis_in_a_narrow_window(chromiu
     assert attrs["overflow"] == "0" and attrs["clipped"] == "0", attrs
     text = page.read_text(encoding="utf-8")
     assert '<div class="scrollx"><div id="parcoords" class="plot">' in text
+
+
+def test_wrench_set_view_says_what_its_axes_are_and_shows_them(run):
+    """The 3-D wrench sets: the page did not say what f_x, f_y, f_z are, and at plotly's
+    camera distance a tall W_a (equal scale) ran out of the bottom of its box, cutting off
+    the f_x and f_y axes with their titles."""
+    text = (run / "explore.html").read_text(encoding="utf-8")
+    section = text[text.index('<section id="wrench">') :]
+    section = section[: section.index("</section>")]
+    assert "f_x, f_y, f_z of the force the cables apply to the payload, in N" in section
+    assert "world frame (z up)" in section
+    for axis in "xyz":
+        assert f'{axis}axis: {{ title: {{ text: "f_{axis} [N]" }} }}' in text
+    eye = re.search(r"camera: \{ eye: \{ x: ([\d.]+), y: ([\d.]+), z: ([\d.]+) \} \}", text)
+    assert eye, "the wrench-set scenes keep plotly's default camera"
+    assert np.linalg.norm([float(v) for v in eye.groups()]) > 1.2 * np.linalg.norm([1.25] * 3)

@@ -318,7 +318,10 @@
             name: "γ ball, |γ| = " + Number(Math.abs(w.gamma).toPrecision(3)) + " N",
             hoverinfo: "skip" });
         }
-        var scene = { aspectmode: "data",
+        // the camera further out than plotly's (1.25, 1.25, 1.25): at that distance a tall
+        // W_a (equal scale on every axis) ran out of the bottom of its box, cutting off the
+        // f_x and f_y axes and their titles
+        var scene = { aspectmode: "data", camera: { eye: { x: 1.8, y: 1.8, z: 1.2 } },
           xaxis: { title: { text: "f_x [N]" } }, yaxis: { title: { text: "f_y [N]" } },
           zaxis: { title: { text: "f_z [N]" } } };
         pending.push(Plotly.newPlot(div, traces, { scene: scene, margin: { l: 0, r: 0, t: 10, b: 0 },

@@ -179,6 +179,9 @@ def test_explorer_in_headless_chromium(chromium, run, tmp_path):
     # the brush on the first axis highlights fewer lines
     assert attrs["selected-before"] == "272"
     assert 0 < int(attrs["selected-after"]) < 272
+    # x and y set to two metrics outside the sweep values, status and γ: the hover names
+    # them with their units (it named only the sweep values, status and γ)
+    assert attrs["hover-names-xy"] == "1", attrs
 
     # what a person sees (VACTS_UPDATE_SCREENSHOT=1 writes the README's docs/img/explorer.png)
     from PIL import Image

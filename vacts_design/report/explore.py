@@ -7,7 +7,7 @@ script ``templates/explore.js``, plotly.js embedded inline from the ``plotly`` p
   status as a numeric code with its labels), coloured by γ, with brushing (drag along an
   axis); the number of designs inside every brush is shown and drives the scatter;
 - a scatter of any two columns chosen from menus, coloured by a third, hover giving the
-  design's sweep values;
+  design's sweep values, status, γ and the three columns shown;
 - a rotatable 3-D view of the available wrench set W_a of every exported design (rebuilt
   from ``designs/*.json``: the zonotope ``{W t : t̲ ≤ t ≤ t̄}``, its force projection for a
   rigid body), with the task wrench and the capacity-margin ball of radius |γ|; ACTS and
@@ -22,8 +22,9 @@ commands of the parallel coordinates, the WebGL scatter and the 3-D plots with `
 Function``; without it each of them shows plotly's "WebGL is not supported" notice instead
 (a policy without ``'unsafe-eval'`` shipped for a while and left those plots blank).  Where
 WebGL is missing, or plotly cannot use it, the page says so and draws the scatter in SVG.
-Opened with ``#selftest`` the page brushes its first parallel-coordinates axis and records
-what changed on ``<body>`` (``data-selected-before`` / ``data-selected-after``;
+Opened with ``#selftest`` the page brushes its first parallel-coordinates axis, plots its last
+two columns in the scatter and records what changed on ``<body>`` (``data-selected-before`` /
+``data-selected-after``; ``data-hover-names-xy``: the hover names the columns plotted;
 ``data-errors`` counts console errors and uncaught exceptions; ``data-plots`` the plots
 whose canvases or SVG hold painted marks), which the headless-browser test reads.
 """

@@ -187,13 +187,18 @@
   var hoverCols = axisCols.concat(cols.filter(function (c) {
     return c.kind === "architecture" || c.kind === "status" || c.name === D.colour;
   }));
-  var custom = [];
-  for (var i = 0; i < n; i++) {
-    custom.push(hoverCols.map(function (c) { return text(c, i); }));
+  function hoverFor(shown) {  // the sweep values, status, γ and the columns plotted, labelled
+    var hc = hoverCols.slice();
+    shown.forEach(function (c) { if (hc.indexOf(c) < 0) { hc.push(c); } });
+    var custom = [];
+    for (var i = 0; i < n; i++) {
+      custom.push(hc.map(function (c) { return text(c, i); }));
+    }
+    var template = hc.map(function (c, k) {
+      return c.label + ": %{customdata[" + k + "]}";
+    }).join("<br>") + "<extra></extra>";
+    return { custom: custom, template: template };
   }
-  var hover = hoverCols.map(function (c, k) {
-    return c.label + ": %{customdata[" + k + "]}";
-  }).join("<br>") + "<extra></extra>";
   // categories (status, architecture, text-valued axes): one colour each, not a gradient;
   // the statuses and the architectures in the colours of the report's figures
   var NAMED = { ok: "#2ca02c", infeasible: "#d62728", excluded: "#ff7f0e", error: "#7f7f7f",
@@ -224,9 +229,11 @@
       marker.cmax = cc.ticks.length - 0.5;
     }
     var sel = selectedRows();
+    var hover = hoverFor([cx, cy, cc]);  // (a metric plotted was missing from the hover)
     return {
       type: webgl ? "scattergl" : "scatter", mode: "markers", x: cx.values, y: cy.values,
-      marker: marker, customdata: custom, hovertemplate: hover, selectedpoints: sel,
+      marker: marker, customdata: hover.custom, hovertemplate: hover.template,
+      selectedpoints: sel,
       unselected: { marker: { opacity: 0.08 } }
     };
   }
@@ -243,13 +250,14 @@
     return { xaxis: ax(cx), yaxis: ax(cy), margin: { t: 20 }, hovermode: "closest" };
   }
   var sp = document.getElementById("scatterplot");
+  var redrawn = null;  // the scatter drawn again after a menu changed
   if (cols.length) {
     pending.push(Plotly.newPlot(sp, [scatterTrace()], scatterLayout(), config).then(function () {
       plots.push(sp);
     }));
     [sx, sy, sc].forEach(function (s) {
       s.addEventListener("change", function () {
-        Plotly.react(sp, [scatterTrace()], scatterLayout(), config);
+        redrawn = Plotly.react(sp, [scatterTrace()], scatterLayout(), config);
       });
     });
   }
@@ -389,7 +397,20 @@
       var v = dims[0].values, r = range(v);
       var mid = r.lo + 0.5 * (r.hi - r.lo);
       return Plotly.restyle(pc, { "dimensions[0].constraintrange": [[r.lo, mid]] }, [0])
-        .then(function () { body.dataset.selectedAfter = String(showSelection()); });
+        .then(function () {
+          body.dataset.selectedAfter = String(showSelection());
+          // x and y set to the last two columns (metrics): does the hover name them?
+          sx.value = cols[cols.length - 1].name;
+          sy.value = cols[cols.length - 2].name;
+          sx.dispatchEvent(new Event("change"));
+          sy.dispatchEvent(new Event("change"));
+          return redrawn;
+        }).then(function () {
+          var tmpl = sp.data[0].hovertemplate;
+          body.dataset.hoverNamesXy = String([sx, sy].every(function (s) {
+            return tmpl.indexOf(byName[s.value].label + ": ") >= 0;
+          }) ? 1 : 0);
+        });
     }
   }).catch(function (e) {
     console.error("explorer: " + (e && e.message ? e.message : e));

@@ -110,6 +110,24 @@ def test_explorer_embeds_its_columns_and_designs(run):
     np.testing.assert_allclose(got, corners, atol=1e-3)  # 6 significant digits embedded
 
 
+def test_every_numeric_parallel_coordinates_axis_carries_its_unit(run):
+    """The parallel coordinates named the dimensionless metrics bare ('w_s', '1/w_s')
+    beside 'γ [N]' and 't̄ 1 [N]', while the report's tables and the menus say 'w_s [-]';
+    every numeric axis now carries its unit, the axes of text values (architecture,
+    status, yaw policy) none."""
+    columns = _data(run / "explore.html")["columns"]
+    unit = re.compile(r" \[[^\]]+\]$")
+    for c in columns:
+        if c["kind"] in ("metric", "axis") and "ticks" not in c:
+            assert unit.search(c["short"]), c["short"]
+            assert c["short"].endswith(unit.search(c["label"]).group(0)), (c["short"], c["label"])
+        else:
+            assert "[" not in c["short"], c["short"]
+    shorts = {c["name"]: c["short"] for c in columns}
+    assert shorts["manipulability"] == "w_s [-]"
+    assert shorts["capacity_margin_N"] == "γ [N]"
+
+
 def test_explorer_fetches_nothing_and_is_rebuilt_alone(run, tmp_path):
     text = (run / "explore.html").read_text()
     assert not re.search(r"<script[^>]*\bsrc=", text) and not re.search(r"<link\b", text)

@@ -179,9 +179,11 @@ _SHORT = {
 }
 
 
-def _short(label: str, column: str, metric: bool) -> str:
-    """A short axis name for the parallel coordinates (the full label is in the menus)."""
-    unit = label.rsplit(" [", 1)[1] if " [" in label else "-]"
+def _short(label: str, column: str, metric: bool, text: bool = False) -> str:
+    """A short axis name for the parallel coordinates (the full label is in the menus),
+    with the label's unit: ``[-]`` too (w_s [-]), as the report's tables; none for a
+    column of text (its values are the axis's tick labels)."""
+    unit = label.rsplit(" [", 1)[1] if " [" in label and not text else ""
     if metric:
         m = re.match(r"^(.*?)(?:_N[36]?|_Nm)?(?:\[(\d+)\])?$", column)
         base, idx = (m.group(1), m.group(2)) if m else (column, None)
@@ -191,7 +193,7 @@ def _short(label: str, column: str, metric: bool) -> str:
     else:
         name = re.sub(r" \((cable|multirotor) (\d+)\)", r" \2", label.rsplit(" [", 1)[0])
         name = name.replace("winch ", "")
-    return name if unit == "-]" else f"{name} [{unit}"
+    return f"{name} [{unit}" if unit else name
 
 
 def _columns(cols: Columns, rows: np.ndarray, study: Mapping[str, Any]) -> list[dict[str, Any]]:
@@ -215,7 +217,7 @@ def _columns(cols: Columns, rows: np.ndarray, study: Mapping[str, Any]) -> list[
                     {
                         "name": c,
                         "label": label.replace(" [-]", ""),
-                        "short": _short(label, c, False),
+                        "short": _short(label, c, False, text=True),
                         "kind": "axis",
                         "values": g.codes[rows].tolist(),
                         "ticks": list(g.values),

@@ -434,6 +434,35 @@ def test_captions_name_every_reduction(html_text):
     assert "Each cell: best over winch offset (reduce: max); only admissible" in heat
 
 
+def test_heatmap_caption_keys_only_what_the_heatmap_draws(html_text):
+    """The caption of every γ heatmap listed grey (not computable) and dotted (no admissible
+    design) cells and the γ = 0 line, whether the heatmap drew them or not
+    (heatmap_radius_inclination has neither grey nor dotted cells)."""
+    from vacts_design.report.html import _heatmap_key
+
+    heat = _figure(html_text, "04-heatmap-capacity_margin-drum_radius-inclination-vacts")
+    assert "dotted" not in heat  # the fixture excludes no design
+    assert "hatched: infeasible region (γ &lt; 0) bounded by the black γ = 0 line" in heat
+
+    def key(Z, bad=None, void=None):
+        Z = np.asarray(Z, dtype=float)
+        panel = {"Z": Z, "bad": Z < 0 if bad is None else bad}
+        return _heatmap_key([panel] if void is None else [{**panel, "void": np.asarray(void)}])
+
+    centred = "Colour centred at γ = 0 (blue feasible, red infeasible)"
+    assert key([[1.0, 2.0], [3.0, 4.0]]) == centred + "."
+    crossed = key([[1.0, -2.0], [3.0, -4.0]])
+    assert (
+        crossed == centred + "; hatched: infeasible region (γ < 0) bounded by the black γ = 0 line."
+    )
+    one_row = key([[1.0, -2.0, 3.0]])  # cells hatched one by one, no contour line
+    assert "hatched" in one_row and "line" not in one_row
+    grey = key([[1.0, np.nan], [3.0, 4.0]])
+    assert "grey: not computable" in grey and "dotted" not in grey and "hatched" not in grey
+    dotted = key([[1.0, np.nan], [3.0, 4.0]], void=[[False, True], [False, False]])
+    assert "dotted: no admissible design" in dotted and "grey" not in dotted
+
+
 def test_slice_names_the_grid_values_and_lists_its_designs(light_run, tmp_path):
     run = tmp_path / "copy"
     shutil.copytree(light_run, run)

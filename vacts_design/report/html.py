@@ -397,6 +397,32 @@ def _line(figs: _Figures, i, spec, cols: Columns, axes, study) -> _Fig:
     return figs.add(_Fig(base, title, cap, argmax=table), data)
 
 
+def _heatmap_key(panels: Sequence[Mapping[str, Any]]) -> str:
+    """The caption's key to a γ heatmap: what its panels draw, nothing they do not (the
+    caption listed grey and dotted cells and the γ = 0 line of every heatmap)."""
+    bad = line = grey = void = False
+    for p in panels:
+        Z = np.asarray(p["Z"], dtype=float)
+        empty = np.asarray(p.get("void", np.zeros(Z.shape, bool)), dtype=bool)
+        hatched = bool(np.asarray(p["bad"]).any())
+        bad |= hatched
+        # as figures._draw_heatmap: the line where a grid of 2 × 2 cells or more crosses 0
+        line |= hatched and min(Z.shape) >= 2 and bool(np.nanmax(Z, initial=-np.inf) > 0)
+        grey |= bool((np.isnan(Z) & ~empty).any())
+        void |= bool(empty.any())
+    key = ["Colour centred at γ = 0 (blue feasible, red infeasible)"]
+    if bad:
+        key.append(
+            "hatched: infeasible region (γ < 0)"
+            + (" bounded by the black γ = 0 line" if line else "")
+        )
+    if grey:
+        key.append("grey: not computable")
+    if void:
+        key.append("dotted: no admissible design (every design of the cell excluded)")
+    return "; ".join(key) + "."
+
+
 def _heatmap(figs: _Figures, i, spec, cols: Columns, axes, study) -> _Fig:
     x, y = spec["x"], spec["y"]
     z = spec.get("z", "capacity_margin")
@@ -425,11 +451,7 @@ def _heatmap(figs: _Figures, i, spec, cols: Columns, axes, study) -> _Fig:
         [f"{metric[:1].upper() + metric[1:]} over {xl} and {yl}{who}."] if spec.get("title") else []
     )
     if zcol.startswith("capacity_margin"):
-        parts.append(
-            "Colour centred at γ = 0 (blue feasible, red infeasible); hatched: infeasible"
-            " region (γ < 0) bounded by the black γ = 0 line; grey: not computable; dotted:"
-            " no admissible design (every design of the cell excluded)."
-        )
+        parts.append(_heatmap_key(data.params["panels"]))
     parts.append("The star marks the best cell.")  # + the notes, once drawn
     cap = " ".join(parts)
     auto = f"heatmap-{_slug(z)}-{_slug(_leaf(x))}-{_slug(_leaf(y))}"

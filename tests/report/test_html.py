@@ -434,6 +434,16 @@ def test_captions_name_every_reduction(html_text):
     assert "Each cell: best over winch offset (reduce: max); only admissible" in heat
 
 
+def test_provenance_summary_counts_one_design_point_in_the_singular():
+    """fig5_spaces (one design point) said "1 design points in 1.616 s"."""
+    from vacts_design.report.html import _provenance_section
+
+    one = _provenance_section({"points": 1, "wall_time_s": 1.616, "jobs": 1})
+    assert one is not None and one["summary"].startswith("1 design point in 1.616 s, 1 job")
+    many = _provenance_section({"points": 81, "wall_time_s": 0.5, "jobs": 2})
+    assert many is not None and many["summary"].startswith("81 design points in 0.5 s, 2 jobs")
+
+
 def test_heatmap_caption_keys_only_what_the_heatmap_draws(html_text):
     """The caption of every γ heatmap listed grey (not computable) and dotted (no admissible
     design) cells and the γ = 0 line, whether the heatmap drew them or not

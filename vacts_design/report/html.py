@@ -884,7 +884,7 @@ def _provenance_section(prov: dict) -> dict[str, Any] | None:
     rev = _find(prov, r"git.*rev", r"revision", r"^git$")
     summary = []
     if pts is not None and wall is not None:
-        s = f"{count(pts)} design points in {fmt(wall)} s"
+        s = f"{count(pts)} design point{'' if float(pts) == 1 else 's'} in {fmt(wall)} s"
         if pps is not None:
             s += f" ({count(pps) if abs(float(pps)) >= 1000 else fmt(pps)} points/s)"
         if jobs is not None:

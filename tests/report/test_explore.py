@@ -266,3 +266,21 @@ def test_wrench_set_view_says_what_its_axes_are_and_shows_them(run):
     eye = re.search(r"camera: \{ eye: \{ x: ([\d.]+), y: ([\d.]+), z: ([\d.]+) \} \}", text)
     assert eye, "the wrench-set scenes keep plotly's default camera"
     assert np.linalg.norm([float(v) for v in eye.groups()]) > 1.2 * np.linalg.norm([1.25] * 3)
+
+
+@pytest.mark.timeout(300)
+def test_scatter_menus_stay_beside_their_names_in_a_narrow_window(chromium, run, tmp_path):
+    """At 800 px the menus wrapped between 'colour' and its menu: the name ended one line,
+    its menu began the next.  Each name and its menu now wrap as one."""
+    text = (run / "explore.html").read_text(encoding="utf-8")
+    probe = (
+        "<script>window.addEventListener('load', function () {"
+        " var split = Array.prototype.filter.call(document.querySelectorAll('.controls label'),"
+        " function (l) { return l.getClientRects().length > 1; });"
+        " document.body.dataset.splitMenus = String(split.length); });</script></body>"
+    )
+    page = tmp_path / "explore.html"
+    page.write_text(text.replace("</body>", probe, 1), encoding="utf-8")
+    for width in (800, 600):
+        attrs, _ = open_in_chromium(chromium, page, tmp_path / f"w{width}", window=(width, 900))
+        assert attrs.get("split-menus") == "0", (width, attrs)

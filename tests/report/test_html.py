@@ -473,6 +473,18 @@ def test_heatmap_caption_keys_only_what_the_heatmap_draws(html_text):
     assert "dotted: no admissible design" in dotted and "grey" not in dotted
 
 
+def test_heatmap_caption_says_the_two_sides_of_its_colour_bar_differ_in_scale():
+    """heatmap_radius_inclination's colour bar reads 1.2, 0.8, 0.4, 0, −2.5, −5, −7.5: the
+    blue and the red half span their own ranges, which the caption did not say (a pale
+    blue 0.4 N beside a pale red −2.5 N)."""
+    from vacts_design.report.html import _heatmap_key
+
+    panel = {"Z": np.array([[1.2, -9.3], [0.4, -2.5]]), "bad": np.array([[0, 1], [0, 1]], bool)}
+    own = _heatmap_key([panel], {"lo": -9.345, "hi": 1.225})
+    assert "each side on its own scale (blue up to 1.225 N, red down to -9.345 N)" in own
+    assert "own scale" not in _heatmap_key([panel], {"lo": -2.0, "hi": 2.0})
+
+
 def test_slice_names_the_grid_values_and_lists_its_designs(light_run, tmp_path):
     run = tmp_path / "copy"
     shutil.copytree(light_run, run)

@@ -397,9 +397,12 @@ def _line(figs: _Figures, i, spec, cols: Columns, axes, study) -> _Fig:
     return figs.add(_Fig(base, title, cap, argmax=table), data)
 
 
-def _heatmap_key(panels: Sequence[Mapping[str, Any]]) -> str:
+def _heatmap_key(
+    panels: Sequence[Mapping[str, Any]], colours: Mapping[str, Any] | None = None
+) -> str:
     """The caption's key to a γ heatmap: what its panels draw, nothing they do not (the
-    caption listed grey and dotted cells and the γ = 0 line of every heatmap)."""
+    caption listed grey and dotted cells and the γ = 0 line of every heatmap), and whether
+    the two sides of the colour bar have their own scales (``colours``: lo, hi)."""
     bad = line = grey = void = False
     for p in panels:
         Z = np.asarray(p["Z"], dtype=float)
@@ -411,6 +414,9 @@ def _heatmap_key(panels: Sequence[Mapping[str, Any]]) -> str:
         grey |= bool((np.isnan(Z) & ~empty).any())
         void |= bool(empty.any())
     key = ["Colour centred at γ = 0 (blue feasible, red infeasible)"]
+    lo, hi = (colours or {}).get("lo"), (colours or {}).get("hi")
+    if lo is not None and hi is not None and not np.isclose(-float(lo), float(hi)):
+        key[0] += f", each side on its own scale (blue up to {fmt(hi)} N, red down to {fmt(lo)} N)"
     if bad:
         key.append(
             "hatched: infeasible region (γ < 0)"
@@ -451,7 +457,7 @@ def _heatmap(figs: _Figures, i, spec, cols: Columns, axes, study) -> _Fig:
         [f"{metric[:1].upper() + metric[1:]} over {xl} and {yl}{who}."] if spec.get("title") else []
     )
     if zcol.startswith("capacity_margin"):
-        parts.append(_heatmap_key(data.params["panels"]))
+        parts.append(_heatmap_key(data.params["panels"], data.params["colours"]))
     parts.append("The star marks the best cell.")  # + the notes, once drawn
     cap = " ".join(parts)
     auto = f"heatmap-{_slug(z)}-{_slug(_leaf(x))}-{_slug(_leaf(y))}"

@@ -432,3 +432,24 @@ def test_overrides_of_a_generation_are_each_rows_variables_and_its_problems_swee
     one = [evaluate_rows([q], [x])[0] for q, x in zip(probs, X, strict=True)]
     for a, b in zip(whole, one, strict=True):
         np.testing.assert_array_equal(a.F, b.F)
+
+
+def test_provenance_records_the_members_per_generation_as_run(tmp_path):
+    """The study's population is members per variable, at least 5 for the DE and reduced to
+    what the budget allows: provenance gave the population asked for only."""
+    p = write(
+        tmp_path,
+        name="members",
+        compare=["vacts"],
+        optimize={"variables": VARIABLES, "population": 40, "budget": 100, "seed": 1,
+                  "objectives": [{"metric": "capacity_margin", "sense": "max"}]},
+    )  # fmt: skip
+    run = tmp_path / "run"
+    run_optimization(p, out=run, report=False)
+    prov = json.loads((run / "provenance.json").read_text())
+    hist = pd.read_parquet(run / "history.parquet")
+    (members,) = prov["members_per_problem"].values()
+    assert prov["population"] == 40 and members < 40 * len(VARIABLES)
+    # the first generation evaluates exactly the members
+    first = hist[hist["generation"] == hist["generation"].min()]["evaluations"].iloc[0]
+    assert members == first

@@ -201,6 +201,12 @@ class Engine:
 
     method = "?"
 
+    @property
+    def members(self) -> int | None:
+        """Designs per generation as run (the study's ``population`` adjusted to the
+        budget and to the method's least), None for a method without generations."""
+        return None
+
     def __init__(self, problem: Problem):
         self.oracle = Oracle(len(problem.objectives), len(problem.constraints) + 1)
         self.budget = problem.budget
@@ -297,6 +303,10 @@ class DEEngine(Engine):
     """
 
     method = "de"
+
+    @property
+    def members(self) -> int | None:
+        return int(self.population)
 
     def __init__(self, problem: Problem):
         super().__init__(problem)
@@ -562,6 +572,10 @@ class NSGA2Engine(Engine):
     per-individual objects (a test runs both)."""
 
     method = "nsga2"
+
+    @property
+    def members(self) -> int | None:
+        return int(self.pop_size)
 
     def __init__(self, problem: Problem):
         super().__init__(problem)

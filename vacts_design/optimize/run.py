@@ -696,6 +696,10 @@ def run_optimization(
             "seed": opt.seed,
             "budget": opt.budget,
             "population": opt.population,
+            # designs per generation as run: the population adjusted to each budget
+            "members_per_problem": {
+                p.pid: done[p.pid].members for p in opt.problems if p.twin_of is None
+            },
             "polish": opt.polish,
             "problems": len(opt.problems),
             "evaluations": n_eval,

@@ -379,6 +379,18 @@ BAD = [
     ),
     ("missing key", edit("mass: 1.05 ", ""), "quadrotors[0]", "expected key 'mass'"),
     (
+        "misspelt required key",  # the typo is named, not only the key it replaces
+        edit("mass: 1.05 ", "mas: 1.05 "),
+        "quadrotors[0].mas",
+        "expected key 'mass', which this section requires (a misspelling of it?), got 'mas'",
+    ),
+    (
+        "missing key beside an unrelated unknown one",
+        edit("mass: 1.05 ", "colour: 1.05 "),
+        "quadrotors[0]",
+        "expected key 'mass'",
+    ),
+    (
         "missing cable key",
         edit("azimuth: 120, ", ""),
         "cables[1]",

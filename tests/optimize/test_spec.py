@@ -296,6 +296,21 @@ def test_a_missing_objectives_key_says_what_it_takes(tmp_path):
     )
 
 
+def test_a_misspelt_required_key_is_named(tmp_path):
+    """'objective:' for 'objectives:' said only that 'objectives' is missing."""
+    doc = {"name": "t", "system": str(TABLE2),
+           "optimize": {"budget": 50, "objective": [{"metric": "capacity_margin"}]}}  # fmt: skip
+    p = tmp_path / "opt.yaml"
+    p.write_text(yaml.safe_dump(doc, sort_keys=False))
+    with pytest.raises(StudyError) as err:
+        load_optimization(p)
+    assert str(err.value) == (
+        f"{p}: optimize.objective: expected key 'objectives' (a list [{{metric: "
+        "capacity_margin, sense: max}, ...]), which this section requires (a misspelling of "
+        "it?), got 'objective'"
+    )
+
+
 def test_a_maneuver_study_is_pointed_to_vacts_simulate(tmp_path, capsys):
     """vacts optimize of a maneuver study (with or without a stray optimize section): one
     line naming its maneuver section and the command that runs it, nothing written."""

@@ -31,6 +31,7 @@ sub-trees (no anchor sharing survives). Angles stay in degrees. See :func:`valid
 
 from __future__ import annotations
 
+import difflib
 import math
 import numbers
 from collections.abc import Callable, Mapping
@@ -507,12 +508,34 @@ def first_error(
     :data:`ERROR_RANK` puts first."""
     describe = describe or _describe
     best = None
+    unknown: dict[tuple, list[str]] = {}  # node path → its unknown keys
     for err in validator.iter_errors(data):
         found = _translate(err, describe)
+        if err.validator == "additionalProperties":
+            unknown.setdefault(tuple(err.absolute_path), []).append(str(found[2]))
         rank = (document_position(data, found[0]), ERROR_RANK.get(err.validator, 9))
         if best is None or rank < best[0]:
-            best = (rank, found)
-    return None if best is None else best[1]
+            best = (rank, found, err)
+    if best is None:
+        return None
+    _, found, err = best
+    if err.validator == "required":  # a missing key beside an unknown one like it: a typo
+        path = tuple(err.absolute_path)
+        missing = str(found[1])
+        for key in unknown.get(path, ()):
+            name = _missing_name(err)
+            if name is not None and difflib.get_close_matches(key, [name], n=1, cutoff=0.75):
+                expected = f"{missing}, which this section requires (a misspelling of it?)"
+                return (*path, key), expected, key, True
+    return found
+
+
+def _missing_name(err: jsonschema.ValidationError) -> str | None:
+    """The first required key a ``required`` error's node lacks."""
+    required = cast("list[str]", err.validator_value)
+    if not isinstance(err.instance, Mapping):
+        return None
+    return next((k for k in required if k not in err.instance), None)
 
 
 def _translate(

@@ -224,6 +224,12 @@ def test_a_grid_point_the_config_refuses_is_refused_before_anything_runs(tmp_pat
         f"{p}: sweep (environment.bounds.y[0]=0.8, environment.bounds.y[1]=0.6): expected "
         "walls with lower < upper at every grid point (environment.bounds.y), got [0.8, 0.6]"
     )
+    _refused(p, expected, tmp_path, capsys)
+
+
+def _refused(p, expected, tmp_path, capsys):
+    """``load_optimization`` and ``vacts optimize`` of ``p``: the one-line error
+    ``expected``, exit 2, nothing written."""
     with pytest.raises(StudyError) as err:
         load_optimization(p)
     assert str(err.value) == expected
@@ -320,10 +326,4 @@ def test_a_maneuver_study_is_pointed_to_vacts_simulate(tmp_path, capsys):
             f"{p}: maneuver: expected an optimisation study (optimize section); this is a "
             "maneuver study: run it with vacts simulate"
         )
-        with pytest.raises(StudyError) as err:
-            load_optimization(p)
-        assert str(err.value) == expected
-        out = tmp_path / "out"
-        assert main(["optimize", str(p), "-q", "--out", str(out)]) == 2
-        assert capsys.readouterr().err == f"vacts: error: {expected}\n"
-        assert not out.exists()
+        _refused(p, expected, tmp_path, capsys)

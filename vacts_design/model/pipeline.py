@@ -30,7 +30,7 @@ from .margin import (
     facet_cables,
     fused_tables,
 )
-from .system import SystemBatch, _lean, build_system, check_size
+from .system import SystemBatch, _is_number, _lean, build_system, check_size, is_whole
 from .tension import (
     DEFAULT_SAMPLES,
     LIMITS,
@@ -951,13 +951,6 @@ def _metric_names(metrics: Iterable[str], source: str) -> tuple[str, ...]:
     return names
 
 
-def _whole(value: object, least: int) -> bool:
-    """Whether ``value`` is an int (not a bool) of at least ``least``."""
-    if not isinstance(value, int | np.integer) or isinstance(value, bool):
-        return False
-    return bool(value >= least)
-
-
 def evaluate_batch(
     system: dict | SystemBatch,
     overrides: Mapping[str, ArrayLike] | None = None,
@@ -1009,9 +1002,9 @@ def evaluate_batch(
     """
     metrics = _metric_names(metrics, "evaluate_batch()")
     check_size(size, "evaluate_batch()")
-    if not _whole(samples, 2):
+    if not is_whole(samples, 2):
         raise ConfigError("evaluate_batch()", "samples", "a whole number >= 2", samples)
-    if threads is not None and not _whole(threads, 1):
+    if threads is not None and not is_whole(threads, 1):
         raise ConfigError("evaluate_batch()", "threads", "a whole number >= 1 (or None)", threads)
     if isinstance(system, SystemBatch):
         sysb = system
@@ -1229,7 +1222,7 @@ def _numbers(v: Any) -> bool:
     """Whether ``v`` is a number (not a bool) or a nested list of them."""
     if isinstance(v, list | tuple | np.ndarray):
         return all(_numbers(x) for x in v)
-    return isinstance(v, int | float | np.integer | np.floating) and not isinstance(v, bool)
+    return _is_number(v)
 
 
 def _one_value(v: Any) -> NDArray:

@@ -519,13 +519,17 @@ def _thrust_model(q: dict, pre: str, leaves: _Leaves, B: int, source: str) -> Th
     )
 
 
+def is_whole(value: object, least: int) -> bool:
+    """Whether ``value`` is an int (not a bool) of at least ``least``."""
+    if not isinstance(value, int | np.integer) or isinstance(value, bool):
+        return False
+    return bool(value >= least)
+
+
 def check_size(size: object, caller: str) -> None:
     """ConfigError unless ``size`` (the ``size=`` argument of ``caller``) is None or a
     positive whole number."""
-    ok = size is None or (
-        isinstance(size, int | np.integer) and not isinstance(size, bool) and size >= 1
-    )
-    if not ok:
+    if not (size is None or is_whole(size, 1)):
         raise ConfigError(caller, "size", "a whole number of designs >= 1 (or None)", size)
 
 

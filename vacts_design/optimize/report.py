@@ -10,7 +10,6 @@ designs, the figures (:mod:`vacts_design.optimize.figures`), provenance and file
 from __future__ import annotations
 
 import math
-import os
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -21,6 +20,7 @@ import pyarrow.parquet as pq
 
 from ..base.errors import RunError
 from ..base.version import __version__
+from ..report.drawing import drawing_jobs
 from ..report.figures import axis_label, save_figure
 from ..report.page import Markup, count, fmt, fmt_table, render, write_page
 from ..report.table import read_json, read_yaml
@@ -343,17 +343,13 @@ def _draw_all(run: Path, todo: Sequence[_Job], jobs: int | None) -> list[_Fig]:
     numbers do not depend on the process drawing it: the same files either way."""
     from ..study.pool import map_shared
 
-    if jobs is None:
-        try:
-            jobs = min(len(os.sched_getaffinity(0)), 4)
-        except AttributeError:  # pragma: no cover - not Linux
-            jobs = 1
+    n = min(drawing_jobs(jobs), len(todo))
 
     def draw(i: int) -> tuple[int, _Fig]:
         name, heading, make, args, kw = todo[i]
         return i, _figure(run, name, heading, make, *args, **kw)
 
-    done = dict(map_shared(draw, draw, range(len(todo)), max(1, min(int(jobs), len(todo)))))
+    done = dict(map_shared(draw, draw, range(len(todo)), max(1, n)))
     return [done[i] for i in range(len(todo))]
 
 

@@ -47,7 +47,7 @@ from typing import Any
 from ..base.errors import RunError
 from .plotdata import PlotData
 
-__all__ = ["CACHE_DIR", "Drawer", "FigureCache", "Forked", "draw_entry"]
+__all__ = ["CACHE_DIR", "Drawer", "FigureCache", "Forked", "draw_entry", "drawing_jobs"]
 
 #: The cache of a run directory, relative to it.
 CACHE_DIR = Path(".cache") / "figures"
@@ -234,6 +234,17 @@ def _serve(fd: int, jobs: int, preload: tuple[str, ...]) -> None:  # pragma: no 
                 eof = True
             else:
                 pending.append(pickle.loads(frame))
+
+
+def drawing_jobs(jobs: int | None) -> int:
+    """Processes that draw a report's figures at once: ``jobs``, else the CPUs this process
+    may use, at most 4."""
+    if jobs is not None:
+        return max(1, int(jobs))
+    try:
+        return min(len(os.sched_getaffinity(0)), 4)
+    except AttributeError:  # pragma: no cover - not Linux
+        return 1
 
 
 class Drawer:

@@ -38,7 +38,7 @@ from numpy.typing import NDArray
 from ..base.errors import ConfigError, RunError
 from ..config.paths import format_path, parse_path
 from . import plotdata as plots
-from .drawing import PRELOAD, PRELOAD_3D, Drawer, FigureCache, Forked
+from .drawing import PRELOAD, PRELOAD_3D, Drawer, FigureCache, Forked, drawing_jobs
 from .page import Markup, column_notation, count, fmt, fmt_column, fmt_table, render, write_page
 from .plotdata import PlotData
 from .table import _NUMPY_OF, EXCLUDED, Columns, _numpy, bitmap
@@ -981,15 +981,6 @@ def _prefetch(cols: Columns, study: dict) -> None:
 # --------------------------------------------------------------------------------------
 # entry point
 # --------------------------------------------------------------------------------------
-def _jobs(jobs: int | None) -> int:
-    if jobs is not None:
-        return max(1, int(jobs))
-    try:
-        return min(len(os.sched_getaffinity(0)), 4)
-    except AttributeError:  # pragma: no cover - not Linux
-        return 1
-
-
 def _spaces_declared(study: Mapping[str, Any]) -> bool:
     plots_ = study.get("plots") or []
     return any(isinstance(p, Mapping) and p.get("type") == "spaces" for p in plots_)
@@ -1027,7 +1018,7 @@ def build_report(
         raise RunError(f"{run}: not a run directory (no results.parquet)")
     study = _yaml(run / "study.yaml")
     cache = FigureCache(run, redraw=redraw)
-    n = _jobs(jobs)
+    n = drawing_jobs(jobs)
     preload = PRELOAD + (PRELOAD_3D if _spaces_declared(study) else ())
     # nothing to reuse: the drawing process imports matplotlib while the results are read
     with cache.locked(), Drawer(n, start=n > 1 and cache.cold(), preload=preload) as drawer:

@@ -46,7 +46,7 @@ from typing import Any
 import pyarrow as pa
 import pyarrow.parquet as pq
 
-from ..base.errors import RunError
+from ..base.errors import ConfigError, RunError
 from ..config.units import column_unit
 
 __all__ = [
@@ -265,12 +265,17 @@ class RunDirectory:
     def study_name(self) -> str | None:
         """The ``name`` of the study whose run this directory holds (its ``study.yaml``), or
         None when there is none or it cannot be read."""
-        try:
-            text = (self.root / "study.yaml").read_text(encoding="utf-8")
-        except (OSError, UnicodeDecodeError):
+        from ..config.yamlio import load_yaml
+
+        path = self.root / "study.yaml"
+        if not path.is_file():
             return None
-        m = re.search(r"^name:[ \t]*(\S+)[ \t]*$", text, re.MULTILINE)
-        return m.group(1).strip("'\"") if m else None
+        try:
+            doc = load_yaml(path)
+        except ConfigError:
+            return None
+        name = doc.get("name") if isinstance(doc, dict) else None
+        return name if isinstance(name, str) else None
 
     def make_subdirs(self) -> None:
         """Create ``chunks/``, ``designs/``, ``meshes/``, ``figures/``; refuse symlinks."""
